@@ -1,0 +1,52 @@
+"""XLA / JAX process settings applied before JAX initialises.
+
+Why: with jax >= 0.7, XLA's CPU fusion emitters make the compile time of MuJoCo MJX's deep
+kinematic chains grow exponentially with depth (google-deepmind/mujoco#2957, jax-ml/jax#33761):
+one ``jit(mjx.kinematics)`` of this 13-body crane took 66-74 s instead of ~1 ms.  Turning the
+emitters off fixes it (measurements in ``../shared/notes/mjx_cpu.md`` and the README).
+
+A user's own choice wins: if ``XLA_FLAGS`` already names ``xla_cpu_use_fusion_emitters`` we leave it
+alone; otherwise we append our flag to whatever the user set.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import sys
+
+FUSION_FLAG = "--xla_cpu_use_fusion_emitters=false"
+
+
+def configure() -> None:
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_cpu_use_fusion_emitters" not in flags:
+        os.environ["XLA_FLAGS"] = (flags + " " + FUSION_FLAG).strip()
+    if "jax" in sys.modules:
+        # JAX was imported first; the flag only takes effect if its backend is not yet initialised.
+        try:
+            import jax._src.xla_bridge as xb  # noqa: PLC0415
+
+            if xb.backends_are_initialized():
+                import warnings  # noqa: PLC0415
+
+                warnings.warn(
+                    "crane_mjx imported after JAX initialised its backends: XLA_FLAGS "
+                    f"({FUSION_FLAG}) cannot take effect; MJX compiles may be very slow on CPU.",
+                    stacklevel=3,
+                )
+        except Exception:  # pragma: no cover - private API may move
+            pass
+
+
+def enable_compilation_cache(path: str | os.PathLike | None = None) -> str:
+    """Turn on JAX's persistent compilation cache (default: ``$CRANE_MJX_CACHE`` or ~/.cache)."""
+    import jax  # noqa: PLC0415
+
+    path = path or os.environ.get("CRANE_MJX_CACHE") or pathlib.Path.home() / ".cache" / "crane_mjx_jax"
+    path = str(path)
+    os.makedirs(path, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    return path

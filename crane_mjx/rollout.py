@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import pathlib
 import platform
 import sys
@@ -65,8 +66,18 @@ def environment_info() -> dict:
     import mujoco  # noqa: PLC0415
 
     dev = jax.devices()[0]
-    return {"device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "cpu": platform.processor() or platform.machine(),
+    return {"device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "cpu": cpu_model(), "cpu_count": os.cpu_count(),
             "jax": jax.__version__, "mujoco": mujoco.__version__, "python": platform.python_version()}
+
+
+def cpu_model() -> str:
+    try:
+        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def main(argv=None) -> int:
@@ -85,6 +96,9 @@ def main(argv=None) -> int:
     batch = run_episodes(env, args.seed, args.episodes, side=args.side, batch_size=args.batch_size,
                          progress=not args.no_progress, desc=f"rollout antiswing={args.antiswing}")
     summary = summarize(batch)
+    batch_size = args.batch_size or args.episodes
+    summary["batch_size"] = batch_size
+    summary["physics_steps_per_s"] = summary["control_steps_per_s"] * cfg.physics_substeps
     summary.update({"antiswing": args.antiswing == "on", "side": args.side, "seed": args.seed,
                     "scale_range": list(cfg.randomization.scale_range), "randomization": cfg.randomization.enabled,
                     "episode_steps": cfg.termination.episode_steps, "command": " ".join(sys.argv),
@@ -96,8 +110,9 @@ def main(argv=None) -> int:
     print(f"swing angle         {summary['swing_mean_deg']:.2f} deg mean, {summary['swing_max_deg_mean']:.2f} deg mean of per-episode max")
     print(f"tube delta          {summary['tube_delta_mean_m']:.4f} m")
     print(f"terminations        {summary['termination_causes']}")
-    print(f"throughput          {summary['control_steps_per_s']:.0f} control steps/s "
-          f"({args.episodes} envs, compile+first chunk {summary['compile_time_s']:.1f} s, total {summary['wall_time_s']:.1f} s)")
+    print(f"throughput          {summary['control_steps_per_s']:.0f} control steps/s = "
+          f"{summary['physics_steps_per_s']:.0f} physics steps/s at batch {batch_size} "
+          f"(compile {summary['compile_time_s']:.1f} s, simulation {summary['wall_time_s']:.1f} s)")
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2))
         print(f"wrote {args.json}")

@@ -34,8 +34,8 @@ class EpisodeBatch:
     cause: np.ndarray  # (B,) index into terminations.TERMS (time_limit if it ran out)
     side: np.ndarray  # (B,) +1 left, -1 right
     lift_step: np.ndarray  # (B,) first step of segment C, -1 if never reached
-    wall_time: float
-    compile_time: float
+    wall_time: float  # seconds simulating (resets + steps), compilation excluded
+    compile_time: float  # seconds of ahead-of-time compilation of reset and step chunk
 
     @property
     def cause_names(self) -> list[str]:
@@ -105,21 +105,25 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
         bar = tqdm(total=num_episodes * n_chunks * chunk, desc=desc, unit="step", unit_scale=True, smoothing=0.1,
                    mininterval=5.0)
     out = []
+    compiled = None
+    tc = time.perf_counter()  # ahead-of-time compile reset and chunk, so compile time stands on its own
+    v_reset = v_reset.lower(keys[:batch_size], jnp.asarray(sides[:batch_size])).compile()
+    compile_time = time.perf_counter() - tc
     t0 = time.perf_counter()
-    compile_time = 0.0
     for b in range(num_episodes // batch_size):
         sl = slice(b * batch_size, (b + 1) * batch_size)
-        tc = time.perf_counter()
         state = v_reset(keys[sl], jnp.asarray(sides[sl]))
         zeros_i = jnp.zeros(batch_size, jnp.int32)
         carry = (state, jnp.ones(batch_size, bool), jnp.zeros(batch_size, bool), zeros_i, zeros_i)
+        if compiled is None:
+            tc = time.perf_counter()
+            compiled = run_chunk.lower(carry).compile()
+            compile_time += time.perf_counter() - tc
+            t0 += time.perf_counter() - tc
         recs = []
-        for c in range(n_chunks):
-            carry, rec = run_chunk(carry)
-            rec = jax.device_get(rec)
-            if b == 0 and c == 0:
-                compile_time = time.perf_counter() - tc
-            recs.append(rec)
+        for _ in range(n_chunks):
+            carry, rec = compiled(carry)
+            recs.append(jax.device_get(rec))
             if bar is not None:
                 succ = float(np.mean(jax.device_get(carry[2])))
                 bar.update(batch_size * chunk)
@@ -131,7 +135,7 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
         out.append((traces, success, length, cause, np.asarray(state.task.lift_step)))
     if bar is not None:
         bar.close()
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t0  # simulation only (compilation excluded)
     traces = {k: np.concatenate([o[0][k] for o in out], axis=1) for k in out[0][0]}
     alive = traces.pop("alive").astype(bool)
     return EpisodeBatch(
@@ -170,7 +174,8 @@ def summarize(batch: EpisodeBatch) -> dict:
         "reached_lift_share": float(np.mean(batch.lift_step >= 0)),
         "wall_time_s": batch.wall_time,
         "compile_time_s": batch.compile_time,
-        "control_steps_per_s": float(alive.size / max(batch.wall_time - batch.compile_time, 1e-9)),
+        # every env runs every step (masked after done): all of them count as simulated control steps
+        "control_steps_per_s": float(alive.size / max(batch.wall_time, 1e-9)),
     }
 
 

@@ -1,0 +1,77 @@
+"""Bad values fail early with one readable message; the package sets the XLA CPU flag."""
+
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+from crane_mjx.config import ConfigError, EnvConfig, replace, validate
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize("changes,fragment", [
+    ({"pid.omega": (-1.0,) * 7}, "pid.omega must be positive"),
+    ({"admittance.kp": -3.0}, "admittance.kp must be >= 0"),
+    ({"randomization.scale_range": (1.5, 0.5)}, "lower bound 1.5 is above upper bound 0.5"),
+    ({"randomization.scale_range": (0.0, 1.0)}, "must be > 0"),
+    ({"model_path": "/nonexistent/crane.xml"}, "model file not found"),
+    ({"task.side": "middle"}, "task.side must be"),
+    ({"physics_substeps": 1}, "too coarse"),
+])
+def test_validate_rejects(changes, fragment):
+    with pytest.raises(ConfigError, match=fragment):
+        validate(replace(EnvConfig(), **changes))
+
+
+def test_unknown_field():
+    with pytest.raises(ConfigError, match="unknown config field"):
+        replace(EnvConfig(), **{"antiswing.gain": 1.0})
+
+
+def run_cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "crane_mjx.rollout", *args], capture_output=True, text=True,
+                          cwd=ROOT, env=env or dict(os.environ), timeout=900)
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["--episodes", "0"], "--episodes must be >= 1"),
+    (["--episodes", "10", "--batch-size", "3"], "multiple of --batch-size"),
+    (["--scale-range", "2", "1"], "lower bound 2.0 is above upper bound 1.0"),
+    (["--json", "/nonexistent/dir/out.json"], "output folder does not exist"),
+])
+def test_cli_bad_values_one_line_error(args, fragment):
+    proc = run_cli(*args)
+    assert proc.returncode == 2
+    assert fragment in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_xla_flag_set_unless_user_chose():
+    code = "import os, crane_mjx; print(os.environ['XLA_FLAGS'])"
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env).stdout
+    assert "--xla_cpu_use_fusion_emitters=false" in out
+    env["XLA_FLAGS"] = "--xla_cpu_use_fusion_emitters=true --xla_dump_to=/tmp/x"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env).stdout
+    assert out.strip() == "--xla_cpu_use_fusion_emitters=true --xla_dump_to=/tmp/x"
+    env["XLA_FLAGS"] = "--xla_dump_to=/tmp/x"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env).stdout
+    assert out.strip() == "--xla_dump_to=/tmp/x --xla_cpu_use_fusion_emitters=false"
+
+
+def test_rollout_cli_end_to_end(tmp_path):
+    out = tmp_path / "summary.json"
+    png = tmp_path / "episode.png"
+    env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
+    proc = run_cli("--episodes", "2", "--episode-steps", "120", "--json", str(out), "--plot", str(png),
+                   "--no-progress", env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads(out.read_text())
+    assert summary["episodes"] == 2 and 0.0 <= summary["success_rate"] <= 1.0
+    assert summary["episode_steps"] == 120
+    assert png.stat().st_size > 10_000
+    assert "success rate" in proc.stdout

@@ -1,0 +1,73 @@
+"""Integration: the jitted, batched env runs without NaN, and a large batch does not hang on CPU."""
+
+import os
+import pathlib
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from crane_mjx.env import METRIC_KEYS
+from crane_mjx.observations import LAYOUT, OBS_SIZE
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+
+def test_short_batched_rollout_has_no_nan(env, batched):
+    reset, step = batched
+    n = 8
+    state = reset(jax.random.split(jax.random.PRNGKey(0), n), jnp.where(jnp.arange(n) < 4, 1.0, -1.0))
+    assert state.obs.shape == (n, OBS_SIZE) == (n, 78)
+    for _ in range(100):
+        state = step(state, jnp.zeros((n, 7)))
+    for leaf in jax.tree.leaves(state):
+        if jnp.issubdtype(jnp.asarray(leaf).dtype, jnp.floating):
+            assert np.all(np.isfinite(np.asarray(leaf)))
+    assert set(METRIC_KEYS) <= set(state.metrics)
+    assert not np.any(np.asarray(state.done)), "nominal controller terminated within 2 s"
+    # TCP moved along the reference and the reference advanced
+    assert np.all(np.asarray(state.task.reached) > 5)
+    lo, hi = LAYOUT["tube_delta"]
+    np.testing.assert_allclose(state.obs[:, lo], state.metrics["tube_delta"], atol=1e-6)
+
+
+def test_residual_only_acts_in_segment_b():
+    from crane_mjx.config import tracking_antiswing_rrl
+    from crane_mjx.env import CraneLiftEnv
+
+    env = CraneLiftEnv(tracking_antiswing_rrl())
+    state = jax.jit(env.reset_side)(jax.random.PRNGKey(1), 1.0)
+    u_nor = jnp.ones(7) * 0.01
+    task = state.task
+    action = jnp.ones(7)
+    for seg, expect in ((0, False), (1, True), (2, False)):
+        u, u_res, _ = env._apply_residual(u_nor, action, jnp.int32(seg), task.kin, task.points[1], task)
+        assert bool(jnp.any(u_res != 0)) == expect
+        if expect:
+            np.testing.assert_allclose(u - u_nor, np.asarray(env.cfg.residual.scale), rtol=1e-6)
+
+
+def test_large_batch_multistep_rollout_does_not_hang():
+    """Batch 256 x 20 control steps (80 physics steps) in a subprocess under `timeout`.
+
+    jaxlib 0.10.x deadlocks here (batched CPU Cholesky); a hang must fail the test, not stall CI.
+    """
+    code = (
+        "import crane_mjx, jax, jax.numpy as jnp, numpy as np\n"
+        "from crane_mjx import _xla; _xla.enable_compilation_cache(%r)\n"
+        "from crane_mjx.env import CraneLiftEnv\n"
+        "env = CraneLiftEnv(); n = 256\n"
+        "s = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n))\n"
+        "step = jax.jit(jax.vmap(env.step))\n"
+        "def body(s, _): return step(s, jnp.zeros((n, 7))), None\n"
+        "s, _ = jax.jit(lambda s: jax.lax.scan(body, s, None, length=20))(s)\n"
+        "assert np.all(np.isfinite(np.asarray(s.data.qpos)))\n"
+        "print('ok', int(s.task.step[0]))\n" % str(ROOT / ".jax_cache")
+    )
+    env_vars = dict(os.environ)
+    proc = subprocess.run(["timeout", "600", sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env_vars, cwd=ROOT)
+    assert proc.returncode == 0, f"rc={proc.returncode} (124 = hang)\n{proc.stderr[-3000:]}"
+    assert "ok 20" in proc.stdout

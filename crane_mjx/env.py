@@ -82,7 +82,7 @@ METRIC_KEYS = (
     [f"reward/{k}" for k in rewards.TERMS]
     + [f"termination/{k}" for k in terminations.TERMS]
     + ["tracking_error", "tube_delta", "swing_angle", "container_height", "container_tilt", "segment",
-       "progress", "success", "residual_applied"]
+       "progress", "success", "success_at_done", "residual_applied"]
 )
 
 
@@ -267,6 +267,8 @@ class CraneLiftEnv:
             "tracking_error": tracking_error, "tube_delta": delta, "swing_angle": kin_new.swing,
             "container_height": height, "container_tilt": tilt, "segment": segment.astype(jnp.float32),
             "progress": terms["progress"], "success": success.astype(jnp.float32),
+            # 1 only on the step an episode ends successfully: its episode sum is the success flag
+            "success_at_done": jnp.logical_and(success, done).astype(jnp.float32),
             "residual_applied": jnp.any(u_res != 0).astype(jnp.float32),
         })
         new_task = task.replace(

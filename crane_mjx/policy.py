@@ -1,0 +1,78 @@
+"""Load a trained residual policy as a jitted, deterministic function -- no training state needed.
+
+    from crane_mjx import policy
+    pi = policy.load("experiments/policies/tracking_antiswing_rrl")   # run dir, checkpoints/ or <step>/
+    action = pi(obs)            # obs (78,) or (B, 78) -> residual action in [-1, 1]^7
+    pi.env_config, pi.step, pi.metrics
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+from typing import Any
+
+from crane_mjx import checkpoint
+
+
+@dataclasses.dataclass
+class Policy:
+    fn: Any  # jitted obs -> action
+    params: Any
+    step: int
+    metrics: dict
+    train_config: Any
+    path: pathlib.Path
+
+    @property
+    def env_config(self):
+        return self.train_config.env
+
+    def __call__(self, obs):
+        return self.fn(obs)
+
+
+def build_networks(train_cfg, observation_size: int = 78, action_size: int = 7):
+    from brax.training.acme import running_statistics  # noqa: PLC0415
+
+    from crane_mjx.ppo_config import network_factory  # noqa: PLC0415
+
+    factory = network_factory(train_cfg.ppo.network)
+    preprocess = running_statistics.normalize if train_cfg.ppo.normalize_observations else (lambda x, y: x)
+    return factory(observation_size, action_size, preprocess_observations_fn=preprocess)
+
+
+def param_template(networks, observation_size: int = 78):
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+    from brax.training.acme import running_statistics, specs  # noqa: PLC0415
+
+    key = jax.random.PRNGKey(0)
+    normalizer = running_statistics.init_state(specs.Array((observation_size,), jnp.dtype("float32")))
+    return normalizer, networks.policy_network.init(key), networks.value_network.init(key)
+
+
+def inference_fn(networks, params):
+    import jax  # noqa: PLC0415
+    from brax.training.agents.ppo import networks as ppo_networks  # noqa: PLC0415
+
+    make_policy = ppo_networks.make_inference_fn(networks)
+    policy = make_policy((params[0], params[1]), deterministic=True)
+    key = jax.random.PRNGKey(0)  # unused by the deterministic policy
+
+    @jax.jit
+    def act(obs):
+        action, _ = policy(obs, key)
+        return action
+
+    return act
+
+
+def load(path: str | pathlib.Path, which: str = "best") -> Policy:
+    """Deterministic policy of a run: ``which`` = 'best' (default), 'latest' or a step number."""
+    logdir, step = checkpoint.resolve(path, which)
+    train_cfg = checkpoint.read_config(logdir)
+    networks = build_networks(train_cfg)
+    params, meta = checkpoint.restore(logdir, step, param_template(networks))
+    return Policy(fn=inference_fn(networks, params), params=params, step=step, metrics=meta.get("metrics", {}),
+                  train_config=train_cfg, path=logdir)

@@ -1,0 +1,126 @@
+"""Typed PPO configuration and presets; ``ppo_kwargs`` maps it onto ``brax.training.agents.ppo.train``.
+
+Presets:
+  smoke  - minutes on 2 CPU cores: 32 envs, short episodes (TCP starts 0.6 m over the B start, 450-step
+           limit), enough updates that the eval return and the residual penalty move measurably.
+  paper  - GPU scale: 2048 envs, full 1300-step episodes, policy MLP [128, 64, 32] as in the paper.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+from crane_mjx.config import ConfigError, EnvConfig, PRESETS, replace
+
+
+@dataclasses.dataclass(frozen=True)
+class NetworkConfig:
+    policy_hidden: tuple[int, ...] = (128, 64, 32)  # paper, section 3.2.2
+    value_hidden: tuple[int, ...] = (256, 256, 128)
+    init_noise_std: float = 0.5  # std of the residual's exploration (tanh-normal pre-squash)
+    zero_init_mean: bool = True  # mean layer starts at zero: u = u_nor at the first step
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    num_timesteps: int = 50_000_000
+    num_envs: int = 2048
+    num_eval_envs: int = 256
+    num_evals: int = 26
+    learning_rate: float = 3e-4
+    entropy_cost: float = 1e-3
+    discounting: float = 0.995  # horizon ~200 steps = 4 s: the lift follows the insertion by seconds
+    gae_lambda: float = 0.95
+    unroll_length: int = 20
+    batch_size: int = 256
+    num_minibatches: int = 16
+    num_updates_per_batch: int = 4
+    clipping_epsilon: float = 0.2
+    reward_scaling: float = 0.1
+    max_grad_norm: float = 1.0
+    normalize_observations: bool = True
+    seed: int = 0
+    network: NetworkConfig = NetworkConfig()
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    variant: str = "tracking_antiswing_rrl"  # one of config.PRESETS with a residual
+    env: EnvConfig = dataclasses.field(default_factory=lambda: PRESETS["tracking_antiswing_rrl"]())
+    ppo: PPOConfig = PPOConfig()
+
+
+def smoke(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    env = replace(PRESETS[variant](), **{
+        "task.tcp_cube_height": 0.6, "task.tcp_cube_edge": 0.4, "task.points_per_segment": (20, 20, 20),
+        "task.lift_height": 0.8, "termination.episode_steps": 450,
+    })
+    ppo = PPOConfig(num_timesteps=300_000, num_envs=32, num_eval_envs=32, num_evals=4, unroll_length=10,
+                    batch_size=32, num_minibatches=4, num_updates_per_batch=4, learning_rate=1e-3)
+    return TrainConfig(variant=variant, env=env, ppo=ppo)
+
+
+def paper(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    return TrainConfig(variant=variant, env=PRESETS[variant](), ppo=PPOConfig())
+
+
+TRAIN_PRESETS = {"smoke": smoke, "paper": paper}
+RRL_VARIANTS = ("tracking_rrl", "tracking_antiswing_rrl")
+
+
+def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
+    from crane_mjx.config import validate  # noqa: PLC0415
+
+    validate(cfg.env)
+    p = cfg.ppo
+    if cfg.variant not in RRL_VARIANTS:
+        raise ConfigError(f"variant must be one of {RRL_VARIANTS} (a configuration with a residual), got {cfg.variant!r}")
+    if not cfg.env.residual.enabled:
+        raise ConfigError("training needs residual.enabled = True")
+    for name in ("num_timesteps", "num_envs", "num_eval_envs", "num_evals", "unroll_length", "batch_size",
+                 "num_minibatches", "num_updates_per_batch"):
+        if getattr(p, name) < 1:
+            raise ConfigError(f"ppo.{name} must be >= 1, got {getattr(p, name)}")
+    for name in ("learning_rate", "discounting", "gae_lambda", "clipping_epsilon", "reward_scaling"):
+        if not getattr(p, name) > 0:
+            raise ConfigError(f"ppo.{name} must be > 0, got {getattr(p, name)}")
+    if p.entropy_cost < 0:
+        raise ConfigError(f"ppo.entropy_cost must be >= 0, got {p.entropy_cost}")
+    if p.num_envs % device_count:
+        raise ConfigError(f"ppo.num_envs ({p.num_envs}) must be divisible by the device count ({device_count})")
+    if (p.batch_size * p.num_minibatches) % p.num_envs:
+        raise ConfigError(f"ppo.batch_size * ppo.num_minibatches ({p.batch_size * p.num_minibatches}) must be "
+                          f"divisible by ppo.num_envs ({p.num_envs})")
+    if p.num_evals < 2:
+        raise ConfigError("ppo.num_evals must be >= 2 (an initial and a final evaluation)")
+    if any(h < 1 for h in p.network.policy_hidden + p.network.value_hidden):
+        raise ConfigError("network layer sizes must be >= 1")
+    return cfg
+
+
+def network_factory(net: NetworkConfig):
+    """``network_factory`` for ppo.train: Brax PPO networks with the configured sizes."""
+    import jax  # noqa: PLC0415
+    from brax.training.agents.ppo import networks as ppo_networks  # noqa: PLC0415
+
+    kwargs = dict(policy_hidden_layer_sizes=net.policy_hidden, value_hidden_layer_sizes=net.value_hidden,
+                  init_noise_std=net.init_noise_std)
+    if net.zero_init_mean:
+        kwargs["mean_kernel_init_fn"] = lambda: jax.nn.initializers.zeros
+    return functools.partial(ppo_networks.make_ppo_networks, **kwargs)
+
+
+def ppo_kwargs(cfg: TrainConfig) -> dict:
+    """Keyword arguments of brax.training.agents.ppo.train (environment and callbacks excluded)."""
+    p = cfg.ppo
+    return dict(
+        num_timesteps=p.num_timesteps, num_envs=p.num_envs, num_eval_envs=p.num_eval_envs, num_evals=p.num_evals,
+        episode_length=cfg.env.termination.episode_steps, learning_rate=p.learning_rate,
+        entropy_cost=p.entropy_cost, discounting=p.discounting, gae_lambda=p.gae_lambda,
+        unroll_length=p.unroll_length, batch_size=p.batch_size, num_minibatches=p.num_minibatches,
+        num_updates_per_batch=p.num_updates_per_batch, clipping_epsilon=p.clipping_epsilon,
+        reward_scaling=p.reward_scaling, max_grad_norm=p.max_grad_norm,
+        normalize_observations=p.normalize_observations, seed=p.seed, deterministic_eval=True,
+        network_factory=network_factory(p.network),
+    )

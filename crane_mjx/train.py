@@ -1,0 +1,250 @@
+"""Train the residual policy with Brax PPO (paper, section 3.2.2).
+
+    python -m crane_mjx.train                                   # smoke preset, full system, CPU minutes
+    python -m crane_mjx.train --preset paper --variant tracking_rrl --logdir runs/trk_rrl
+    python -m crane_mjx.train --logdir runs/trk_rrl --resume    # continue a killed run
+
+Every PPO hyper-parameter is a flag (``--learning-rate``, ``--num-envs``, ...); env config values can be
+overridden with ``--set task.side=left`` (dotted names of ``crane_mjx.config.EnvConfig``).  Writes
+``<logdir>/config.json``, Orbax checkpoints at every evaluation in ``<logdir>/checkpoints/<step>``
+(best by eval success marked in ``checkpoints/best.json``), TensorBoard scalars and
+``train_summary.json`` + ``training_curve.png`` at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import pathlib
+import sys
+import time
+
+import crane_mjx  # noqa: F401  (XLA flags before JAX)
+from crane_mjx import _xla, checkpoint
+from crane_mjx.config import ConfigError, replace
+from crane_mjx.ppo_config import PPOConfig, RRL_VARIANTS, TRAIN_PRESETS, TrainConfig, ppo_kwargs, validate_train
+
+SUCCESS_KEY = "eval/episode_success_at_done"
+RETURN_KEY = "eval/episode_reward"
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m crane_mjx.train", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--preset", choices=sorted(TRAIN_PRESETS), default="smoke", help="default: smoke")
+    p.add_argument("--variant", choices=RRL_VARIANTS, default="tracking_antiswing_rrl",
+                   help="tracking_rrl (no anti-swing) or tracking_antiswing_rrl (full system, default)")
+    p.add_argument("--logdir", type=pathlib.Path, default=None, help="default: runs/<preset>_<variant>")
+    p.add_argument("--resume", action="store_true", help="continue from the last complete checkpoint in --logdir")
+    p.add_argument("--scale-range", type=float, nargs=2, default=None, metavar=("LO", "HI"),
+                   help="domain-randomisation scale range (default: the preset's, 0.5 1.5)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override an env config value, e.g. --set termination.episode_steps=600 (JSON value)")
+    p.add_argument("--time-budget-min", type=float, default=None,
+                   help="stop cleanly at the first evaluation after this many minutes (resume later)")
+    p.add_argument("--no-progress", action="store_true")
+    g = p.add_argument_group("PPO hyper-parameters (default: the preset's)")
+    for f in dataclasses.fields(PPOConfig):
+        if f.name == "network":
+            continue
+        kind = {"bool": lambda s: s.lower() in ("1", "true", "yes", "on")}.get(type(f.default).__name__, type(f.default))
+        g.add_argument(_flag(f.name), type=kind, default=None, dest=f"ppo_{f.name}")
+    g.add_argument("--policy-hidden", type=int, nargs="+", default=None)
+    g.add_argument("--value-hidden", type=int, nargs="+", default=None)
+    g.add_argument("--init-noise-std", type=float, default=None)
+    return p.parse_args(argv)
+
+
+def build_config(args) -> TrainConfig:
+    cfg = TRAIN_PRESETS[args.preset](args.variant)
+    env_changes = {}
+    if args.scale_range is not None:
+        env_changes["randomization.scale_range"] = tuple(args.scale_range)
+    for item in args.set:
+        key, sep, raw = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--set needs KEY=VALUE, got {item!r}")
+        try:
+            env_changes[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            env_changes[key] = raw
+    env = replace(cfg.env, **env_changes) if env_changes else cfg.env
+    ppo_changes = {f.name: getattr(args, f"ppo_{f.name}") for f in dataclasses.fields(PPOConfig)
+                   if f.name != "network" and getattr(args, f"ppo_{f.name}") is not None}
+    net_changes = {k: v for k, v in (("policy_hidden", args.policy_hidden), ("value_hidden", args.value_hidden),
+                                     ("init_noise_std", args.init_noise_std)) if v is not None}
+    ppo = replace(cfg.ppo, **ppo_changes, **{f"network.{k}": v for k, v in net_changes.items()})
+    return dataclasses.replace(cfg, env=env, ppo=ppo)
+
+
+class TimeBudgetReached(Exception):
+    """Raised from the progress callback (after the checkpoint is written) to stop a run on time."""
+
+
+class Logger:
+    """Progress line / bar, TensorBoard scalars and checkpoints at every evaluation."""
+
+    def __init__(self, logdir: pathlib.Path, cfg: TrainConfig, step_offset: int, progress: bool,
+                 time_budget_s: float | None = None):
+        from tensorboardX import SummaryWriter  # noqa: PLC0415
+
+        self.logdir, self.cfg, self.offset = logdir, cfg, step_offset
+        self.time_budget_s = time_budget_s
+        self.writer = SummaryWriter(str(logdir / "tb"))
+        self.t0 = time.perf_counter()
+        self.params = None
+        self.history: list[dict] = []
+        self.total = step_offset + cfg.ppo.num_timesteps
+        self.bar = None
+        if progress:
+            from tqdm.auto import tqdm  # noqa: PLC0415
+
+            self.bar = tqdm(total=self.total, initial=step_offset, unit="step", unit_scale=True, desc="train")
+
+    def policy_params_fn(self, step, make_policy, params):
+        self.params = params
+
+    def progress_fn(self, step, metrics):
+        step = int(step) + self.offset
+        elapsed = time.perf_counter() - self.t0
+        scalars = {k: float(v) for k, v in metrics.items() if _is_scalar(v)}
+        for k, v in scalars.items():
+            self.writer.add_scalar(k, v, step)
+        done_steps = step - self.offset
+        sps = done_steps / elapsed if elapsed > 0 and done_steps > 0 else 0.0
+        self.writer.add_scalar("train/sps_wallclock", sps, step)
+        self.writer.flush()
+        if self.params is not None:
+            checkpoint.save(self.logdir, step, self.params, scalars, elapsed)
+        row = {"step": step, "wall_time_s": elapsed, "sps": sps,
+               "success": scalars.get(SUCCESS_KEY), "return": scalars.get(RETURN_KEY)}
+        self.history.append(row)
+        eta = (self.total - step) / sps if sps > 0 else float("nan")
+        line = (f"step {step:>11,d}/{self.total:,d}  {sps:8.0f} steps/s  ETA {eta / 60:6.1f} min  "
+                f"eval success {100 * (row['success'] or 0):5.1f} %  return {row['return'] or 0:9.2f}")
+        if self.bar is not None:
+            self.bar.n = min(step, self.total)
+            self.bar.set_postfix(success=f"{100 * (row['success'] or 0):.1f}%", ret=f"{row['return'] or 0:.1f}")
+            self.bar.refresh()
+            self.bar.write(line)
+        else:
+            print(line, flush=True)
+        if self.time_budget_s is not None and elapsed > self.time_budget_s and step < self.total:
+            raise TimeBudgetReached(f"time budget of {self.time_budget_s:.0f} s reached at step {step:,d}; "
+                                    "continue with --resume")
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+        self.writer.close()
+
+
+def _is_scalar(v) -> bool:
+    import numpy as np  # noqa: PLC0415
+
+    return np.ndim(v) == 0
+
+
+def plot_curve(history: list[dict], path: pathlib.Path, title: str) -> None:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    steps = [h["step"] for h in history]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    ax[0].plot(steps, [100 * (h["success"] or 0) for h in history], "o-")
+    ax[0].set_xlabel("env steps"), ax[0].set_ylabel("eval success (%)"), ax[0].grid(alpha=0.3)
+    ax[1].plot(steps, [h["return"] or 0 for h in history], "o-", color="C1")
+    ax[1].set_xlabel("env steps"), ax[1].set_ylabel("eval episode return"), ax[1].grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    logdir = args.logdir or pathlib.Path("runs") / f"{args.preset}_{args.variant}"
+    offset, restore_params, previous = 0, None, []
+    try:
+        if args.resume:
+            cfg = checkpoint.read_config(logdir)
+            offset = checkpoint.latest_step(logdir) or 0
+            summary_path = logdir / "train_summary.json"
+            if summary_path.is_file():
+                previous = json.loads(summary_path.read_text()).get("history", [])
+            previous = [h for h in previous if h["step"] <= offset]
+        else:
+            cfg = build_config(args)
+            if checkpoint.latest_step(logdir) is not None:
+                raise ConfigError(f"{logdir} already holds checkpoints: pass --resume to continue it, "
+                                  "or choose another --logdir")
+        import jax  # noqa: PLC0415
+
+        validate_train(cfg, device_count=jax.local_device_count())
+        remaining = cfg.ppo.num_timesteps - offset
+        if remaining <= 0:
+            print(f"{logdir}: already trained for {offset:,d} >= {cfg.ppo.num_timesteps:,d} steps; nothing to do")
+            return 0
+    except (ConfigError, checkpoint.CheckpointError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+    _xla.enable_compilation_cache()
+    from brax.training.agents.ppo import train as ppo  # noqa: PLC0415
+
+    from crane_mjx.env import CraneLiftEnv  # noqa: PLC0415
+    from crane_mjx.policy import build_networks, param_template  # noqa: PLC0415
+    from crane_mjx.wrappers import wrap_for_brax_training  # noqa: PLC0415
+
+    if args.time_budget_min is not None and args.time_budget_min <= 0:
+        print("error: --time-budget-min must be > 0", file=sys.stderr)
+        return 2
+    if args.resume:
+        restore_params, _ = checkpoint.restore(logdir, offset, param_template(build_networks(cfg)))
+        print(f"resuming {logdir} from step {offset:,d}")
+    checkpoint.write_config(logdir, cfg)
+    env = CraneLiftEnv(cfg.env)
+    budget = None if args.time_budget_min is None else 60.0 * args.time_budget_min
+    logger = Logger(logdir, dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_timesteps=remaining)),
+                    offset, progress=not args.no_progress, time_budget_s=budget)
+    logger.history = list(previous)
+    kwargs = ppo_kwargs(cfg)
+    kwargs["num_timesteps"] = remaining
+    kwargs["seed"] = cfg.ppo.seed + offset  # a resumed run continues with fresh randomness
+    t0 = time.perf_counter()
+    stopped = None
+    try:
+        ppo.train(environment=env, wrap_env_fn=wrap_for_brax_training, progress_fn=logger.progress_fn,
+                  policy_params_fn=logger.policy_params_fn, restore_params=restore_params, **kwargs)
+    except TimeBudgetReached as err:
+        stopped = str(err)
+        print(stopped)
+    finally:
+        logger.close()
+    wall = time.perf_counter() - t0
+    dev = jax.devices()[0]
+    final_step = logger.history[-1]["step"] if logger.history else offset
+    summary = {
+        "variant": cfg.variant, "logdir": str(logdir), "env_steps": final_step,
+        "wall_time_s_this_run": wall, "steps_this_run": final_step - offset,
+        "steps_per_s_this_run": (final_step - offset) / wall if wall > 0 else None,
+        "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax": jax.__version__,
+        "best": json.loads((checkpoint.checkpoint_dir(logdir) / checkpoint.BEST_FILE).read_text())
+        if (checkpoint.checkpoint_dir(logdir) / checkpoint.BEST_FILE).is_file() else None,
+        "command": " ".join(sys.argv), "stopped_early": stopped, "history": logger.history,
+    }
+    (logdir / "train_summary.json").write_text(json.dumps(summary, indent=2))
+    plot_curve(logger.history, logdir / "training_curve.png", f"{cfg.variant} ({summary['device']})")
+    print(f"done: {final_step:,d} env steps, {wall:.0f} s this run; best {summary['best'] and summary['best']['score']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

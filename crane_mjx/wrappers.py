@@ -1,0 +1,103 @@
+"""Brax-training wrapper with a *true* auto-reset.
+
+Brax's (and MuJoCo Playground's) ``AutoResetWrapper`` restores a cached first state when an episode
+ends; for this task that would freeze every env's container pose, reference and domain-randomised
+parameters for the whole training.  ``ResamplingAutoReset`` instead calls ``env.reset`` with a fresh
+key for every env whose episode ended, so every episode is a new draw.  (The cost: a batched reset is
+computed at every step and selected where ``done``.)
+
+It also provides what Brax PPO reads from ``state.info``: ``truncation`` (time limit, for bootstrapping)
+and ``steps``.  Use ``wrap_for_brax_training`` as ``ppo.train(..., wrap_env_fn=wrap_for_brax_training)``.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from crane_mjx.env import CraneLiftEnv, State
+from crane_mjx.terminations import FAILURES
+
+
+class ResamplingAutoReset:
+    """Vmapped env whose finished episodes restart from ``env.reset(new_key)``."""
+
+    def __init__(self, env: CraneLiftEnv):
+        self.env = env
+        self._reset = jax.vmap(env.reset)
+        self._step = jax.vmap(env.step)
+
+    @property
+    def observation_size(self) -> int:
+        return self.env.observation_size
+
+    @property
+    def action_size(self) -> int:
+        return self.env.action_size
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def unwrapped(self) -> CraneLiftEnv:
+        return self.env
+
+    def reset(self, rng: jax.Array) -> State:
+        """rng: (num_envs, 2) keys, one per env."""
+        state = self._reset(rng)
+        n = rng.shape[0]
+        episode_metrics = {"sum_reward": jnp.zeros(n), "length": jnp.zeros(n)}
+        episode_metrics.update({k: jnp.zeros(n) for k in state.metrics})
+        info = {"rng": rng, "truncation": jnp.zeros(n), "steps": jnp.zeros(n), "episode_done": jnp.zeros(n),
+                "episode_metrics": episode_metrics}
+        return state.replace(info=info, done=state.done.astype(jnp.float32))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        info = state.info
+        stepped = self._step(state.replace(info={}), action)
+        done = stepped.done
+        keys = jax.vmap(jax.random.split)(info["rng"])
+        fresh = self._reset(keys[:, 1])
+
+        def where_done(new, old):
+            mask = jnp.reshape(done, done.shape + (1,) * (new.ndim - done.ndim))
+            return jnp.where(mask, new, old)
+
+        data = jax.tree.map(where_done, fresh.data, stepped.data)
+        task = jax.tree.map(where_done, fresh.task, stepped.task)
+        obs = where_done(fresh.obs, stepped.obs)
+        # truncated = ended by the time limit alone (PPO bootstraps the value there)
+        truncation = jnp.where(done, stepped.metrics["termination/time_limit"] * (1.0 - _any_failure(stepped)), 0.0)
+        steps = jnp.where(done, 0.0, info["steps"] + 1.0)
+        # running sums over the current episode (restarted after a done), as Brax's EpisodeWrapper keeps them
+        keep = 1.0 - info["episode_done"]
+        prev = info["episode_metrics"]
+        episode_metrics = {"sum_reward": prev["sum_reward"] * keep + stepped.reward,
+                           "length": prev["length"] * keep + 1.0}
+        episode_metrics.update({k: prev[k] * keep + v for k, v in stepped.metrics.items()})
+        new_info = {"rng": keys[:, 0], "truncation": truncation, "steps": steps,
+                    "episode_done": done.astype(jnp.float32), "episode_metrics": episode_metrics}
+        return stepped.replace(data=data, task=task, obs=obs, done=done.astype(jnp.float32), info=new_info)
+
+
+def _any_failure(state: State) -> jax.Array:
+    flags = jnp.stack([state.metrics[f"termination/{k}"] for k in FAILURES], axis=-1)
+    return jnp.max(flags, axis=-1)
+
+
+def wrap_for_brax_training(env: CraneLiftEnv, episode_length: int | None = None, action_repeat: int = 1,
+                           randomization_fn=None) -> ResamplingAutoReset:
+    """``wrap_env_fn`` for ``brax.training.agents.ppo.train``.
+
+    The episode length is the env's own time limit (``termination.episode_steps``); Brax's argument must
+    match it.  Domain randomisation is the env's (per reset), so Brax's ``randomization_fn`` must be None.
+    """
+    if randomization_fn is not None:
+        raise ValueError("crane_mjx randomises at every reset inside the env; pass randomization_fn=None")
+    if action_repeat != 1:
+        raise ValueError("action_repeat must be 1 (the env already runs physics substeps)")
+    if episode_length is not None and episode_length != env.cfg.termination.episode_steps:
+        raise ValueError(f"episode_length {episode_length} != env termination.episode_steps "
+                         f"{env.cfg.termination.episode_steps}")
+    return ResamplingAutoReset(env)

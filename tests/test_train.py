@@ -1,0 +1,156 @@
+"""Training: tiny CPU PPO runs write checkpoints the loader restores bit-for-bit; resume continues;
+the networks have the stated sizes; consecutive episodes of one env differ (true auto-reset)."""
+
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from crane_mjx import checkpoint
+from crane_mjx.ppo_config import TrainConfig, smoke
+from crane_mjx.wrappers import ResamplingAutoReset
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+TINY = ["--preset", "smoke", "--num-envs", "8", "--num-eval-envs", "8", "--batch-size", "8",
+        "--num-minibatches", "2", "--unroll-length", "5", "--num-updates-per-batch", "1",
+        "--set", "termination.episode_steps=40", "--no-progress"]
+
+
+def run_train(*args):
+    env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
+    return subprocess.run(["timeout", "900", sys.executable, "-m", "crane_mjx.train", *args], capture_output=True,
+                          text=True, cwd=ROOT, env=env)
+
+
+def test_consecutive_episodes_of_one_env_differ():
+    from crane_mjx.env import CraneLiftEnv
+    from crane_mjx.config import replace
+
+    cfg = replace(smoke().env, **{"termination.episode_steps": 5})
+    wrapped = ResamplingAutoReset(CraneLiftEnv(cfg))
+    state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
+    step = jax.jit(wrapped.step)
+    firsts = [np.asarray(state.data.qpos[:, 11:14])]
+    masses = [np.asarray(state.task.params.container_mass)]
+    for t in range(15):
+        state = step(state, jnp.zeros((2, 7)))
+        if t % 5 == 4:  # every 5th step the time limit ended the episode: a new one began
+            assert np.all(np.asarray(state.done) == 1.0)
+            assert np.all(np.asarray(state.task.step) == 0)
+            firsts.append(np.asarray(state.data.qpos[:, 11:14]))
+            masses.append(np.asarray(state.task.params.container_mass))
+    firsts, masses = np.stack(firsts), np.stack(masses)
+    for env_i in range(2):
+        for a in range(len(firsts)):
+            for b in range(a + 1, len(firsts)):
+                assert np.linalg.norm(firsts[a, env_i] - firsts[b, env_i]) > 1e-3, "container pose repeated"
+                assert masses[a, env_i] != masses[b, env_i], "container mass repeated"
+
+
+def test_truncation_only_on_time_limit():
+    from crane_mjx.env import CraneLiftEnv
+    from crane_mjx.config import replace
+
+    cfg = replace(smoke().env, **{"termination.episode_steps": 3})
+    wrapped = ResamplingAutoReset(CraneLiftEnv(cfg))
+    state = wrapped.reset(jax.random.split(jax.random.PRNGKey(1), 2))
+    for _ in range(3):
+        state = wrapped.step(state, jnp.zeros((2, 7)))
+    np.testing.assert_array_equal(np.asarray(state.info["truncation"]), [1.0, 1.0])
+
+
+def test_network_sizes():
+    from crane_mjx.policy import build_networks, param_template
+
+    nets = build_networks(TrainConfig())
+    _, policy, value = param_template(nets)
+    kernels = [v["kernel"].shape for v in jax.tree.leaves(policy["params"], is_leaf=lambda x: "kernel" in x)]
+    # MLP [128, 64, 32] + output (mean, 7); the std is a separate parameter
+    assert kernels[:4] == [(78, 128), (128, 64), (64, 32), (32, 7)] or kernels[:4] == [(78, 128), (128, 64), (64, 32), (32, 14)]
+    assert [k[1] for k in kernels[:3]] == [128, 64, 32]
+    vk = [v["kernel"].shape for v in jax.tree.leaves(value["params"], is_leaf=lambda x: "kernel" in x)]
+    assert [k[1] for k in vk] == [256, 256, 128, 1]
+
+
+def test_zero_initialised_residual_mean():
+    from crane_mjx.policy import build_networks, inference_fn, param_template
+
+    nets = build_networks(TrainConfig())
+    params = param_template(nets)
+    act = inference_fn(nets, params)
+    obs = jax.random.normal(jax.random.PRNGKey(0), (16, 78)) * 3.0
+    np.testing.assert_allclose(np.asarray(act(obs)), 0.0, atol=1e-6)
+
+
+def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
+    logdir = tmp_path / "run"
+    proc = run_train(*TINY, "--num-timesteps", "800", "--num-evals", "3", "--logdir", str(logdir))
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    steps = checkpoint.complete_steps(logdir)
+    assert len(steps) == 3 and steps[0] == 0 and steps[-1] >= 800
+    assert (logdir / "config.json").is_file() and (logdir / "checkpoints" / "best.json").is_file()
+    assert (logdir / "training_curve.png").is_file() and any((logdir / "tb").iterdir())
+    meta = json.loads((logdir / "checkpoints" / str(steps[-1]) / "meta.json").read_text())
+    assert "eval/episode_success_at_done" in meta["metrics"]
+    assert "eval/episode_reward/tube" in meta["metrics"]
+    assert "eval/episode_termination/time_limit" in meta["metrics"]
+
+    # the loader restores the saved parameters bit for bit
+    import orbax.checkpoint as ocp
+    from crane_mjx import policy
+
+    pi = policy.load(logdir, which=str(steps[-1]))
+    raw = ocp.StandardCheckpointer().restore((logdir / "checkpoints" / str(steps[-1]) / "params").absolute())
+    saved = jax.tree.leaves(raw["policy"])
+    loaded = jax.tree.leaves(checkpoint.params_to_tree(pi.params)["policy"])
+    assert len(saved) == len(loaded)
+    for a, b in zip(saved, loaded):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    action = pi(jnp.zeros(78))
+    assert action.shape == (7,) and np.all(np.abs(np.asarray(action)) <= 1.0)
+
+    # resume continues the step count from the last complete checkpoint
+    cfg = json.loads((logdir / "config.json").read_text())
+    cfg["ppo"]["num_timesteps"] = 1600
+    (logdir / "config.json").write_text(json.dumps(cfg))
+    proc = run_train("--logdir", str(logdir), "--resume", "--no-progress")
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert f"resuming {logdir} from step {steps[-1]:,d}" in proc.stdout
+    new_steps = checkpoint.complete_steps(logdir)
+    assert new_steps[-1] >= 1600 and min(s for s in new_steps if s not in steps) > steps[-1]
+
+
+def test_bad_checkpoints_give_one_clear_error(tmp_path):
+    from crane_mjx import policy
+
+    with pytest.raises(checkpoint.CheckpointError, match="does not exist"):
+        policy.load(tmp_path / "nope")
+    (tmp_path / "run").mkdir()
+    with pytest.raises(checkpoint.CheckpointError, match="not a crane_mjx training run"):
+        policy.load(tmp_path / "run")
+    checkpoint.write_config(tmp_path / "run", TrainConfig())
+    with pytest.raises(checkpoint.CheckpointError, match="no complete checkpoint"):
+        policy.load(tmp_path / "run")
+    partial = tmp_path / "run" / "checkpoints" / "100"
+    (partial / "params").mkdir(parents=True)
+    with pytest.raises(checkpoint.CheckpointError, match="incomplete"):
+        policy.load(partial)
+    (partial / "meta.json").write_text("{}")
+    with pytest.raises(checkpoint.CheckpointError, match="could not be read"):
+        policy.load(tmp_path / "run", which="100")
+
+
+def test_train_cli_rejects_bad_values(tmp_path):
+    proc = run_train("--num-envs", "6", "--batch-size", "4", "--num-minibatches", "1", "--logdir", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "must be divisible by ppo.num_envs" in proc.stderr
+    proc = run_train("--learning-rate", "-1", "--logdir", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "ppo.learning_rate must be > 0" in proc.stderr
+    proc = run_train("--logdir", str(tmp_path / "missing"), "--resume")
+    assert proc.returncode == 2 and "not a crane_mjx training run" in proc.stderr
+    assert "Traceback" not in proc.stderr

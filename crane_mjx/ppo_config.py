@@ -18,7 +18,7 @@ from crane_mjx.config import ConfigError, EnvConfig, PRESETS, replace
 class NetworkConfig:
     policy_hidden: tuple[int, ...] = (128, 64, 32)  # paper, section 3.2.2
     value_hidden: tuple[int, ...] = (256, 256, 128)
-    init_noise_std: float = 0.5  # std of the residual's exploration (tanh-normal pre-squash)
+    init_noise_std: float = 0.3  # initial std of the residual's Gaussian exploration (action units)
     zero_init_mean: bool = True  # mean layer starts at zero: u = u_nor at the first step
 
 
@@ -104,8 +104,10 @@ def network_factory(net: NetworkConfig):
     import jax  # noqa: PLC0415
     from brax.training.agents.ppo import networks as ppo_networks  # noqa: PLC0415
 
+    # 'normal' (not Brax's default 'tanh_normal'): only that policy module honours init_noise_std and
+    # mean_kernel_init; Brax's tanh_normal MLP ignores both silently.  The env clips actions to [-1, 1].
     kwargs = dict(policy_hidden_layer_sizes=net.policy_hidden, value_hidden_layer_sizes=net.value_hidden,
-                  init_noise_std=net.init_noise_std)
+                  distribution_type="normal", noise_std_type="scalar", init_noise_std=net.init_noise_std)
     if net.zero_init_mean:
         kwargs["mean_kernel_init_fn"] = lambda: jax.nn.initializers.zeros
     return functools.partial(ppo_networks.make_ppo_networks, **kwargs)

@@ -29,6 +29,7 @@ def run_train(*args):
 
 
 def test_consecutive_episodes_of_one_env_differ():
+    """Brax/Playground auto-reset would restore a cached first state; ours draws a new episode."""
     from crane_mjx.env import CraneLiftEnv
     from crane_mjx.config import replace
 
@@ -42,9 +43,12 @@ def test_consecutive_episodes_of_one_env_differ():
         state = step(state, jnp.zeros((2, 7)))
         if t % 5 == 4:  # every 5th step the time limit ended the episode: a new one began
             assert np.all(np.asarray(state.done) == 1.0)
+            np.testing.assert_array_equal(np.asarray(state.info["truncation"]), [1.0, 1.0])
             assert np.all(np.asarray(state.task.step) == 0)
             firsts.append(np.asarray(state.data.qpos[:, 11:14]))
             masses.append(np.asarray(state.task.params.container_mass))
+        else:
+            assert np.all(np.asarray(state.done) == 0.0) and np.all(np.asarray(state.info["truncation"]) == 0.0)
     firsts, masses = np.stack(firsts), np.stack(masses)
     for env_i in range(2):
         for a in range(len(firsts)):
@@ -53,16 +57,9 @@ def test_consecutive_episodes_of_one_env_differ():
                 assert masses[a, env_i] != masses[b, env_i], "container mass repeated"
 
 
-def test_truncation_only_on_time_limit():
-    from crane_mjx.env import CraneLiftEnv
-    from crane_mjx.config import replace
-
-    cfg = replace(smoke().env, **{"termination.episode_steps": 3})
-    wrapped = ResamplingAutoReset(CraneLiftEnv(cfg))
-    state = wrapped.reset(jax.random.split(jax.random.PRNGKey(1), 2))
-    for _ in range(3):
-        state = wrapped.step(state, jnp.zeros((2, 7)))
-    np.testing.assert_array_equal(np.asarray(state.info["truncation"]), [1.0, 1.0])
+def kernel_shapes(params):
+    flat = jax.tree_util.tree_flatten_with_path(params)[0]
+    return sorted(leaf.shape for path, leaf in flat if getattr(path[-1], "key", None) == "kernel")
 
 
 def test_network_sizes():
@@ -70,12 +67,9 @@ def test_network_sizes():
 
     nets = build_networks(TrainConfig())
     _, policy, value = param_template(nets)
-    kernels = [v["kernel"].shape for v in jax.tree.leaves(policy["params"], is_leaf=lambda x: "kernel" in x)]
-    # MLP [128, 64, 32] + output (mean, 7); the std is a separate parameter
-    assert kernels[:4] == [(78, 128), (128, 64), (64, 32), (32, 7)] or kernels[:4] == [(78, 128), (128, 64), (64, 32), (32, 14)]
-    assert [k[1] for k in kernels[:3]] == [128, 64, 32]
-    vk = [v["kernel"].shape for v in jax.tree.leaves(value["params"], is_leaf=lambda x: "kernel" in x)]
-    assert [k[1] for k in vk] == [256, 256, 128, 1]
+    # policy MLP [128, 64, 32] (paper) + the mean layer (7); the std is a separate scalar parameter
+    assert kernel_shapes(policy) == sorted([(78, 128), (128, 64), (64, 32), (32, 7)])
+    assert kernel_shapes(value) == sorted([(78, 256), (256, 256), (256, 128), (128, 1)])
 
 
 def test_zero_initialised_residual_mean():
@@ -93,7 +87,8 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     proc = run_train(*TINY, "--num-timesteps", "800", "--num-evals", "3", "--logdir", str(logdir))
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     steps = checkpoint.complete_steps(logdir)
-    assert len(steps) == 3 and steps[0] == 0 and steps[-1] >= 800
+    # Brax evaluates at step 0 before handing out parameters: checkpoints at every later evaluation
+    assert len(steps) == 2 and steps[-1] >= 800
     assert (logdir / "config.json").is_file() and (logdir / "checkpoints" / "best.json").is_file()
     assert (logdir / "training_curve.png").is_file() and any((logdir / "tb").iterdir())
     meta = json.loads((logdir / "checkpoints" / str(steps[-1]) / "meta.json").read_text())

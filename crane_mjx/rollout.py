@@ -1,7 +1,8 @@
-"""Run the nominal controller (no residual) on a batch of randomised episodes on CPU or GPU.
+"""Run the nominal controller -- or nominal + a trained residual policy -- on randomised episodes.
 
     python -m crane_mjx.rollout                          # small default: 20 episodes, both sides
     python -m crane_mjx.rollout --episodes 300 --antiswing off --json out.json --plot episode.png
+    python -m crane_mjx.rollout --policy runs/smoke_cpu --episodes 300   # residual on (its own variant)
 
 Prints success rate (Wilson 95 % interval), tracking error, swing angle, tube delta, termination
 causes and throughput.
@@ -33,6 +34,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="domain-randomisation scale range (default 0.5 1.5)")
     p.add_argument("--no-randomization", action="store_true", help="nominal parameters in every episode")
     p.add_argument("--episode-steps", type=int, default=None, help="time limit in control steps")
+    p.add_argument("--policy", type=pathlib.Path, default=None,
+                   help="trained run directory or checkpoint: adds its residual; the env config (anti-swing, "
+                        "task, episode length) is the policy's own, --scale-range/--side still apply")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=pathlib.Path, default=None, help="write the summary here")
     p.add_argument("--plot", type=pathlib.Path, default=None, help="plot the first episode to this PNG")
@@ -40,15 +44,17 @@ def parse_args(argv=None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def build_config(args) -> EnvConfig:
+def build_config(args, base: EnvConfig | None = None) -> EnvConfig:
     changes = {
-        "antiswing.enabled": args.antiswing == "on",
         "randomization.scale_range": tuple(args.scale_range),
         "randomization.enabled": not args.no_randomization,
     }
+    if base is None:  # nominal controller: anti-swing from the flag, no residual
+        base = EnvConfig()
+        changes["antiswing.enabled"] = args.antiswing == "on"
     if args.episode_steps is not None:
         changes["termination.episode_steps"] = args.episode_steps
-    return validate(replace(EnvConfig(), **changes))
+    return validate(replace(base, **changes))
 
 
 def check_args(args) -> None:
@@ -82,9 +88,18 @@ def cpu_model() -> str:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    policy = None
     try:
         check_args(args)
-        cfg = build_config(args)
+        if args.policy is not None:
+            from crane_mjx import policy as policy_lib  # noqa: PLC0415
+            from crane_mjx.checkpoint import CheckpointError  # noqa: PLC0415
+
+            try:
+                policy = policy_lib.load(args.policy)
+            except CheckpointError as err:
+                raise ConfigError(str(err)) from err
+        cfg = build_config(args, None if policy is None else policy.env_config)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -93,13 +108,17 @@ def main(argv=None) -> int:
     from crane_mjx.runner import run_episodes, summarize  # noqa: PLC0415
 
     env = CraneLiftEnv(cfg)
+    antiswing = "on" if cfg.antiswing.enabled else "off"
+    desc = f"rollout antiswing={antiswing}" + ("" if policy is None else f" policy step {policy.step}")
     batch = run_episodes(env, args.seed, args.episodes, side=args.side, batch_size=args.batch_size,
-                         progress=not args.no_progress, desc=f"rollout antiswing={args.antiswing}")
+                         policy=None if policy is None else policy.fn, progress=not args.no_progress, desc=desc)
     summary = summarize(batch)
     batch_size = args.batch_size or args.episodes
     summary["batch_size"] = batch_size
     summary["physics_steps_per_s"] = summary["control_steps_per_s"] * cfg.physics_substeps
-    summary.update({"antiswing": args.antiswing == "on", "side": args.side, "seed": args.seed,
+    summary.update({"antiswing": cfg.antiswing.enabled, "residual": cfg.residual.enabled,
+                    "policy": None if policy is None else {"path": str(policy.path), "step": policy.step},
+                    "side": args.side, "seed": args.seed,
                     "scale_range": list(cfg.randomization.scale_range), "randomization": cfg.randomization.enabled,
                     "episode_steps": cfg.termination.episode_steps, "command": " ".join(sys.argv),
                     "environment": environment_info()})
@@ -119,7 +138,8 @@ def main(argv=None) -> int:
     if args.plot:
         from crane_mjx.plotting import plot_episode  # noqa: PLC0415
 
-        plot_episode(batch, 0, args.plot, title=f"episode 0, antiswing {args.antiswing}, seed {args.seed}")
+        plot_episode(batch, 0, args.plot, title=f"episode 0, antiswing {antiswing}, seed {args.seed}"
+                     + ("" if policy is None else f", residual policy step {policy.step}"))
         print(f"wrote {args.plot}")
     return 0
 

@@ -174,7 +174,6 @@ class CraneLiftEnv:
         dt = cfg.control_dt
         kin = task.kin
         q = state.data.qpos[m.crane_qpos]
-        qd = state.data.qvel[m.crane_dof]
 
         # 1. reference
         reached = trajectory.advance(task.reached, kin.tcp, task.points, task.segment_ids, cfg.task.switch_radius)

@@ -59,7 +59,6 @@ class CraneModel:
         self.container_qpos = int(mj.jnt_qposadr[jid("container")])
         self.container_dof = int(mj.jnt_dofadr[jid("container")])
         self.container_body = mj.body("container").id
-        self.passive_dofs = self.swing_dof
 
         self.joint_range = np.array([mj.jnt_range[jid(n)] for n in CRANE_JOINTS])
         self.torque_limit = np.array([mj.actuator(n).ctrlrange[1] for n in CRANE_JOINTS])

@@ -17,8 +17,8 @@ import numpy as np
 from crane_mjx import terminations
 from crane_mjx.env import CraneLiftEnv
 
-RECORDED = ("tracking_error", "tube_delta", "swing_angle", "container_height", "segment", "reward")
-TRACE_3D = ("tcp", "ref", "hook")
+# per-step metrics kept as (T, B) traces; reward, tcp, ref and hook are added beside them
+RECORDED = ("tracking_error", "tube_delta", "swing_angle", "container_height", "segment")
 
 PolicyFn = Callable[[jax.Array], jax.Array]  # obs (B, 78) -> action (B, 7)
 
@@ -61,7 +61,7 @@ def _build_chunk(env: CraneLiftEnv, policy: PolicyFn | None, chunk: int):
         state, alive, success, length, cause = carry
         action = jnp.zeros((state.obs.shape[0], env.action_size)) if policy is None else policy(state.obs)
         state = v_step(state, action)
-        rec = {k: state.metrics[k] for k in RECORDED if k in state.metrics}
+        rec = {k: state.metrics[k] for k in RECORDED}
         rec["reward"] = state.reward
         rec["tcp"] = state.task.kin.tcp
         rec["hook"] = state.task.kin.hook

@@ -18,9 +18,33 @@ import sys
 FUSION_FLAG = "--xla_cpu_use_fusion_emitters=false"
 
 
+# XLA in jaxlib >= 0.11 no longer knows the flag and aborts the process on it ("Unknown flag in
+# XLA_FLAGS", seen on the GPU machine's jaxlib 0.11.2), so it is only set for the releases that have it.
+FLAG_LAST_JAXLIB = (0, 10)
+
+
+def _jaxlib_version() -> tuple[int, ...] | None:
+    from importlib import metadata  # noqa: PLC0415
+
+    try:
+        raw = metadata.version("jaxlib")
+    except metadata.PackageNotFoundError:
+        return None
+    parts = []
+    for piece in raw.split(".")[:2]:
+        digits = "".join(ch for ch in piece if ch.isdigit())
+        parts.append(int(digits or 0))
+    return tuple(parts)
+
+
+def fusion_flag_supported() -> bool:
+    version = _jaxlib_version()
+    return version is not None and version <= FLAG_LAST_JAXLIB
+
+
 def configure() -> None:
     flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_cpu_use_fusion_emitters" not in flags:
+    if "xla_cpu_use_fusion_emitters" not in flags and fusion_flag_supported():
         os.environ["XLA_FLAGS"] = (flags + " " + FUSION_FLAG).strip()
     if "jax" in sys.modules:
         # JAX was imported first; the flag only takes effect if its backend is not yet initialised.

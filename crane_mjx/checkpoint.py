@@ -76,9 +76,21 @@ def read_config(logdir: pathlib.Path):
     if not path.is_file():
         raise CheckpointError(f"no {CONFIG_FILE} in {logdir}: not a crane_mjx training run directory")
     try:
-        return config_from_dict(TrainConfig, json.loads(path.read_text()))
+        cfg = config_from_dict(TrainConfig, json.loads(path.read_text()))
     except (json.JSONDecodeError, TypeError, ValueError) as err:
         raise CheckpointError(f"{path} is corrupt or from an incompatible version: {err}") from err
+    return _localise_model_path(cfg)
+
+
+def _localise_model_path(cfg):
+    """A run trained elsewhere (the GPU machine) names its MJCF by that machine's absolute path: when
+    that file is missing here and the run used the packaged model, point at this checkout's copy."""
+    from crane_mjx.config import DEFAULT_MODEL, replace  # noqa: PLC0415
+
+    stored = pathlib.Path(cfg.env.model_path)
+    if not stored.is_file() and stored.name == DEFAULT_MODEL.name:
+        return dataclasses.replace(cfg, env=replace(cfg.env, model_path=str(DEFAULT_MODEL)))
+    return cfg
 
 
 def checkpoint_dir(logdir: pathlib.Path) -> pathlib.Path:

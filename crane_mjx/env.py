@@ -118,8 +118,11 @@ class CraneLiftEnv:
             side = jnp.where(jax.random.bernoulli(k_side), 1.0, -1.0)
         return self.reset_side(k_rest, side)
 
-    def reset_side(self, key, side) -> State:
-        """New episode with the container on a given side (+1 left of the truck, -1 right)."""
+    def reset_side(self, key, side, scale_range=None) -> State:
+        """New episode with the container on a given side (+1 left of the truck, -1 right).
+
+        ``scale_range`` (a (2,) array, may be traced) overrides ``cfg.randomization.scale_range``: one
+        compiled reset then serves every scale group of an evaluation sweep."""
         cfg, m = self.cfg, self.model
         k_pose, k_tcp, k_par = jax.random.split(key, 3)
         side = jnp.asarray(side, jnp.float32)
@@ -129,7 +132,7 @@ class CraneLiftEnv:
         p0_target = b0 + jnp.array([0.0, 0.0, cfg.task.tcp_cube_height]) + jax.random.uniform(
             k_tcp, (3,), minval=-edge / 2, maxval=edge / 2)
         q0, _ = solve_position_ik(m, p0_target, cfg.ik)
-        params = randomize.sample_params(k_par, m, cfg.randomization)
+        params = randomize.sample_params(k_par, m, cfg.randomization, scale_range)
 
         qpos = jnp.zeros(m.nq)
         qpos = qpos.at[m.crane_qpos].set(q0)

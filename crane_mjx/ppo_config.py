@@ -4,6 +4,9 @@ Presets:
   smoke  - minutes on 2 CPU cores: 32 envs, short episodes (TCP starts 0.6 m over the B start, 450-step
            limit), enough updates that the eval return and the residual penalty move measurably.
   paper  - GPU scale: 2048 envs, full 1300-step episodes, policy MLP [128, 64, 32] as in the paper.
+  cpu    - the paper's task and network unchanged (full 1300-step episodes, same evaluation conditions) at
+           a batch two CPU cores can carry (128 envs, ~15 s per PPO update): the fallback when no GPU is
+           lent, run for hours with --time-budget-min and --resume across sessions.
 """
 
 from __future__ import annotations
@@ -65,7 +68,15 @@ def paper(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     return TrainConfig(variant=variant, env=PRESETS[variant](), ppo=PPOConfig())
 
 
-TRAIN_PRESETS = {"smoke": smoke, "paper": paper}
+def cpu(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    # 128 envs x 20 steps x 8 minibatches = 20480 env steps per update; an evaluation (64 envs, one full
+    # episode) costs about a minute on 2 cores, so one every ~500k steps.
+    ppo = PPOConfig(num_timesteps=20_000_000, num_envs=128, num_eval_envs=64, num_evals=41, unroll_length=20,
+                    batch_size=128, num_minibatches=8, num_updates_per_batch=4)
+    return TrainConfig(variant=variant, env=PRESETS[variant](), ppo=ppo)
+
+
+TRAIN_PRESETS = {"smoke": smoke, "paper": paper, "cpu": cpu}
 RRL_VARIANTS = ("tracking_rrl", "tracking_antiswing_rrl")
 
 

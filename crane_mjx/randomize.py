@@ -36,11 +36,12 @@ def nominal_params(model: CraneModel) -> EpisodeParams:
     )
 
 
-def sample_params(key, model: CraneModel, cfg: RandomizationConfig) -> EpisodeParams:
+def sample_params(key, model: CraneModel, cfg: RandomizationConfig, scale_range=None) -> EpisodeParams:
+    """One episode's parameters; ``scale_range`` (may be a traced (2,) array) overrides cfg.scale_range."""
     if not cfg.enabled:
         return nominal_params(model)
     k = jax.random.split(key, 8)
-    lo, hi = cfg.scale_range
+    lo, hi = cfg.scale_range if scale_range is None else (scale_range[0], scale_range[1])
     scale = lambda kk, shape=(): jax.random.uniform(kk, shape, minval=lo, maxval=hi)  # noqa: E731
     mass = jax.random.uniform(k[0], minval=cfg.container_mass[0], maxval=cfg.container_mass[1])
     com_xy = jax.random.uniform(k[1], (2,), minval=-cfg.com_offset_xy, maxval=cfg.com_offset_xy)

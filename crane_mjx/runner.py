@@ -16,6 +16,7 @@ import numpy as np
 
 from crane_mjx import terminations
 from crane_mjx.env import CraneLiftEnv
+from crane_mjx.metrics import wilson_interval
 
 # per-step metrics kept as (T, B) traces; reward, tcp, ref and hook are added beside them
 RECORDED = ("tracking_error", "tube_delta", "swing_angle", "container_height", "segment")
@@ -83,18 +84,25 @@ def _build_chunk(env: CraneLiftEnv, policy: PolicyFn | None, chunk: int):
     return run_chunk
 
 
+# compiled (reset, chunk) per (env, policy, batch, chunk): a sweep reuses them across scale groups
+_COMPILED: dict = {}
+
+
 def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "both",
                  policy: PolicyFn | None = None, batch_size: int | None = None, chunk: int = 50,
-                 progress: bool = True, desc: str = "episodes") -> EpisodeBatch:
-    """Run ``num_episodes`` episodes from ``seed``; episode i gets key fold_in(seed, i), whatever the batch."""
+                 progress: bool = True, desc: str = "episodes",
+                 scale_range: tuple[float, float] | None = None) -> EpisodeBatch:
+    """Run ``num_episodes`` episodes from ``seed``; episode i gets key fold_in(seed, i), whatever the batch.
+
+    ``scale_range`` overrides the env's randomisation range without recompiling (the same env and
+    policy objects reuse their compiled functions across calls)."""
     sides = split_sides(num_episodes, side)
     batch_size = batch_size or num_episodes
     if num_episodes % batch_size:
         raise ValueError(f"num_episodes ({num_episodes}) must be divisible by batch_size ({batch_size})")
     steps = env.cfg.termination.episode_steps
     n_chunks = -(-steps // chunk)
-    run_chunk = _build_chunk(env, policy, chunk)
-    v_reset = jax.jit(jax.vmap(env.reset_side))
+    scale = jnp.asarray(env.cfg.randomization.scale_range if scale_range is None else scale_range, jnp.float32)
     base = jax.random.PRNGKey(seed)
     keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.arange(num_episodes))
 
@@ -105,21 +113,27 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
         bar = tqdm(total=num_episodes * n_chunks * chunk, desc=desc, unit="step", unit_scale=True, smoothing=0.1,
                    mininterval=5.0)
     out = []
-    compiled = None
-    tc = time.perf_counter()  # ahead-of-time compile reset and chunk, so compile time stands on its own
-    v_reset = v_reset.lower(keys[:batch_size], jnp.asarray(sides[:batch_size])).compile()
-    compile_time = time.perf_counter() - tc
+    memo_key = (id(env), id(policy), batch_size, chunk)
+    # the env and policy are kept in the value so that their ids cannot be reused while cached
+    v_reset, compiled, _, _ = _COMPILED.get(memo_key, (None, None, env, policy))
+    compile_time = 0.0
+    if v_reset is None:  # ahead-of-time compile reset and chunk, so compile time stands on its own
+        tc = time.perf_counter()
+        v_reset = jax.jit(jax.vmap(env.reset_side, in_axes=(0, 0, None))).lower(
+            keys[:batch_size], jnp.asarray(sides[:batch_size]), scale).compile()
+        compile_time = time.perf_counter() - tc
     t0 = time.perf_counter()
     for b in range(num_episodes // batch_size):
         sl = slice(b * batch_size, (b + 1) * batch_size)
-        state = v_reset(keys[sl], jnp.asarray(sides[sl]))
+        state = v_reset(keys[sl], jnp.asarray(sides[sl]), scale)
         zeros_i = jnp.zeros(batch_size, jnp.int32)
         carry = (state, jnp.ones(batch_size, bool), jnp.zeros(batch_size, bool), zeros_i, zeros_i)
         if compiled is None:
             tc = time.perf_counter()
-            compiled = run_chunk.lower(carry).compile()
+            compiled = _build_chunk(env, policy, chunk).lower(carry).compile()
             compile_time += time.perf_counter() - tc
             t0 += time.perf_counter() - tc
+            _COMPILED[memo_key] = (v_reset, compiled, env, policy)
         recs = []
         for _ in range(n_chunks):
             carry, rec = compiled(carry)
@@ -177,14 +191,3 @@ def summarize(batch: EpisodeBatch) -> dict:
         # every env runs every step (masked after done): all of them count as simulated control steps
         "control_steps_per_s": float(alive.size / max(batch.wall_time, 1e-9)),
     }
-
-
-def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score interval for a binomial proportion k/n."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = k / n
-    den = 1 + z**2 / n
-    centre = (p + z**2 / (2 * n)) / den
-    half = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / den
-    return (float(centre - half), float(centre + half))

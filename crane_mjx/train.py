@@ -197,6 +197,9 @@ def main(argv=None) -> int:
         return 2
 
     _xla.enable_compilation_cache()
+    from crane_mjx._compat import patch_jax  # noqa: PLC0415
+
+    patch_jax()  # brax 0.14.2 on jax >= 0.11
     from brax.training.agents.ppo import train as ppo  # noqa: PLC0415
 
     from crane_mjx.env import CraneLiftEnv  # noqa: PLC0415

@@ -69,7 +69,9 @@ class ResamplingAutoReset:
         obs = where_done(fresh.obs, stepped.obs)
         # truncated = ended by the time limit alone (PPO bootstraps the value there)
         truncation = jnp.where(done, stepped.metrics["termination/time_limit"] * (1.0 - _any_failure(stepped)), 0.0)
-        steps = jnp.where(done, 0.0, info["steps"] + 1.0)
+        # steps of the current episode, kept at its length on the done step (Brax's EvalWrapper reads the
+        # episode length there) and restarted on the step after
+        steps = jnp.where(info["episode_done"] > 0, 0.0, info["steps"]) + 1.0
         # running sums over the current episode (restarted after a done), as Brax's EpisodeWrapper keeps them
         keep = 1.0 - info["episode_done"]
         prev = info["episode_metrics"]

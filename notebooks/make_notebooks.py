@@ -1,0 +1,97 @@
+"""Writes the two notebooks from the cells below (edit here, rerun, commit both): python notebooks/make_notebooks.py"""
+
+import pathlib
+
+import nbformat
+from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+
+HERE = pathlib.Path(__file__).parent
+
+analysis = [
+    new_markdown_cell(
+        "# crane_mjx — results analysis\n\n"
+        "Loads the committed evaluation study (`experiments/results/`, written by `python -m crane_mjx.sweep`) "
+        "and redraws the paper's Tables 3 and 4, Figs. 4–6 and the robustness curve. No simulation runs here. "
+        "Set `CRANE_RESULTS` to read another sweep's output folder."),
+    new_code_cell(
+        "import csv, json, os, pathlib\n"
+        "from IPython.display import Markdown, display\n"
+        "from crane_mjx import figures\n\n"
+        "root = pathlib.Path(os.environ.get('CRANE_REPO', pathlib.Path.cwd()))\n"
+        "if not (root / 'experiments').is_dir():\n"
+        "    root = root.parent  # started from notebooks/\n"
+        "RESULTS = pathlib.Path(os.environ.get('CRANE_RESULTS', root / 'experiments' / 'results'))\n"
+        "sweep = json.loads((RESULTS / 'sweep.json').read_text())\n"
+        "print(sweep['command'], '| commit', sweep['git_commit'], '|', sweep['environment'].get('device'),\n"
+        "      '|', f\"{sweep['sweep_wall_time_s'] / 60:.1f} min\")"),
+    new_markdown_cell("## Tables 3 and 4 (as written by the sweep)"),
+    new_code_cell("display(Markdown((RESULTS / 'tables.md').read_text()))"),
+    new_markdown_cell("## Success rate of every run (`results.csv`)"),
+    new_code_cell(
+        "with open(RESULTS / 'results.csv') as f:\n"
+        "    rows = list(csv.DictReader(f))\n"
+        "for r in rows:\n"
+        "    print(f\"{r['configuration']:24s} {r['group']:16s} {r['scale_lo']:>5s}-{r['scale_hi']:<5s} \"\n"
+        "          f\"success {100 * float(r['success_rate']):5.1f} %  \"\n"
+        "          f\"[{100 * float(r['success_ci95_lo']):.1f}, {100 * float(r['success_ci95_hi']):.1f}]  \"\n"
+        "          f\"TE {float(r['te_mean']):.3f} m\")"),
+    new_markdown_cell("## Figs. 4–6: representative episodes of the full system in the training range"),
+    new_code_cell(
+        "traces = sorted(RESULTS.glob('*scale_0.5_1.5_traces.npz'))\n"
+        "pick = [p for p in traces if p.name.startswith('tracking_antiswing_rrl__')] or traces\n"
+        "tr = figures.load_traces(pick[0])\n"
+        "print(pick[0].name)\n"
+        "figures.trajectory_figure(tr, 0);\n"
+        "figures.error_delta_figure(tr);\n"
+        "figures.swing_figure(tr);"),
+    new_markdown_cell("## Robustness over the randomisation scale (beyond the paper)"),
+    new_code_cell(
+        "curve_file = RESULTS / 'robustness_curve.json'\n"
+        "if curve_file.is_file():\n"
+        "    figures.robustness_figure(json.loads(curve_file.read_text()));\n"
+        "else:\n"
+        "    print('no robustness curve in', RESULTS)"),
+]
+
+live = [
+    new_markdown_cell(
+        "# crane_mjx — live episodes\n\n"
+        "Runs a few randomised episodes of the nominal controller (and, if a trained policy is committed, of "
+        "nominal + residual) on this machine and plots them. On 2 CPU cores the first run compiles for about "
+        "a minute. `CRANE_NB_EPISODES` / `CRANE_NB_STEPS` make it smaller (CI uses 2 episodes of 200 steps)."),
+    new_code_cell(
+        "import os, pathlib\n"
+        "import crane_mjx  # sets the XLA CPU flags before JAX starts\n"
+        "from crane_mjx.evaluate import eval_env_config, evaluate, load_policy\n"
+        "from crane_mjx.plotting import plot_episode\n"
+        "from IPython.display import Image, display\n\n"
+        "EPISODES = int(os.environ.get('CRANE_NB_EPISODES', 4))\n"
+        "STEPS = int(os.environ.get('CRANE_NB_STEPS', 1300))\n"
+        "root = pathlib.Path.cwd() if (pathlib.Path.cwd() / 'experiments').is_dir() else pathlib.Path.cwd().parent\n"
+        "POLICY = root / 'experiments' / 'policies' / 'tracking_antiswing_rrl'\n"
+        "out = pathlib.Path(os.environ.get('CRANE_NB_OUT', '/tmp'))"),
+    new_markdown_cell("## Nominal controller (tracking + anti-swing)"),
+    new_code_cell(
+        "cfg = eval_env_config(None, antiswing=True, episode_steps=STEPS)\n"
+        "result, batch = evaluate(cfg, None, EPISODES, seed=0, batch_size=EPISODES, progress=False)\n"
+        "print('success', result['metrics']['success_rate'], '| causes', result['termination_causes'])\n"
+        "plot_episode(batch, 0, out / 'live_nominal.png', title='nominal, episode 0')\n"
+        "display(Image(str(out / 'live_nominal.png')))"),
+    new_markdown_cell("## Nominal + residual policy (if one is committed)"),
+    new_code_cell(
+        "if POLICY.exists():\n"
+        "    pi = load_policy(POLICY)\n"
+        "    cfg = eval_env_config(pi, episode_steps=STEPS)\n"
+        "    result, batch = evaluate(cfg, pi, EPISODES, seed=0, batch_size=EPISODES, progress=False)\n"
+        "    print('policy step', pi.step, '| success', result['metrics']['success_rate'])\n"
+        "    plot_episode(batch, 0, out / 'live_rrl.png', title=f'nominal + residual (step {pi.step}), episode 0')\n"
+        "    display(Image(str(out / 'live_rrl.png')))\n"
+        "else:\n"
+        "    print('no committed policy at', POLICY)"),
+]
+
+for name, cells in (("analysis.ipynb", analysis), ("live_episodes.ipynb", live)):
+    nb = new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
+                                                            "language": "python"}})
+    nbformat.write(nb, HERE / name)
+    print("wrote", HERE / name)

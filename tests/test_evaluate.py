@@ -1,0 +1,84 @@
+"""Evaluation harness: the sweep writes the paper's tables/figures, pairs episodes across configurations,
+reuses finished runs, and a rerun from the same seed gives identical numbers."""
+
+import json
+
+import numpy as np
+import pytest
+
+from crane_mjx import checkpoint, evaluate, sweep
+from crane_mjx.config import ConfigError
+from crane_mjx.ppo_config import TrainConfig, paper
+
+STEPS = 60  # short episodes: this tests the machinery, not the controller
+
+
+def untrained_policy_run(logdir):
+    """A run directory with the zero-initialised residual (what training starts from): acts as 0."""
+    from crane_mjx.policy import build_networks, param_template
+
+    cfg: TrainConfig = paper("tracking_antiswing_rrl")
+    checkpoint.write_config(logdir, cfg)
+    checkpoint.save(logdir, 0, param_template(build_networks(cfg)), {"eval/episode_success_at_done": 0.0}, 0.0)
+    return logdir
+
+
+def test_sweep_end_to_end(tmp_path, capsys):
+    policies = tmp_path / "policies"
+    untrained_policy_run(policies / "tracking_antiswing_rrl")
+    out = tmp_path / "results"
+    args = ["--policies", str(policies), "--out", str(out), "--episodes", "2", "--curve-bins", "2",
+            "--curve-episodes", "2", "--episode-steps", str(STEPS), "--skip-missing-policies", "--no-progress"]
+    assert sweep.main(args) == 0
+    for name in ("tables.md", "results.csv", "sweep.json", "robustness_curve.json", "robustness_curve.png",
+                 "fig4_trajectory.png", "fig5_error_delta.png", "fig6_swing.png",
+                 "tracking_antiswing_rrl__scale_0.5_1.5_traces.npz"):
+        assert (out / name).is_file(), name
+    full = json.loads((out / "tracking_antiswing_rrl__scale_0.5_1.5.json").read_text())
+    nominal = json.loads((out / "tracking_antiswing__scale_0.5_1.5.json").read_text())
+    assert full["policy"]["step"] == 0 and full["episodes"] == 2 and full["metrics"]["episodes_left"] == 1
+    # same seed -> the same episodes in every configuration; a zero residual changes nothing physical
+    assert full["metrics"]["tracking_error_m"] == nominal["metrics"]["tracking_error_m"]
+    assert full["metrics"]["swing_angle_deg"] == nominal["metrics"]["swing_angle_deg"]
+    # other scale groups draw other parameters from the same episode keys
+    soft = json.loads((out / "tracking_antiswing__scale_0.1_0.49.json").read_text())
+    assert soft["metrics"]["tracking_error_m"]["mean"] != nominal["metrics"]["tracking_error_m"]["mean"]
+    md = (out / "tables.md").read_text()
+    assert "## Table 3" in md and "scale_1.51_2.0" in md and "| • | • | – |" in md
+    assert len(json.loads((out / "robustness_curve.json").read_text())) == 4  # 2 bins x (full, nominal)
+    assert "tracking_rrl" not in json.loads((out / "sweep.json").read_text())["runs"]
+
+    # a second call reuses every finished run instead of simulating again
+    capsys.readouterr()
+    assert sweep.main(args) == 0
+    assert capsys.readouterr().out.count("reusing") == 11  # 3 full + 3 nominal + tracking + 4 curve
+
+
+def test_rerun_with_same_seed_is_identical():
+    cfg = evaluate.eval_env_config(None, antiswing=False, episode_steps=STEPS)
+    from crane_mjx.env import CraneLiftEnv
+
+    env = CraneLiftEnv(cfg)
+    a, batch_a = evaluate.evaluate(cfg, None, 2, seed=3, batch_size=2, progress=False, env=env)
+    b, batch_b = evaluate.evaluate(cfg, None, 2, seed=3, batch_size=2, progress=False, env=env)
+    assert b["timing"]["compile_s"] == 0.0  # the second call reused the compiled functions
+    assert a["metrics"] == b["metrics"]
+    np.testing.assert_array_equal(batch_a.traces["tcp"], batch_b.traces["tcp"])
+    c, _ = evaluate.evaluate(cfg, None, 2, seed=4, batch_size=2, progress=False, env=env)
+    assert c["metrics"]["tracking_error_m"] != a["metrics"]["tracking_error_m"]
+
+
+def test_bad_values_give_one_clear_error(tmp_path, capsys):
+    assert evaluate.main(["--episodes", "5", "--batch-size", "2"]) == 2
+    assert "multiple of the batch size" in capsys.readouterr().err
+    assert evaluate.main(["--policy", str(tmp_path / "missing")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert sweep.main(["--policies", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    assert "no trained policy" in capsys.readouterr().err
+    assert sweep.main(["--episodes", "3"]) == 2
+    assert "must be even" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match="contradicts the policy's variant"):
+        class FakePolicy:
+            train_config = paper("tracking_antiswing_rrl")
+            env_config = train_config.env
+        evaluate.eval_env_config(FakePolicy(), antiswing=False)

@@ -1,0 +1,112 @@
+"""The paper-table metrics on synthetic trajectories with answers worked out by hand."""
+
+import numpy as np
+import pytest
+
+from crane_mjx import metrics, tables
+from crane_mjx.runner import split_sides
+
+
+def test_two_stage_mean_std_weights_episodes_equally():
+    # episode 0: 10 alive steps of 1.0; episode 1: 2 alive steps of 3.0 (then done) -> means 1 and 3
+    T = 10
+    x = np.zeros((T, 2))
+    x[:, 0] = 1.0
+    x[:2, 1] = 3.0
+    x[2:, 1] = 99.0  # after done: must be ignored
+    alive = np.zeros((T, 2), bool)
+    alive[:, 0] = True
+    alive[:2, 1] = True
+    out = metrics.two_stage(x, alive, window=(3, 7))
+    assert out["mean"] == pytest.approx(2.0)  # (1 + 3) / 2, not the step-weighted 1.33
+    assert out["std"] == pytest.approx(1.0)  # population std of {1, 3}
+    # window [3, 7) = 1-based steps 3..6 = rows 2..5: only episode 0 is alive there
+    assert out["n_window"] == 1
+    assert out["mean_window"] == pytest.approx(1.0)
+    assert out["std_window"] == pytest.approx(0.0)
+
+
+def test_window_is_one_based_half_open():
+    alive = np.ones((10, 1), bool)
+    mask = metrics.window_mask(alive, (3, 5))
+    assert np.nonzero(mask[:, 0])[0].tolist() == [2, 3]  # steps 3 and 4
+    x = np.arange(1, 11, dtype=float)[:, None]  # value = step number
+    assert metrics.two_stage(x, alive, (3, 5))["mean_window"] == pytest.approx(3.5)
+
+
+def test_swing_at_lift_and_degrees():
+    T, B = 20, 3
+    swing = np.zeros((T, B))
+    swing[5, 0] = np.radians(2.0)
+    swing[7, 1] = np.radians(4.0)
+    alive = np.ones((T, B), bool)
+    lift = np.array([5, 7, -1])  # episode 2 never reached segment C
+    m = metrics.paper_metrics(np.zeros((T, B)), swing, np.zeros((T, B)), alive, lift,
+                              np.array([True, False, False]), np.array([1.0, -1.0, -1.0]), window=(1, 21))
+    sw = m["swing_angle_deg"]
+    assert sw["n_lift"] == 2
+    assert sw["mean_at_lift"] == pytest.approx(3.0)
+    assert sw["std_at_lift"] == pytest.approx(1.0)
+    assert m["success_rate"] == pytest.approx(1 / 3)
+    assert m["success_left"] == 1.0 and m["success_right"] == 0.0
+    assert (m["episodes_left"], m["episodes_right"]) == (1, 2)
+
+
+def test_no_episode_in_window_gives_none():
+    alive = np.zeros((10, 2), bool)
+    alive[:3] = True
+    out = metrics.two_stage(np.ones((10, 2)), alive, (5, 8))
+    assert out["n_window"] == 0 and out["mean_window"] is None and out["std_window"] is None
+
+
+def test_wilson_interval_known_values():
+    lo, hi = metrics.wilson_interval(0, 10)
+    assert lo == pytest.approx(0.0, abs=1e-12) and hi == pytest.approx(0.2775, abs=1e-4)
+    lo, hi = metrics.wilson_interval(150, 300)
+    assert lo == pytest.approx(0.4437, abs=1e-4) and hi == pytest.approx(0.5563, abs=1e-4)
+    assert metrics.wilson_interval(0, 0) == (0.0, 1.0)
+
+
+def test_mcnemar_exact():
+    a = np.array([True] * 10 + [False] * 10)
+    b = np.array([True] * 10 + [True] * 8 + [False] * 2)  # b lifts 8 episodes a missed, a none that b missed
+    t = metrics.mcnemar_exact(a, b)
+    assert (t["a_only"], t["b_only"]) == (0, 8)
+    assert t["p_value"] == pytest.approx(2 / 2**8)
+    assert metrics.mcnemar_exact(a, a)["p_value"] == 1.0
+    with pytest.raises(ValueError):
+        metrics.mcnemar_exact(a, b[:5])
+
+
+def test_left_right_split():
+    sides = split_sides(300, "both")
+    assert (sides[:150] > 0).all() and (sides[150:] < 0).all()
+    assert (split_sides(7, "left") > 0).all() and (split_sides(7, "right") < 0).all()
+
+
+def _fake_result(configuration, group, rate):
+    n = 10
+    success = [i < int(rate * n) for i in range(n)]
+    stats = {"mean": 0.05, "std": 0.01, "mean_window": 0.02, "std_window": 0.005, "n_window": n}
+    return {"configuration": configuration, "group": group, "scale_range": [0.5, 1.5], "episodes": n, "seed": 0,
+            "policy": None, "success": success,
+            "metrics": {"tracking_error_m": stats, "tube_delta_m": stats,
+                        "swing_angle_deg": {"mean_at_lift": 2.0, "std_at_lift": 1.0, "mean_window": 3.0,
+                                            "std_window": 1.5, "n_lift": n, "n_window": n},
+                        "success_rate": rate, "success_ci95": list(metrics.wilson_interval(int(rate * n), n)),
+                        "success_left": rate, "success_right": rate}}
+
+
+def test_tables_layout(tmp_path):
+    results = [_fake_result(c, "scale_0.5_1.5", r) for c, r in
+               (("tracking", 0.5), ("tracking_rrl", 0.8), ("tracking_antiswing", 0.6), ("tracking_antiswing_rrl", 0.9))]
+    results.append(_fake_result("tracking_antiswing_rrl", "scale_0.1_0.49", 0.4))
+    md = tables.markdown(results, {"command": "x", "git_commit": "abc", "seed": 0, "episodes": 10,
+                                   "environment": {}, "sweep_wall_time_s": 60})
+    assert "## Table 3" in md and "## Table 4" in md
+    assert "| • | – | • |" in md  # tracking + RRL row of the ablation table
+    assert "50.0 % (" in md and "90.0 % (" in md
+    assert "tracking_rrl vs tracking | scale_0.5_1.5 | 50.0 % → 80.0 % | 3 | 0 |" in md
+    tables.write_csv(results, tmp_path / "r.csv")
+    lines = (tmp_path / "r.csv").read_text().splitlines()
+    assert len(lines) == 6 and lines[0].startswith("configuration,group")

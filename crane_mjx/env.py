@@ -61,7 +61,7 @@ class TaskState:
     tube_violations: jax.Array  # () int
     history: observations.ObsHistory
     prev_u_nor: jax.Array  # (7,)
-    prev_u_res: jax.Array  # (7,)
+    prev_action: jax.Array  # (7,) the residual policy's previous action, clipped to [-1, 1]
     kin: Kinematics
     success: jax.Array  # () bool, sticky
     lift_step: jax.Array  # () int, first control step of segment C (-1 before)
@@ -162,10 +162,10 @@ class CraneLiftEnv:
             theta_f=jnp.zeros(2), theta_dot_f=jnp.zeros(2),
             rotator_target=jnp.float32(0.0), latch_target=jnp.float32(cfg.task.latch_open),
             tube_violations=jnp.int32(0), history=hist,
-            prev_u_nor=jnp.zeros(7), prev_u_res=jnp.zeros(7), kin=kin,
+            prev_u_nor=jnp.zeros(7), prev_action=jnp.zeros(7), kin=kin,
             success=jnp.bool_(False), lift_step=jnp.int32(-1),
         )
-        obs = observations.build(hist, delta, task.prev_u_nor, task.prev_u_res)
+        obs = observations.build(hist, delta, task.prev_u_nor, task.prev_action)
         metrics = {k: jnp.float32(0.0) for k in METRIC_KEYS}
         return State(data=data, obs=obs, reward=jnp.float32(0.0), done=jnp.bool_(False), metrics=metrics, task=task)
 
@@ -260,7 +260,7 @@ class CraneLiftEnv:
 
         hist = observations.push(task.history, data.qpos[m.crane_qpos], data.qvel[m.crane_dof],
                                  data.qpos[m.swing_qpos], data.qvel[m.swing_dof], x_ref - kin_new.tcp)
-        obs = observations.build(hist, delta, u_nor, u_res)
+        obs = observations.build(hist, delta, u_nor, a)
         obs = jnp.where(jnp.isfinite(obs), obs, 0.0)
 
         metrics = {f"reward/{k}": v for k, v in terms.items()}
@@ -276,7 +276,7 @@ class CraneLiftEnv:
         new_task = task.replace(
             reached=reached, step=step_count, admittance=adm_state, pid=pid, theta_f=theta_f,
             theta_dot_f=theta_dot_f, rotator_target=rotator_target, latch_target=latch_target,
-            tube_violations=tube_violations, history=hist, prev_u_nor=u_nor, prev_u_res=u_res, kin=kin_new,
+            tube_violations=tube_violations, history=hist, prev_u_nor=u_nor, prev_action=a, kin=kin_new,
             success=success, lift_step=lift_step)
         return State(data=data, obs=obs, reward=reward, done=done, metrics=metrics, task=new_task, info=state.info)
 

@@ -7,10 +7,17 @@
   [54:63]  active reference point relative to the TCP, p^ref_m - p^tcp, at t, t-1, t-2
   [63]     tube delta delta_tube
   [64:71]  previous nominal action u_nor (joint velocities)
-  [71:78]  previous residual action u_res (joint velocities actually added)
+  [71:78]  previous residual action a_{t-1}: the policy's output, clipped to [-1, 1], in every segment
 
 Reference points are given relative to the TCP (not in world coordinates) so the policy sees the same
 numbers for the same geometric situation anywhere in the workspace.
+
+Why the policy's own previous action and not the velocity actually added (which is zero outside
+segment B): PPO's running observation normaliser sees only segment A in its first batches, so a
+feature that is exactly zero there gets the normaliser's floor std of 1e-6, and when segment B starts
+its normalised value is ~1e4 (measured: up to 2.9e4 with a 0.3-std exploring policy). That blew up the
+first PPO updates (Brax's kl_mean of 1.4e3 after 512k steps of the cpu preset). The action the policy
+emitted varies from the first step on.
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ HISTORY = 3
 OBS_SIZE = 78
 LAYOUT = {
     "crane_q": (0, 21), "crane_qd": (21, 42), "unit_q": (42, 48), "unit_qd": (48, 54),
-    "ref_rel": (54, 63), "tube_delta": (63, 64), "prev_u_nor": (64, 71), "prev_u_res": (71, 78),
+    "ref_rel": (54, 63), "tube_delta": (63, 64), "prev_u_nor": (64, 71), "prev_action": (71, 78),
 }
 
 
@@ -47,9 +54,9 @@ def push(hist: ObsHistory, crane_q, crane_qd, unit_q, unit_qd, ref_rel) -> ObsHi
                       roll(hist.unit_qd, unit_qd), roll(hist.ref_rel, ref_rel))
 
 
-def build(hist: ObsHistory, tube_delta, prev_u_nor, prev_u_res):
+def build(hist: ObsHistory, tube_delta, prev_u_nor, prev_action):
     obs = jnp.concatenate([
         hist.crane_q.ravel(), hist.crane_qd.ravel(), hist.unit_q.ravel(), hist.unit_qd.ravel(),
-        hist.ref_rel.ravel(), jnp.atleast_1d(tube_delta), prev_u_nor, prev_u_res,
+        hist.ref_rel.ravel(), jnp.atleast_1d(tube_delta), prev_u_nor, prev_action,
     ])
     return obs

@@ -5,6 +5,7 @@ The persistent JAX compilation cache lives under the clone (``.jax_cache``), so 
 
 from __future__ import annotations
 
+import os
 import pathlib
 
 import pytest
@@ -13,6 +14,9 @@ import crane_mjx  # noqa: F401  (XLA flags before JAX)
 from crane_mjx import _xla
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
+# in-process CLIs (evaluate, sweep) call enable_compilation_cache() themselves: point them here too, so
+# the suite neither reads nor fills the user's ~/.cache
+os.environ.setdefault("CRANE_MJX_CACHE", str(ROOT / ".jax_cache"))
 _xla.enable_compilation_cache(ROOT / ".jax_cache")
 
 

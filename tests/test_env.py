@@ -31,6 +31,14 @@ def test_short_batched_rollout_has_no_nan(env, batched):
     assert np.all(np.asarray(state.task.reached) > 5)
     lo, hi = LAYOUT["tube_delta"]
     np.testing.assert_allclose(state.obs[:, lo], state.metrics["tube_delta"], atol=1e-6)
+    # the previous-action slot holds the policy's clipped action in every segment (here segment A), so
+    # PPO's observation normaliser never sees a feature that is identically zero until segment B
+    lo, hi = LAYOUT["prev_action"]
+    np.testing.assert_array_equal(np.asarray(state.obs[:, lo:hi]), 0.0)
+    state = step(state, jnp.full((n, 7), 2.0).at[:, 0].set(-0.5))
+    assert np.all(np.asarray(state.metrics["segment"]) == 0)  # still in A: nothing applied the residual
+    np.testing.assert_allclose(np.asarray(state.obs[:, lo]), -0.5)
+    np.testing.assert_allclose(np.asarray(state.obs[:, lo + 1:hi]), 1.0)
 
 
 def test_residual_only_acts_in_segment_b():

@@ -14,7 +14,9 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 def execute(name, tmp_path, **env):
     nb = nbformat.read(ROOT / "notebooks" / name, as_version=4)
     old = dict(os.environ)
-    os.environ.update({"CRANE_MJX_CACHE": str(ROOT / ".jax_cache"), "MPLBACKEND": "Agg", **env})
+    # no MPLBACKEND: the kernel's inline backend is what turns figures into image outputs
+    os.environ.update({"CRANE_MJX_CACHE": str(ROOT / ".jax_cache"), **env})
+    os.environ.pop("MPLBACKEND", None)
     try:
         NotebookClient(nb, timeout=600, kernel_name="python3",
                        resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()

@@ -188,7 +188,7 @@ def main(argv=None) -> int:
         return 2
     result, batch = evaluate(cfg, policy, args.episodes, args.seed, args.side, args.batch_size,
                              progress=not args.no_progress,
-                             command=" ".join(["python -m crane_mjx.evaluate"] + sys.argv[1:]))
+                             command=" ".join(["python -m crane_mjx.evaluate"] + (sys.argv[1:] if argv is None else list(argv))))
     print(format_result(result))
     if args.json:
         args.json.write_text(json.dumps(result, indent=2))

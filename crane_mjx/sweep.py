@@ -114,15 +114,18 @@ def validate_args(args) -> None:
         raise ConfigError(f"--episodes must be even (half left, half right), got {args.episodes}")
 
 
-def _matches(path: pathlib.Path, run: Run, seed: int, policy_step, episode_steps: int) -> bool:
+def _matches(path: pathlib.Path, run: Run, seed: int, policy, episode_steps: int) -> bool:
+    """The JSON at path is this run with these settings (the code version is not compared: --force)."""
     try:
         old = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return False
-    old_step = (old.get("policy") or {}).get("step")
-    return (old.get("episodes") == run.episodes and old.get("seed") == seed
+    old_policy = old.get("policy") or {}
+    same_policy = (not old_policy) if policy is None else (
+        old_policy.get("step") == policy.step and old_policy.get("path") == str(policy.path))
+    return (old.get("episodes") == run.episodes and old.get("seed") == seed and same_policy
             and [round(x, 4) for x in old.get("scale_range", [])] == [round(x, 4) for x in run.scale_range]
-            and old_step == policy_step and old.get("episode_steps") == episode_steps)
+            and old.get("episode_steps") == episode_steps)
 
 
 def main(argv=None) -> int:
@@ -153,13 +156,13 @@ def main(argv=None) -> int:
     envs = {}  # one env per configuration: its compiled reset/step serve every scale range
     t0 = time.perf_counter()
     results = {}
-    command = " ".join(["python -m crane_mjx.sweep"] + sys.argv[1:])
+    command = " ".join(["python -m crane_mjx.sweep"] + (sys.argv[1:] if argv is None else list(argv)))
     for k, run in enumerate(runs, 1):
         policy = policies.get(run.configuration)
         path = args.out / f"{run.name}.json"
         cfg = eval_env_config(policy, antiswing=None if policy else run.configuration == NOMINAL,
                               scale_range=run.scale_range, episode_steps=args.episode_steps)
-        if not args.force and path.is_file() and _matches(path, run, args.seed, policy and policy.step,
+        if not args.force and path.is_file() and _matches(path, run, args.seed, policy,
                                                           cfg.termination.episode_steps):
             results[run.name] = json.loads(path.read_text())
             print(f"[{k}/{len(runs)}] {run.name}: reusing {path}")

@@ -1,0 +1,204 @@
+"""Throughput of the jitted env and of MJX physics, against native MuJoCo C on the same MJCF (issue #5).
+
+    python -m crane_mjx.bench                                        # batch 1..256 here, native on all threads
+    python -m crane_mjx.bench --batch-sizes 1 256 2048 8192 --json experiments/bench/h100.json   # on a GPU
+
+For each batch size B it measures, after compiling (compile time reported on its own):
+
+* env: ``--steps`` control steps of ``vmap(env.step)`` under one ``lax.scan`` (nominal controller +
+  ``physics_substeps`` MJX steps + reward + termination): control steps/s and physics steps/s (x substeps);
+* physics: ``--steps * physics_substeps`` MJX steps of ``vmap(mjx.step)`` alone (same model, same start
+  state, actuators holding the gravity torques of that state): physics steps/s;
+* memory: the GPU's peak bytes in use per env when JAX reports it, else the env state's bytes per env.
+
+The reference a user would otherwise pick: ``mujoco.rollout`` (MuJoCo C, ``--threads``, default all
+CPU threads) stepping the same MJCF from the same state with the same controls, ``--native-batch``
+rollouts at once. Everything is float32 on the device, as JAX runs it by default. Writes JSON with the
+device, CPU, versions and command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import sys
+import time
+
+import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
+from crane_mjx import _xla
+from crane_mjx.config import ConfigError
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m crane_mjx.bench", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 16, 64, 256])
+    p.add_argument("--steps", type=int, default=100, help="control steps per timed run (default 100)")
+    p.add_argument("--repeats", type=int, default=2, help="timed runs per measurement, best kept (default 2)")
+    p.add_argument("--native-batch", type=int, default=256, help="rollouts of the native run (0 = skip)")
+    p.add_argument("--threads", type=int, default=None, help="native MuJoCo threads (default: all CPUs)")
+    p.add_argument("--no-physics-only", action="store_true", help="skip the physics-only MJX measurement")
+    p.add_argument("--json", type=pathlib.Path, default=None)
+    return p.parse_args(argv)
+
+
+def check_args(args) -> None:
+    if not args.batch_sizes or any(b < 1 for b in args.batch_sizes):
+        raise ConfigError(f"--batch-sizes must be positive, got {args.batch_sizes}")
+    for name in ("steps", "repeats"):
+        if getattr(args, name) < 1:
+            raise ConfigError(f"--{name} must be >= 1, got {getattr(args, name)}")
+    if args.native_batch < 0 or (args.threads is not None and args.threads < 1):
+        raise ConfigError("--native-batch must be >= 0 and --threads >= 1")
+    if args.json is not None and not args.json.parent.exists():
+        raise ConfigError(f"output folder does not exist: {args.json.parent}")
+
+
+def _best_time(fn, repeats: int) -> float:
+    import jax  # noqa: PLC0415
+
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _peak_bytes():
+    import jax  # noqa: PLC0415
+
+    stats = jax.devices()[0].memory_stats() or {}
+    return stats.get("peak_bytes_in_use")
+
+
+def holding_controls(env, data) -> "np.ndarray":  # noqa: F821
+    """Actuator controls equal to the gravity/bias torques of ``data`` (clipped to the ctrl ranges)."""
+    import mujoco  # noqa: PLC0415
+    import numpy as np  # noqa: PLC0415
+
+    mj = env.model.mj_model
+    d = mujoco.MjData(mj)
+    d.qpos[:], d.qvel[:] = np.asarray(data.qpos), np.asarray(data.qvel)
+    mujoco.mj_forward(mj, d)
+    dof = mj.jnt_dofadr[mj.actuator_trnid[:, 0]]
+    ctrl = d.qfrc_bias[dof] / mj.actuator_gear[:, 0]
+    return np.clip(ctrl, mj.actuator_ctrlrange[:, 0], mj.actuator_ctrlrange[:, 1])
+
+
+def bench_env(env, batch: int, steps: int, repeats: int) -> dict:
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+
+    keys = jax.random.split(jax.random.PRNGKey(0), batch)
+    state = jax.jit(jax.vmap(env.reset))(keys)
+    actions = jnp.zeros((batch, env.action_size))
+    v_step = jax.vmap(env.step)
+
+    def run(s):
+        return jax.lax.scan(lambda c, _: (v_step(c, actions), None), s, None, length=steps)[0]
+
+    t0 = time.perf_counter()
+    compiled = jax.jit(run).lower(state).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(compiled(state))  # warm-up
+    wall = _best_time(lambda: compiled(state), repeats)
+    leaves = jax.tree.leaves(state)
+    state_bytes = sum(int(getattr(x, "nbytes", 0)) for x in leaves) / batch
+    cps = batch * steps / wall
+    return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "control_steps_per_s": cps,
+            "physics_steps_per_s": cps * env.cfg.physics_substeps, "state_bytes_per_env": state_bytes,
+            "peak_device_bytes": _peak_bytes()}
+
+
+def bench_physics(env, batch: int, nstep: int, repeats: int) -> dict:
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+    from mujoco import mjx  # noqa: PLC0415
+
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    ctrl = jnp.asarray(holding_controls(env, state.data), jnp.float32)
+    data = jax.tree.map(lambda x: jnp.broadcast_to(x, (batch,) + jnp.shape(x)), state.data.replace(ctrl=ctrl))
+    model = env.mjx_model
+    v_step = jax.vmap(lambda d: mjx.step(model, d))
+
+    def run(d):
+        return jax.lax.scan(lambda c, _: (v_step(c), None), d, None, length=nstep)[0]
+
+    t0 = time.perf_counter()
+    compiled = jax.jit(run).lower(data).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(compiled(data))
+    wall = _best_time(lambda: compiled(data), repeats)
+    return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "physics_steps_per_s": batch * nstep / wall}
+
+
+def bench_native(env, batch: int, nstep: int, threads: int, repeats: int) -> dict:
+    import jax  # noqa: PLC0415
+    import mujoco  # noqa: PLC0415
+    import numpy as np  # noqa: PLC0415
+    from mujoco import rollout  # noqa: PLC0415
+
+    mj = env.model.mj_model
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    d = mujoco.MjData(mj)
+    d.qpos[:], d.qvel[:] = np.asarray(state.data.qpos), np.asarray(state.data.qvel)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    init = np.empty(mujoco.mj_stateSize(mj, spec))
+    mujoco.mj_getState(mj, d, init, spec)
+    init = np.tile(init, (batch, 1))
+    control = np.tile(holding_controls(env, state.data), (batch, nstep, 1))
+    datas = [mujoco.MjData(mj) for _ in range(threads)]
+    best = float("inf")
+    with rollout.Rollout(nthread=threads) as runner:
+        runner.rollout(mj, datas, init, control, nstep=nstep)  # warm-up (thread pool start)
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            runner.rollout(mj, datas, init, control, nstep=nstep)
+            best = min(best, time.perf_counter() - t0)
+    return {"batch": batch, "threads": threads, "wall_s": best, "physics_steps_per_s": batch * nstep / best}
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        check_args(args)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    _xla.enable_compilation_cache()
+    from crane_mjx.env import CraneLiftEnv  # noqa: PLC0415
+    from crane_mjx.evaluate import git_commit  # noqa: PLC0415
+    from crane_mjx.rollout import environment_info  # noqa: PLC0415
+
+    env = CraneLiftEnv()
+    substeps = env.cfg.physics_substeps
+    out = {"command": " ".join(["python -m crane_mjx.bench"] + (sys.argv[1:] if argv is None else list(argv))),
+           "git_commit": git_commit(), "environment": environment_info(), "steps": args.steps,
+           "physics_substeps": substeps, "dtype": "float32", "env": [], "physics": [], "native": None}
+    for b in sorted(set(args.batch_sizes)):
+        row = bench_env(env, b, args.steps, args.repeats)
+        out["env"].append(row)
+        line = (f"batch {b:>6d}  env {row['control_steps_per_s']:>11,.0f} control steps/s = "
+                f"{row['physics_steps_per_s']:>11,.0f} physics steps/s  (compile {row['compile_s']:.1f} s)")
+        if not args.no_physics_only:
+            phys = bench_physics(env, b, args.steps * substeps, args.repeats)
+            out["physics"].append(phys)
+            line += f"  | MJX physics only {phys['physics_steps_per_s']:>11,.0f} steps/s"
+        print(line, flush=True)
+    if args.native_batch:
+        threads = args.threads or os.cpu_count() or 1
+        nat = bench_native(env, args.native_batch, args.steps * substeps, threads, args.repeats)
+        out["native"] = nat
+        print(f"native MuJoCo (mujoco.rollout, {threads} threads, {args.native_batch} rollouts): "
+              f"{nat['physics_steps_per_s']:,.0f} physics steps/s", flush=True)
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=2))
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

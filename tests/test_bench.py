@@ -1,0 +1,25 @@
+"""The benchmark CLI measures env, MJX-physics and native-MuJoCo throughput and writes its JSON."""
+
+import json
+
+from crane_mjx import bench
+
+
+def test_bench_writes_all_measurements(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert bench.main(["--batch-sizes", "2", "--steps", "3", "--repeats", "1", "--native-batch", "4",
+                       "--threads", "1", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    env, phys, nat = d["env"][0], d["physics"][0], d["native"]
+    assert env["batch"] == 2 and env["control_steps_per_s"] > 0
+    assert env["physics_steps_per_s"] == env["control_steps_per_s"] * d["physics_substeps"]
+    assert phys["physics_steps_per_s"] > 0 and nat["physics_steps_per_s"] > 0 and nat["threads"] == 1
+    assert env["state_bytes_per_env"] > 1000  # mjx.Data + task state of one env
+    assert d["environment"]["jax"] and "device" in d["environment"]
+
+
+def test_bench_rejects_bad_values(capsys):
+    assert bench.main(["--batch-sizes", "0"]) == 2
+    assert "--batch-sizes must be positive" in capsys.readouterr().err
+    assert bench.main(["--steps", "0"]) == 2
+    assert "--steps must be >= 1" in capsys.readouterr().err

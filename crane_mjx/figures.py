@@ -11,6 +11,8 @@ import pathlib
 
 import numpy as np
 
+from crane_mjx.plotting import draw_tcp_path
+
 CONTROL_DT = 0.02  # s, the env's control period (EnvConfig.control_dt)
 
 
@@ -48,12 +50,7 @@ def trajectory_figure(tr: dict, j: int = 0, path=None):
     n = int(tr["alive"][:, j].sum())
     tcp, ref = tr["tcp"][:n, j], tr["ref"][:n, j]
     fig = plt.figure(figsize=(11, 4.8))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
-    ax.plot(*ref.T, "k--", lw=1.2, label="reference (active control point)")
-    ax.plot(*tcp.T, "C0", lw=1.5, label="executed TCP")
-    ax.scatter(*tcp[0], c="g", s=20, label="start")
-    ax.set_xlabel("x (m)"), ax.set_ylabel("y (m)"), ax.set_zlabel("z (m)")
-    ax.legend(fontsize=7, loc="upper left")
+    draw_tcp_path(fig.add_subplot(1, 2, 1, projection="3d"), tcp, ref)
     ax2 = fig.add_subplot(1, 2, 2)
     t = np.arange(n) * CONTROL_DT
     for k, name in enumerate("xyz"):

@@ -9,6 +9,15 @@ import numpy as np
 from crane_mjx.trajectory import SEGMENT_B, SEGMENT_C
 
 
+def draw_tcp_path(ax, tcp, ref) -> None:
+    """Reference (active control point) vs executed TCP on a 3-D axis."""
+    ax.plot(*ref.T, "k--", lw=1.2, label="reference (active control point)")
+    ax.plot(*tcp.T, "C0", lw=1.5, label="executed TCP")
+    ax.scatter(*tcp[0], c="g", s=20, label="start")
+    ax.set_xlabel("x (m)"), ax.set_ylabel("y (m)"), ax.set_zlabel("z (m)")
+    ax.legend(fontsize=7, loc="upper left")
+
+
 def plot_episode(batch, index: int, path: str | pathlib.Path, title: str = "", control_dt: float = 0.02):
     """Reference vs executed TCP path (3-D), tracking error / tube delta, swing and z^c over time."""
     import matplotlib  # noqa: PLC0415
@@ -24,11 +33,7 @@ def plot_episode(batch, index: int, path: str | pathlib.Path, title: str = "", c
     seg = batch.traces["segment"][:n, index]
     fig = plt.figure(figsize=(13, 7.5))
     ax = fig.add_subplot(2, 2, 1, projection="3d")
-    ax.plot(*ref.T, "k--", lw=1.2, label="reference (active control point)")
-    ax.plot(*tcp.T, "C0", lw=1.5, label="executed TCP")
-    ax.scatter(*tcp[0], c="g", s=20, label="start")
-    ax.set_xlabel("x (m)"), ax.set_ylabel("y (m)"), ax.set_zlabel("z (m)")
-    ax.legend(fontsize=7, loc="upper left")
+    draw_tcp_path(ax, tcp, ref)
     ax.set_title("TCP path")
 
     def shade(axis):

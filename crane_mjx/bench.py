@@ -113,14 +113,14 @@ def bench_env(env, batch: int, steps: int, repeats: int) -> dict:
             "peak_device_bytes": _peak_bytes()}
 
 
-def bench_physics(env, batch: int, nstep: int, repeats: int) -> dict:
+def bench_physics(env, start, ctrl, batch: int, nstep: int, repeats: int) -> dict:
+    """``start``: one env's mjx.Data at reset; ``ctrl``: its holding controls (see ``holding_controls``)."""
     import jax  # noqa: PLC0415
     import jax.numpy as jnp  # noqa: PLC0415
     from mujoco import mjx  # noqa: PLC0415
 
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
-    ctrl = jnp.asarray(holding_controls(env, state.data), jnp.float32)
-    data = jax.tree.map(lambda x: jnp.broadcast_to(x, (batch,) + jnp.shape(x)), state.data.replace(ctrl=ctrl))
+    held = start.replace(ctrl=jnp.asarray(ctrl, jnp.float32))
+    data = jax.tree.map(lambda x: jnp.broadcast_to(x, (batch,) + jnp.shape(x)), held)
     model = env.mjx_model
     v_step = jax.vmap(lambda d: mjx.step(model, d))
 
@@ -135,21 +135,20 @@ def bench_physics(env, batch: int, nstep: int, repeats: int) -> dict:
     return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "physics_steps_per_s": batch * nstep / wall}
 
 
-def bench_native(env, batch: int, nstep: int, threads: int, repeats: int) -> dict:
-    import jax  # noqa: PLC0415
+def bench_native(env, start, ctrl, batch: int, nstep: int, threads: int, repeats: int) -> dict:
+    """The same start state and controls as ``bench_physics``, stepped by MuJoCo C."""
     import mujoco  # noqa: PLC0415
     import numpy as np  # noqa: PLC0415
     from mujoco import rollout  # noqa: PLC0415
 
     mj = env.model.mj_model
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     d = mujoco.MjData(mj)
-    d.qpos[:], d.qvel[:] = np.asarray(state.data.qpos), np.asarray(state.data.qvel)
+    d.qpos[:], d.qvel[:] = np.asarray(start.qpos), np.asarray(start.qvel)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     init = np.empty(mujoco.mj_stateSize(mj, spec))
     mujoco.mj_getState(mj, d, init, spec)
     init = np.tile(init, (batch, 1))
-    control = np.tile(holding_controls(env, state.data), (batch, nstep, 1))
+    control = np.tile(ctrl, (batch, nstep, 1))
     datas = [mujoco.MjData(mj) for _ in range(threads)]
     best = float("inf")
     with rollout.Rollout(nthread=threads) as runner:
@@ -173,8 +172,15 @@ def main(argv=None) -> int:
     from crane_mjx.evaluate import git_commit  # noqa: PLC0415
     from crane_mjx.rollout import environment_info  # noqa: PLC0415
 
+    import jax  # noqa: PLC0415
+
     env = CraneLiftEnv()
     substeps = env.cfg.physics_substeps
+    # one start state and its holding controls, shared by the MJX-physics and native measurements
+    start = ctrl = None
+    if not args.no_physics_only or args.native_batch:
+        start = jax.jit(env.reset)(jax.random.PRNGKey(0)).data
+        ctrl = holding_controls(env, start)
     out = {"command": " ".join(["python -m crane_mjx.bench"] + (sys.argv[1:] if argv is None else list(argv))),
            "git_commit": git_commit(), "environment": environment_info(), "steps": args.steps,
            "physics_substeps": substeps, "dtype": "float32", "env": [], "physics": [], "native": None}
@@ -184,13 +190,13 @@ def main(argv=None) -> int:
         line = (f"batch {b:>6d}  env {row['control_steps_per_s']:>11,.0f} control steps/s = "
                 f"{row['physics_steps_per_s']:>11,.0f} physics steps/s  (compile {row['compile_s']:.1f} s)")
         if not args.no_physics_only:
-            phys = bench_physics(env, b, args.steps * substeps, args.repeats)
+            phys = bench_physics(env, start, ctrl, b, args.steps * substeps, args.repeats)
             out["physics"].append(phys)
             line += f"  | MJX physics only {phys['physics_steps_per_s']:>11,.0f} steps/s"
         print(line, flush=True)
     if args.native_batch:
         threads = args.threads or os.cpu_count() or 1
-        nat = bench_native(env, args.native_batch, args.steps * substeps, threads, args.repeats)
+        nat = bench_native(env, start, ctrl, args.native_batch, args.steps * substeps, threads, args.repeats)
         out["native"] = nat
         print(f"native MuJoCo (mujoco.rollout, {threads} threads, {args.native_batch} rollouts): "
               f"{nat['physics_steps_per_s']:,.0f} physics steps/s", flush=True)

@@ -132,7 +132,15 @@ class TaskConfig:
 
 @dataclasses.dataclass(frozen=True)
 class RewardConfig:
-    """Weights c_i of the paper's seven reward terms and their shape parameters."""
+    """Weights c_i of the paper's seven reward terms and their shape parameters, plus one term of ours.
+
+    ``cross_track`` is not in the paper (set it to 0 for the paper's reward): with the paper's terms
+    alone, PPO raised target_fine/progress and LOWERED the success rate (README "Training"), because
+    both reward the TCP for closing on the current control point *along* the path, i.e. for rushing
+    the insertion, while what decides hooking is the error *across* it (the rings leave +-4 cm
+    laterally and +-2.5 cm vertically; failed nominal episodes end segment B 1 cm lower and with
+    twice the lateral spread of successful ones, experiments/diagnostics/).
+    """
 
     target_coarse: float = 1.0
     target_fine: float = 1.0
@@ -142,6 +150,8 @@ class RewardConfig:
     lifting: float = 5.0
     smooth: float = 0.05
     sigma: float = 0.1  # m, distance scale of the target terms
+    cross_track: float = 2.0  # ours: 1 - tanh(e_perp / sigma_cross), e_perp = distance to the active segment
+    sigma_cross: float = 0.02  # m, about half the rings' lateral clearance
     lift_height_min: float = 0.5  # z_min of the lifting term (m)
 
 
@@ -270,6 +280,7 @@ def validate(cfg: EnvConfig) -> EnvConfig:
     _range("randomization.com_height", d.com_height, lower=0.0)
     _require(d.com_offset_xy >= 0, "randomization.com_offset_xy must be >= 0")
     _require(cfg.reward.sigma > 0, "reward.sigma must be > 0")
+    _require(cfg.reward.sigma_cross > 0, "reward.sigma_cross must be > 0")
     return cfg
 
 

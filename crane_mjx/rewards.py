@@ -1,4 +1,5 @@
-"""The paper's seven reward terms (section 3.2.2 B), each a small named function of a StepContext.
+"""The paper's seven reward terms (section 3.2.2 B), each a small named function of a StepContext,
+and one of ours (``cross_track``, see ``RewardConfig`` for why; weight 0 gives the paper's reward).
 
 R_k = sum_i c_i r_i with the weights c_i of ``RewardConfig`` (names as in the paper).
 """
@@ -25,6 +26,13 @@ def target_coarse(ctx: StepContext, cfg: RewardConfig, term: TerminationConfig):
 def target_fine(ctx: StepContext, cfg: RewardConfig, term: TerminationConfig):
     """1 - tanh(d / sigma): sharp reward near the control point."""
     return 1.0 - jnp.tanh(target_distance(ctx) / cfg.sigma)
+
+
+def cross_track(ctx: StepContext, cfg: RewardConfig, term: TerminationConfig):
+    """Ours: 1 - tanh(e_perp / sigma_cross), e_perp = TCP distance to the line of the active segment.
+
+    Unlike the target terms it does not reward closing on the control point along the path."""
+    return 1.0 - jnp.tanh(ctx.tracking_error / cfg.sigma_cross)
 
 
 def tube(ctx: StepContext, cfg: RewardConfig, term: TerminationConfig):
@@ -57,6 +65,7 @@ def smooth(ctx: StepContext, cfg: RewardConfig, term: TerminationConfig):
 TERMS = {
     "target_coarse": target_coarse,
     "target_fine": target_fine,
+    "cross_track": cross_track,
     "tube": tube,
     "progress": progress,
     "oscillation": oscillation,

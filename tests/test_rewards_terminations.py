@@ -61,6 +61,15 @@ def test_lifting():
     assert float(rewards.lifting(ctx(container_height=jnp.float32(0.51)), RC, TC)) == 1.0
 
 
+def test_cross_track():
+    # on the segment's line: 1; at e_perp = sigma_cross: 1 - tanh(1); it ignores the along-path distance
+    assert float(rewards.cross_track(ctx(), RC, TC)) == 1.0
+    e = jnp.float32(RC.sigma_cross)
+    assert float(rewards.cross_track(ctx(tracking_error=e), RC, TC)) == pytest.approx(1 - math.tanh(1.0), rel=1e-6)
+    far_along = ctx(tcp=jnp.array([0.1, 0.0, 0.0]), tracking_error=e)
+    assert float(rewards.cross_track(far_along, RC, TC)) == pytest.approx(1 - math.tanh(1.0), rel=1e-6)
+
+
 def test_smooth():
     a = jnp.array([0.5, -0.5, 0, 0, 0, 1.0, 0])
     assert float(rewards.smooth(ctx(residual=a), RC, TC)) == pytest.approx(-1.5)
@@ -69,7 +78,8 @@ def test_smooth():
 def test_total_is_weighted_sum():
     c = ctx(container_height=jnp.float32(1.0), residual=jnp.full(7, 0.1), swing=jnp.float32(0.1))
     total, terms = rewards.compute(c, RC, TC)
-    assert set(terms) == {"target_coarse", "target_fine", "tube", "progress", "oscillation", "lifting", "smooth"}
+    assert set(terms) == {"target_coarse", "target_fine", "cross_track", "tube", "progress", "oscillation", "lifting",
+                          "smooth"}
     expected = sum(getattr(RC, k) * float(v) for k, v in terms.items())
     assert float(total) == pytest.approx(expected, rel=1e-6)
 

@@ -7,6 +7,8 @@ For each batch size B it measures, after compiling (compile time reported on its
 
 * env: ``--steps`` control steps of ``vmap(env.step)`` under one ``lax.scan`` (nominal controller +
   ``physics_substeps`` MJX steps + reward + termination): control steps/s and physics steps/s (x substeps);
+* train: the same, through the training wrapper (``wrappers.ResamplingAutoReset``: auto-reset with
+  fresh draws, episode sums) -- what Brax PPO steps; and ``reset``: one batched ``env.reset``;
 * physics: ``--steps * physics_substeps`` MJX steps of ``vmap(mjx.step)`` alone (same model, same start
   state, actuators holding the gravity torques of that state): physics steps/s;
 * memory: the GPU's peak bytes in use per env when JAX reports it, else the env state's bytes per env.
@@ -40,6 +42,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--native-batch", type=int, default=256, help="rollouts of the native run (0 = skip)")
     p.add_argument("--threads", type=int, default=None, help="native MuJoCo threads (default: all CPUs)")
     p.add_argument("--no-physics-only", action="store_true", help="skip the physics-only MJX measurement")
+    p.add_argument("--no-train-step", action="store_true", help="skip the training-wrapper and reset measurement")
     p.add_argument("--json", type=pathlib.Path, default=None)
     return p.parse_args(argv)
 
@@ -113,6 +116,33 @@ def bench_env(env, batch: int, steps: int, repeats: int) -> dict:
             "peak_device_bytes": _peak_bytes()}
 
 
+def bench_train_step(env, batch: int, steps: int, repeats: int) -> dict:
+    """The training wrapper's step (auto-reset included) and one batched reset."""
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+
+    from crane_mjx.wrappers import ResamplingAutoReset  # noqa: PLC0415
+
+    wrapped = ResamplingAutoReset(env)
+    keys = jax.random.split(jax.random.PRNGKey(0), batch)
+    state = jax.jit(wrapped.reset)(keys)
+    actions = jnp.zeros((batch, env.action_size))
+
+    def run(s):
+        return jax.lax.scan(lambda c, _: (wrapped.step(c, actions), None), s, None, length=steps)[0]
+
+    t0 = time.perf_counter()
+    compiled = jax.jit(run).lower(state).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(compiled(state))
+    wall = _best_time(lambda: compiled(state), repeats)
+    reset = jax.jit(jax.vmap(env.reset)).lower(keys).compile()
+    jax.block_until_ready(reset(keys))
+    reset_wall = _best_time(lambda: reset(keys), repeats)
+    return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "control_steps_per_s": batch * steps / wall,
+            "reset_s": reset_wall}
+
+
 def bench_physics(env, start, ctrl, batch: int, nstep: int, repeats: int) -> dict:
     """``start``: one env's mjx.Data at reset; ``ctrl``: its holding controls (see ``holding_controls``)."""
     import jax  # noqa: PLC0415
@@ -183,12 +213,17 @@ def main(argv=None) -> int:
         ctrl = holding_controls(env, start)
     out = {"command": " ".join(["python -m crane_mjx.bench"] + (sys.argv[1:] if argv is None else list(argv))),
            "git_commit": git_commit(), "environment": environment_info(), "steps": args.steps,
-           "physics_substeps": substeps, "dtype": "float32", "env": [], "physics": [], "native": None}
+           "physics_substeps": substeps, "dtype": "float32", "env": [], "train": [], "physics": [], "native": None}
     for b in sorted(set(args.batch_sizes)):
         row = bench_env(env, b, args.steps, args.repeats)
         out["env"].append(row)
         line = (f"batch {b:>6d}  env {row['control_steps_per_s']:>11,.0f} control steps/s = "
                 f"{row['physics_steps_per_s']:>11,.0f} physics steps/s  (compile {row['compile_s']:.1f} s)")
+        if not args.no_train_step:
+            tr = bench_train_step(env, b, args.steps, args.repeats)
+            out["train"].append(tr)
+            line += (f"  | training wrapper {tr['control_steps_per_s']:>11,.0f} control steps/s, "
+                     f"one reset {1e3 * tr['reset_s']:.1f} ms")
         if not args.no_physics_only:
             phys = bench_physics(env, start, ctrl, b, args.steps * substeps, args.repeats)
             out["physics"].append(phys)

@@ -90,13 +90,14 @@ class Logger:
     """Progress line / bar, TensorBoard scalars and checkpoints at every evaluation."""
 
     def __init__(self, logdir: pathlib.Path, cfg: TrainConfig, step_offset: int, progress: bool,
-                 time_budget_s: float | None = None):
+                 time_budget_s: float | None = None, wall_offset_s: float = 0.0):
         from tensorboardX import SummaryWriter  # noqa: PLC0415
 
         self.logdir, self.cfg, self.offset = logdir, cfg, step_offset
         self.time_budget_s = time_budget_s
         self.writer = SummaryWriter(str(logdir / "tb"))
         self.t0 = time.perf_counter()
+        self.wall_offset_s = wall_offset_s  # wall-clock of the earlier runs a resumed run continues
         self.params = None
         self.history: list[dict] = []
         self.total = step_offset + cfg.ppo.num_timesteps
@@ -121,7 +122,8 @@ class Logger:
         self.writer.flush()
         if self.params is not None:
             checkpoint.save(self.logdir, step, self.params, scalars, elapsed)
-        row = {"step": step, "wall_time_s": elapsed, "sps": sps,
+        # wall_time_s adds up across resumes (the training's total wall-clock); sps is this run's
+        row = {"step": step, "wall_time_s": self.wall_offset_s + elapsed, "sps": sps,
                "success": scalars.get(SUCCESS_KEY), "return": scalars.get(RETURN_KEY)}
         self.history.append(row)
         eta = (self.total - step) / sps if sps > 0 else float("nan")
@@ -216,7 +218,8 @@ def main(argv=None) -> int:
     env = CraneLiftEnv(cfg.env)
     budget = None if args.time_budget_min is None else 60.0 * args.time_budget_min
     logger = Logger(logdir, dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_timesteps=remaining)),
-                    offset, progress=not args.no_progress, time_budget_s=budget)
+                    offset, progress=not args.no_progress, time_budget_s=budget,
+                    wall_offset_s=previous[-1]["wall_time_s"] if previous else 0.0)
     logger.history = list(previous)
     kwargs = ppo_kwargs(cfg)
     kwargs["num_timesteps"] = remaining
@@ -237,6 +240,7 @@ def main(argv=None) -> int:
     summary = {
         "variant": cfg.variant, "logdir": str(logdir), "env_steps": final_step,
         "wall_time_s_this_run": wall, "steps_this_run": final_step - offset,
+        "wall_time_s_total": logger.history[-1]["wall_time_s"] if logger.history else None,
         "steps_per_s_this_run": (final_step - offset) / wall if wall > 0 else None,
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax": jax.__version__,
         "best": json.loads((checkpoint.checkpoint_dir(logdir) / checkpoint.BEST_FILE).read_text())

@@ -3,8 +3,14 @@
 Brax's (and MuJoCo Playground's) ``AutoResetWrapper`` restores a cached first state when an episode
 ends; for this task that would freeze every env's container pose, reference and domain-randomised
 parameters for the whole training.  ``ResamplingAutoReset`` instead calls ``env.reset`` with a fresh
-key for every env whose episode ended, so every episode is a new draw.  (The cost: a batched reset is
-computed at every step and selected where ``done``.)
+key, so every episode is a new draw.
+
+Cost: ``env.reset`` (60 IK iterations, the reference, the randomisation) is a long chain of small
+sequential ops (on 2 CPU cores 0.66x a step's time at batch 128; on a GPU latency-bound, whatever
+the batch), and our first version computed it at every step, selected where ``done``.  So each env keeps one *pooled* next-episode start, drawn ahead:
+an env that finishes takes its pooled start, which is then spent; the pool is redrawn (all spent
+entries at once, under ``lax.cond``) only on a step where an env with a spent entry finishes, i.e.
+about once per episode length instead of at every step.  Every episode still gets its own fresh draw.
 
 It also provides what Brax PPO reads from ``state.info``: ``truncation`` (time limit, for bootstrapping)
 and ``steps``.  Use ``wrap_for_brax_training`` as ``ppo.train(..., wrap_env_fn=wrap_for_brax_training)``.
@@ -45,12 +51,14 @@ class ResamplingAutoReset:
 
     def reset(self, rng: jax.Array) -> State:
         """rng: (num_envs, 2) keys, one per env."""
-        state = self._reset(rng)
+        keys = jax.vmap(lambda k: jax.random.split(k, 3))(rng)
+        state = self._reset(keys[:, 0])
+        pool = self._reset(keys[:, 1])
         n = rng.shape[0]
         episode_metrics = {"sum_reward": jnp.zeros(n), "length": jnp.zeros(n)}
         episode_metrics.update({k: jnp.zeros(n) for k in state.metrics})
-        info = {"rng": rng, "truncation": jnp.zeros(n), "steps": jnp.zeros(n), "episode_done": jnp.zeros(n),
-                "episode_metrics": episode_metrics}
+        info = {"rng": keys[:, 2], "truncation": jnp.zeros(n), "steps": jnp.zeros(n), "episode_done": jnp.zeros(n),
+                "episode_metrics": episode_metrics, "next_start": _start(pool), "next_start_fresh": jnp.ones(n)}
         return state.replace(info=info, done=state.done.astype(jnp.float32))
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -58,15 +66,15 @@ class ResamplingAutoReset:
         stepped = self._step(state.replace(info={}), action)
         done = stepped.done
         keys = jax.vmap(jax.random.split)(info["rng"])
-        fresh = self._reset(keys[:, 1])
-
-        def where_done(new, old):
-            mask = jnp.reshape(done, done.shape + (1,) * (new.ndim - done.ndim))
-            return jnp.where(mask, new, old)
-
-        data = jax.tree.map(where_done, fresh.data, stepped.data)
-        task = jax.tree.map(where_done, fresh.task, stepped.task)
-        obs = where_done(fresh.obs, stepped.obs)
+        # redraw the spent pool entries only when an env with a spent entry has just finished
+        spent = info["next_start_fresh"] < 0.5
+        pool = jax.lax.cond(
+            jnp.any(done & spent),
+            lambda p: _where(spent, _start(self._reset(keys[:, 1])), p),
+            lambda p: p,
+            info["next_start"])
+        fresh = jnp.where(jnp.any(done & spent), 1.0, info["next_start_fresh"])
+        start = _where(done, pool, _start(stepped))
         # truncated = ended by the time limit alone (PPO bootstraps the value there)
         truncation = jnp.where(done, stepped.metrics["termination/time_limit"] * (1.0 - _any_failure(stepped)), 0.0)
         # steps of the current episode, kept at its length on the done step (Brax's EvalWrapper reads the
@@ -79,8 +87,24 @@ class ResamplingAutoReset:
                            "length": prev["length"] * keep + 1.0}
         episode_metrics.update({k: prev[k] * keep + v for k, v in stepped.metrics.items()})
         new_info = {"rng": keys[:, 0], "truncation": truncation, "steps": steps,
-                    "episode_done": done.astype(jnp.float32), "episode_metrics": episode_metrics}
-        return stepped.replace(data=data, task=task, obs=obs, done=done.astype(jnp.float32), info=new_info)
+                    "episode_done": done.astype(jnp.float32), "episode_metrics": episode_metrics,
+                    "next_start": pool, "next_start_fresh": jnp.where(done, 0.0, fresh)}
+        return stepped.replace(data=start["data"], task=start["task"], obs=start["obs"],
+                               done=done.astype(jnp.float32), info=new_info)
+
+
+def _start(state: State) -> dict:
+    """The part of a state that a new episode replaces."""
+    return {"data": state.data, "task": state.task, "obs": state.obs}
+
+
+def _where(mask, new, old):
+    """Per-env select of two pytrees with a leading batch axis."""
+    def pick(a, b):
+        m = jnp.reshape(mask, mask.shape + (1,) * (a.ndim - mask.ndim))
+        return jnp.where(m, a, b)
+
+    return jax.tree.map(pick, new, old)
 
 
 def _any_failure(state: State) -> jax.Array:

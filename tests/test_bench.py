@@ -16,6 +16,8 @@ def test_bench_writes_all_measurements(tmp_path, capsys):
     assert phys["physics_steps_per_s"] > 0 and nat["physics_steps_per_s"] > 0 and nat["threads"] == 1
     assert env["state_bytes_per_env"] > 1000  # mjx.Data + task state of one env
     assert d["environment"]["jax"] and "device" in d["environment"]
+    train = d["train"][0]
+    assert train["batch"] == 2 and train["control_steps_per_s"] > 0 and train["reset_s"] > 0
 
 
 def test_bench_rejects_bad_values(capsys):

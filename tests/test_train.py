@@ -40,6 +40,7 @@ def test_consecutive_episodes_of_one_env_differ():
     firsts = [np.asarray(state.data.qpos[:, 11:14])]
     masses = [np.asarray(state.task.params.container_mass)]
     for t in range(15):
+        pooled = np.asarray(state.info["next_start"]["data"].qpos[:, 11:14])
         state = step(state, jnp.zeros((2, 7)))
         if t % 5 == 4:  # every 5th step the time limit ended the episode: a new one began
             assert np.all(np.asarray(state.done) == 1.0)
@@ -47,6 +48,9 @@ def test_consecutive_episodes_of_one_env_differ():
             assert np.all(np.asarray(state.task.step) == 0)
             firsts.append(np.asarray(state.data.qpos[:, 11:14]))
             masses.append(np.asarray(state.task.params.container_mass))
+            # the first new episode is the env's pooled start as it was; later ones find their pool entry
+            # spent, so the pool is redrawn first
+            assert np.array_equal(pooled, firsts[-1]) == (t == 4)
         else:
             assert np.all(np.asarray(state.done) == 0.0) and np.all(np.asarray(state.info["truncation"]) == 0.0)
     firsts, masses = np.stack(firsts), np.stack(masses)
@@ -130,6 +134,22 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     assert f"resuming {logdir} from step {steps[-1]:,d}" in proc.stdout
     new_steps = checkpoint.complete_steps(logdir)
     assert new_steps[-1] >= 1600 and min(s for s in new_steps if s not in steps) > steps[-1]
+    # the wall-clock of the history adds up across the two runs
+    history = json.loads((logdir / "train_summary.json").read_text())["history"]
+    walls = [h["wall_time_s"] for h in history]
+    assert walls == sorted(walls) and len(history) >= 4
+
+    # export: the small folder loads the same parameters as the run it came from
+    from crane_mjx import export
+
+    dest = export.export(logdir, tmp_path / "exported", hardware="test CPU")
+    text = (dest / "POLICY.md").read_text()
+    assert "test CPU" in text and f"step {checkpoint.best_step(logdir):,d}" in text
+    a = policy.load(logdir)
+    b = policy.load(dest)
+    assert a.step == b.step
+    for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(b.params)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
 def test_bad_checkpoints_give_one_clear_error(tmp_path):

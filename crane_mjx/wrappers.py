@@ -6,11 +6,13 @@ parameters for the whole training.  ``ResamplingAutoReset`` instead calls ``env.
 key, so every episode is a new draw.
 
 Cost: ``env.reset`` (60 IK iterations, the reference, the randomisation) is a long chain of small
-sequential ops (on 2 CPU cores 0.66x a step's time at batch 128; on a GPU latency-bound, whatever
-the batch), and our first version computed it at every step, selected where ``done``.  So each env keeps one *pooled* next-episode start, drawn ahead:
-an env that finishes takes its pooled start, which is then spent; the pool is redrawn (all spent
-entries at once, under ``lax.cond``) only on a step where an env with a spent entry finishes, i.e.
-about once per episode length instead of at every step.  Every episode still gets its own fresh draw.
+sequential ops (on 2 CPU cores 0.72x a step's time at batch 128, ``crane_mjx.bench``; on a GPU
+latency-bound whatever the batch), and our first version computed it at every step, selected where
+``done``.  So each env keeps one *pooled* next-episode start, drawn ahead: an env that finishes takes
+its pooled start, which is then spent; the pool is redrawn (all spent entries at once, under
+``lax.cond``) only on a step where an env with a spent entry finishes, i.e. about once per episode
+length instead of at every step.  Every episode still gets its own fresh draw.  (Under an outer
+``vmap`` the cond would become a select and the reset would run every step again: correct, not fast.)
 
 It also provides what Brax PPO reads from ``state.info``: ``truncation`` (time limit, for bootstrapping)
 and ``steps``.  Use ``wrap_for_brax_training`` as ``ppo.train(..., wrap_env_fn=wrap_for_brax_training)``.

@@ -1,0 +1,43 @@
+"""Can the residual action space (crane joint velocities, added in segment B) express the fix that
+insertion_height.py found?  A hand-written residual, no learning: in B, add the joint velocities that
+move the TCP straight up at ``v`` m/s (J^+ [0, 0, v], J the TCP Jacobian at the observed joint
+positions), divided by the residual scale and clipped to [-1, 1] like a policy's output.
+
+    python experiments/diagnostics/lift_bias_residual.py [episodes] [v in m/s ...]   # default 64, 0.002 0.005 0.01
+
+If success rises towards the +1 cm insertion-height result, the residual can express the correction
+and PPO just has not found it yet; if not, the nominal loop (admittance with integral action) cancels
+a biased residual.  Output: lift_bias_residual.txt beside this file.
+"""
+
+import sys
+
+import jax
+import jax.numpy as jnp
+
+from crane_mjx.config import PRESETS
+from crane_mjx.env import CraneLiftEnv
+from crane_mjx.model import tcp_jacobian
+from crane_mjx.observations import LAYOUT
+from crane_mjx.rollout import environment_info
+from crane_mjx.runner import run_episodes
+
+n = int(sys.argv[1]) if len(sys.argv) > 1 else 64
+speeds = [float(x) for x in sys.argv[2:]] or [0.002, 0.005, 0.01]
+env = CraneLiftEnv(PRESETS["tracking_antiswing_rrl"]())
+scale = jnp.asarray(env.cfg.residual.scale)
+print(f"preset tracking_antiswing_rrl (residual in B only), {n} episodes, seed 0, scale (0.5, 1.5); "
+      f"{environment_info()}")
+for v in speeds:
+    up = jnp.array([0.0, 0.0, v])
+
+    def lift_bias(obs, up=up):
+        def one(o):
+            q = o[LAYOUT["crane_q"][0]:LAYOUT["crane_q"][0] + 7]  # newest joint positions
+            return jnp.clip(jnp.linalg.pinv(tcp_jacobian(env.model, q)) @ up / scale, -1.0, 1.0)
+
+        return jax.vmap(one)(obs)
+
+    batch = run_episodes(env, seed=0, num_episodes=n, policy=lift_bias, progress=False)
+    print(f"upward TCP residual {v:.3f} m/s in B: success {batch.success.mean():.3f} ({batch.success.sum()}/{n})",
+          flush=True)

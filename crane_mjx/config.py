@@ -134,12 +134,12 @@ class TaskConfig:
 class RewardConfig:
     """Weights c_i of the paper's seven reward terms and their shape parameters, plus one term of ours.
 
-    ``cross_track`` is not in the paper (set it to 0 for the paper's reward): with the paper's terms
-    alone, PPO raised target_fine/progress and LOWERED the success rate (README "Training"), because
-    both reward the TCP for closing on the current control point *along* the path, i.e. for rushing
-    the insertion, while what decides hooking is the error *across* it (the rings leave +-4 cm
-    laterally and +-2.5 cm vertically; failed nominal episodes end segment B 1 cm lower and with
-    twice the lateral spread of successful ones, experiments/diagnostics/).
+    ``cross_track`` is not in the paper and off by default (weight 0 = the paper's reward).  It was
+    added when PPO on the paper's terms lowered the success rate on CPU, on the hypothesis that the
+    target terms reward rushing along the path instead of the insertion height; the measurement that
+    followed (experiments/diagnostics/reward_of_lift_bias.txt) refuted that: the paper's reward already
+    pays a residual that lifts more (+13 % episode return for a hand-written one with 98 % success).
+    It stays available (``--set reward.cross_track=2``) for reward-shaping experiments.
     """
 
     target_coarse: float = 1.0
@@ -150,7 +150,7 @@ class RewardConfig:
     lifting: float = 5.0
     smooth: float = 0.05
     sigma: float = 0.1  # m, distance scale of the target terms
-    cross_track: float = 2.0  # ours: 1 - tanh(e_perp / sigma_cross), e_perp = distance to the active segment
+    cross_track: float = 0.0  # ours, off: 1 - tanh(e_perp / sigma_cross), e_perp = distance to the active segment
     sigma_cross: float = 0.02  # m, about half the rings' lateral clearance
     lift_height_min: float = 0.5  # z_min of the lifting term (m)
 

@@ -1,5 +1,5 @@
 """The paper's seven reward terms (section 3.2.2 B), each a small named function of a StepContext,
-and one of ours (``cross_track``, see ``RewardConfig`` for why; weight 0 gives the paper's reward).
+and one of ours (``cross_track``, off by default: ``RewardConfig`` says why it exists and why it is off).
 
 R_k = sum_i c_i r_i with the weights c_i of ``RewardConfig`` (names as in the paper).
 """

@@ -60,6 +60,18 @@ def parse_args(argv=None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+def config_overrides(args) -> list[str]:
+    """The command-line flags that change the run's config (as opposed to how this process runs it)."""
+    names = [f.name for f in dataclasses.fields(PPOConfig) if f.name != "network"]
+    flags = [_flag(n) for n in names if getattr(args, f"ppo_{n}") is not None]
+    flags += [flag for flag, value in (("--scale-range", args.scale_range), ("--policy-hidden", args.policy_hidden),
+                                       ("--value-hidden", args.value_hidden), ("--init-noise-std", args.init_noise_std))
+              if value is not None]
+    if args.set:
+        flags.append("--set")
+    return flags
+
+
 def build_config(args) -> TrainConfig:
     cfg = TRAIN_PRESETS[args.preset](args.variant)
     env_changes = {}
@@ -176,6 +188,10 @@ def main(argv=None) -> int:
     offset, restore_params, previous = 0, None, []
     try:
         if args.resume:
+            ignored = config_overrides(args)
+            if ignored:
+                raise ConfigError(f"--resume continues the run with its own config.json; these flags would be "
+                                  f"ignored: {', '.join(ignored)} (start a new --logdir to change them)")
             cfg = checkpoint.read_config(logdir)
             offset = checkpoint.latest_step(logdir) or 0
             summary_path = logdir / "train_summary.json"

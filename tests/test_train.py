@@ -179,4 +179,6 @@ def test_train_cli_rejects_bad_values(tmp_path):
     assert proc.returncode == 2 and "ppo.learning_rate must be > 0" in proc.stderr
     proc = run_train("--logdir", str(tmp_path / "missing"), "--resume")
     assert proc.returncode == 2 and "not a crane_mjx training run" in proc.stderr
+    proc = run_train("--logdir", str(tmp_path / "missing"), "--resume", "--num-envs", "64")
+    assert proc.returncode == 2 and "these flags would be ignored: --num-envs" in proc.stderr
     assert "Traceback" not in proc.stderr

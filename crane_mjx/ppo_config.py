@@ -33,8 +33,8 @@ class PPOConfig:
     num_evals: int = 26
     learning_rate: float = 3e-4
     entropy_cost: float = 1e-3
-    discounting: float = 0.999  # horizon ~1000 steps = 20 s: the lift follows the insertion by seconds (0.995 = 4 s
-    # made the policy trade the lift for short-term tracking reward on CPU, README "Training")
+    discounting: float = 0.999  # horizon ~1000 steps = 20 s: the lift follows the insertion by seconds (with 0.995,
+    # a 4 s horizon, a CPU run's eval success fell 75 -> 55 % in 1M steps, with 0.999 not; README "Training")
     gae_lambda: float = 0.95
     unroll_length: int = 20
     batch_size: int = 256

@@ -86,6 +86,9 @@ def test_zero_initialised_residual_mean():
     np.testing.assert_allclose(np.asarray(act(obs)), 0.0, atol=1e-6)
 
 
+# three training/rollout processes, each compiling: 619 s on the 2-core CI machine, too close to the
+# suite's 900 s per-test limit
+@pytest.mark.timeout(1800)
 def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     logdir = tmp_path / "run"
     proc = run_train(*TINY, "--num-timesteps", "800", "--num-evals", "3", "--logdir", str(logdir))

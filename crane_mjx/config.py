@@ -96,6 +96,14 @@ class ResidualConfig:
     blend_lambda_max: float = 0.5
     blend_error_ref: float = 0.05  # m
     segments: tuple[int, ...] = (1,)  # segment ids where the residual acts (0=A, 1=B, 2=C)
+    # Action space.  'joint' (the paper): a in [-1, 1]^7 are crane joint velocities, scaled by ``scale``.
+    # 'tcp' (ours, not the paper): a in [-1, 1]^3 is a TCP velocity tcp_scale * a (m/s) in the world
+    # frame, mapped to joint velocities by the nominal IK's damped pseudo-inverse, u_res = J+_lambda (tcp_scale a).
+    # Why: the correction the task needs (experiments/diagnostics/lift_bias_residual.txt: lift the hook
+    # ~3 cm/s during the insertion) is then one constant output, instead of a function of the joint
+    # configuration J+(q) e_z that the policy must learn across the workspace.  Only with mode 'add'.
+    space: Literal["joint", "tcp"] = "joint"
+    tcp_scale: tuple[float, float, float] = (0.05, 0.05, 0.05)  # m/s per unit action; nominal B speed is 0.08
 
 
 @dataclasses.dataclass(frozen=True)
@@ -261,6 +269,9 @@ def validate(cfg: EnvConfig) -> EnvConfig:
     _require(r.mode in ("add", "blend"), f"residual.mode must be 'add' or 'blend', got {r.mode!r}")
     _require(len(r.scale) == 7 and all(v >= 0 for v in r.scale), "residual.scale needs 7 values >= 0")
     _require(all(sg in (0, 1, 2) for sg in r.segments), f"residual.segments must be in (0, 1, 2): {r.segments}")
+    _require(r.space in ("joint", "tcp"), f"residual.space must be 'joint' or 'tcp', got {r.space!r}")
+    _require(len(r.tcp_scale) == 3 and all(v >= 0 for v in r.tcp_scale), "residual.tcp_scale needs 3 values >= 0")
+    _require(r.space == "joint" or r.mode == "add", "residual.space 'tcp' needs residual.mode 'add'")
     t = cfg.task
     _require(t.side in ("left", "right", "both"), f"task.side must be left, right or both, got {t.side!r}")
     _range("task.container_x", t.container_x)
@@ -317,3 +328,8 @@ SCALE_GROUPS = {
     "scale_0.5_1.5": (0.5, 1.5),
     "scale_1.51_2.0": (1.51, 2.0),
 }
+
+
+def action_size(residual: ResidualConfig) -> int:
+    """Size of the policy's action: 7 crane joint velocities, or 3 TCP velocity components."""
+    return 3 if residual.space == "tcp" else 7

@@ -22,7 +22,7 @@ from mujoco import mjx
 
 from crane_mjx import controller as ctl
 from crane_mjx import observations, randomize, rewards, terminations, trajectory
-from crane_mjx.config import EnvConfig, validate
+from crane_mjx.config import EnvConfig, action_size, validate
 from crane_mjx.context import StepContext
 from crane_mjx.ik import solve_position_ik
 from crane_mjx.model import CraneModel, hanging_swing_qpos, pendulum_natural_frequency, swing_state, tcp_jacobian
@@ -90,7 +90,10 @@ class CraneLiftEnv:
     """The task of the paper, section 3, for one env; vmap ``reset``/``step`` for batches."""
 
     observation_size = observations.OBS_SIZE
-    action_size = 7
+
+    @property
+    def action_size(self) -> int:
+        return action_size(self.cfg.residual)
 
     def __init__(self, cfg: EnvConfig | None = None):
         self.cfg = validate(cfg or EnvConfig())
@@ -201,7 +204,7 @@ class CraneLiftEnv:
                            jnp.asarray(cfg.ik.posture_weight))
 
         # 3. residual
-        u, u_res, a = self._apply_residual(u_nor, action, segment, kin, x_ref, task)
+        u, u_res, a = self._apply_residual(u_nor, action, segment, kin, x_ref, jac)
         v_lim = jnp.asarray(cfg.pid.velocity_limit)
         u = jnp.clip(u, -v_lim, v_lim)
 
@@ -281,13 +284,19 @@ class CraneLiftEnv:
         return State(data=data, obs=obs, reward=reward, done=done, metrics=metrics, task=new_task, info=state.info)
 
     # ------------------------------------------------------------------ helpers
-    def _apply_residual(self, u_nor, action, segment, kin, x_ref, task):
-        """(u, u_res applied, clipped raw action) per ResidualConfig."""
+    def _apply_residual(self, u_nor, action, segment, kin, x_ref, jac):
+        """(u, u_res applied, clipped raw action padded to 7 with zeros) per ResidualConfig."""
         r = self.cfg.residual
         a = jnp.clip(jnp.asarray(action, jnp.float32), -1.0, 1.0)
+        a7 = jnp.zeros(7).at[:a.shape[0]].set(a)  # the observation's and the smoothness term's fixed slot
         if not r.enabled:
-            return u_nor, jnp.zeros(7), a
+            return u_nor, jnp.zeros(7), a7
         active = jnp.any(jnp.asarray(r.segments) == segment)
+        if r.space == "tcp":
+            v_res = jnp.asarray(r.tcp_scale) * a
+            u_res = jnp.where(active, ctl.dls_pinv(jac, self.cfg.ik.damping) @ v_res, 0.0)
+            return u_nor + u_res, u_res, a7
+        a = a7
         if r.mode == "add":
             u_res = jnp.where(active, jnp.asarray(r.scale) * a, 0.0)
             return u_nor + u_res, u_res, a

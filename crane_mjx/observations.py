@@ -8,6 +8,7 @@
   [63]     tube delta delta_tube
   [64:71]  previous nominal action u_nor (joint velocities)
   [71:78]  previous residual action a_{t-1}: the policy's output, clipped to [-1, 1], in every segment
+           (with residual.space "tcp" the 3 TCP components, then 4 zeros)
 
 Reference points are given relative to the TCP (not in world coordinates) so the policy sees the same
 numbers for the same geometric situation anywhere in the workspace.

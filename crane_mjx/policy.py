@@ -2,7 +2,7 @@
 
     from crane_mjx import policy
     pi = policy.load("experiments/policies/tracking_antiswing_rrl")   # run dir, checkpoints/ or <step>/
-    action = pi(obs)            # obs (78,) or (B, 78) -> residual action in [-1, 1]^7
+    action = pi(obs)            # obs (78,) or (B, 78) -> residual action in [-1, 1]^7 (or ^3, residual.space tcp)
     pi.env_config, pi.step, pi.metrics
 """
 
@@ -32,10 +32,14 @@ class Policy:
         return self.fn(obs)
 
 
-def build_networks(train_cfg, observation_size: int = 78, action_size: int = 7):
+def build_networks(train_cfg, observation_size: int = 78, action_size: int | None = None):
     from brax.training.acme import running_statistics  # noqa: PLC0415
 
+    from crane_mjx.config import action_size as residual_action_size  # noqa: PLC0415
     from crane_mjx.ppo_config import network_factory  # noqa: PLC0415
+
+    if action_size is None:  # 7 joint velocities, or 3 TCP velocity components (residual.space)
+        action_size = residual_action_size(train_cfg.env.residual)
 
     factory = network_factory(train_cfg.ppo.network)
     preprocess = running_statistics.normalize if train_cfg.ppo.normalize_observations else (lambda x, y: x)

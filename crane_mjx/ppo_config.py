@@ -45,6 +45,10 @@ class PPOConfig:
     max_grad_norm: float = 1.0
     normalize_observations: bool = True
     seed: int = 0
+    # Episode statistics of the *training* envs (stochastic policy), logged as train_episode/* every
+    # training_metrics_steps env steps: one host callback per PPO update, negligible next to an update.
+    log_training_metrics: bool = True
+    training_metrics_steps: int = 1_000_000
     network: NetworkConfig = NetworkConfig()
 
 
@@ -61,7 +65,8 @@ def smoke(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
         "task.lift_height": 0.8, "termination.episode_steps": 450,
     })
     ppo = PPOConfig(num_timesteps=300_000, num_envs=32, num_eval_envs=32, num_evals=4, unroll_length=10,
-                    batch_size=32, num_minibatches=4, num_updates_per_batch=4, learning_rate=1e-3)
+                    batch_size=32, num_minibatches=4, num_updates_per_batch=4, learning_rate=1e-3,
+                    training_metrics_steps=50_000)
     return TrainConfig(variant=variant, env=env, ppo=ppo)
 
 
@@ -73,7 +78,7 @@ def cpu(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     # 128 envs x 20 steps x 8 minibatches = 20480 env steps per update; an evaluation (64 envs, one full
     # episode) costs about a minute on 2 cores, so one every ~500k steps.
     ppo = PPOConfig(num_timesteps=20_000_000, num_envs=128, num_eval_envs=64, num_evals=41, unroll_length=20,
-                    batch_size=128, num_minibatches=8, num_updates_per_batch=4)
+                    batch_size=128, num_minibatches=8, num_updates_per_batch=4, training_metrics_steps=200_000)
     return TrainConfig(variant=variant, env=PRESETS[variant](), ppo=ppo)
 
 
@@ -91,7 +96,7 @@ def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
     if not cfg.env.residual.enabled:
         raise ConfigError("training needs residual.enabled = True")
     for name in ("num_timesteps", "num_envs", "num_eval_envs", "num_evals", "unroll_length", "batch_size",
-                 "num_minibatches", "num_updates_per_batch"):
+                 "num_minibatches", "num_updates_per_batch", "training_metrics_steps"):
         if getattr(p, name) < 1:
             raise ConfigError(f"ppo.{name} must be >= 1, got {getattr(p, name)}")
     for name in ("learning_rate", "discounting", "gae_lambda", "clipping_epsilon", "reward_scaling"):
@@ -136,5 +141,6 @@ def ppo_kwargs(cfg: TrainConfig) -> dict:
         num_updates_per_batch=p.num_updates_per_batch, clipping_epsilon=p.clipping_epsilon,
         reward_scaling=p.reward_scaling, max_grad_norm=p.max_grad_norm,
         normalize_observations=p.normalize_observations, seed=p.seed, deterministic_eval=True,
+        log_training_metrics=p.log_training_metrics, training_metrics_steps=p.training_metrics_steps,
         network_factory=network_factory(p.network),
     )

@@ -27,6 +27,8 @@ from crane_mjx.ppo_config import PPOConfig, RRL_VARIANTS, TRAIN_PRESETS, TrainCo
 
 SUCCESS_KEY = "eval/episode_success_at_done"
 RETURN_KEY = "eval/episode_reward"
+TRAIN_SUCCESS_KEY = "train_episode/success_at_done"
+TRAIN_RETURN_KEY = "train_episode/sum_reward"
 
 
 def _flag(name: str) -> str:
@@ -111,6 +113,7 @@ class Logger:
         self.t0 = time.perf_counter()
         self.wall_offset_s = wall_offset_s  # wall-clock of the earlier runs a resumed run continues
         self.params = None
+        self.train_episodes: dict[str, float] = {}
         self.history: list[dict] = []
         self.total = step_offset + cfg.ppo.num_timesteps
         self.bar = None
@@ -123,7 +126,11 @@ class Logger:
         self.params = params
 
     def progress_fn(self, step, metrics):
+        if not any(k.startswith("eval/") for k in metrics):
+            return self._training_episodes(step, metrics)
         step = int(step) + self.offset
+        if self.offset and step == self.offset and any(h["step"] == step for h in self.history):
+            return  # a resumed run's initial evaluation repeats its checkpoint's: keep the original row
         elapsed = time.perf_counter() - self.t0
         scalars = {k: float(v) for k, v in metrics.items() if _is_scalar(v)}
         for k, v in scalars.items():
@@ -136,11 +143,16 @@ class Logger:
             checkpoint.save(self.logdir, step, self.params, scalars, elapsed)
         # wall_time_s adds up across resumes (the training's total wall-clock); sps is this run's
         row = {"step": step, "wall_time_s": self.wall_offset_s + elapsed, "sps": sps,
-               "success": scalars.get(SUCCESS_KEY), "return": scalars.get(RETURN_KEY)}
+               "success": scalars.get(SUCCESS_KEY), "return": scalars.get(RETURN_KEY),
+               "train_success": self.train_episodes.get(TRAIN_SUCCESS_KEY),
+               "train_return": self.train_episodes.get(TRAIN_RETURN_KEY)}
         self.history.append(row)
         eta = (self.total - step) / sps if sps > 0 else float("nan")
         line = (f"step {step:>11,d}/{self.total:,d}  {sps:8.0f} steps/s  ETA {eta / 60:6.1f} min  "
                 f"eval success {100 * (row['success'] or 0):5.1f} %  return {row['return'] or 0:9.2f}")
+        if row["train_success"] is not None:
+            line += f"  | training episodes: success {100 * row['train_success']:5.1f} %  return {row['train_return']:9.2f}"
+
         if self.bar is not None:
             self.bar.n = min(step, self.total)
             self.bar.set_postfix(success=f"{100 * (row['success'] or 0):.1f}%", ret=f"{row['return'] or 0:.1f}")
@@ -151,6 +163,16 @@ class Logger:
         if self.time_budget_s is not None and elapsed > self.time_budget_s and step < self.total:
             raise TimeBudgetReached(f"time budget of {self.time_budget_s:.0f} s reached at step {step:,d}; "
                                     "continue with --resume")
+
+    def _training_episodes(self, step, metrics):
+        """Brax's EpisodeMetricsLogger: means over the last 100 finished *training* episodes (stochastic
+        policy, exploration noise on), every ppo.training_metrics_steps; its step counts this run only."""
+        step = int(step) + self.offset
+        scalars = {"train_episode/" + k.removeprefix("episode/"): float(v) for k, v in metrics.items()
+                   if _is_scalar(v)}
+        for k, v in scalars.items():
+            self.writer.add_scalar(k, v, step)
+        self.train_episodes = scalars
 
     def close(self):
         if self.bar is not None:
@@ -172,7 +194,11 @@ def plot_curve(history: list[dict], path: pathlib.Path, title: str) -> None:
 
     steps = [h["step"] for h in history]
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
-    ax[0].plot(steps, [100 * (h["success"] or 0) for h in history], "o-")
+    ax[0].plot(steps, [100 * (h["success"] or 0) for h in history], "o-", label="evaluation (deterministic)")
+    train = [(h["step"], 100 * h["train_success"]) for h in history if h.get("train_success") is not None]
+    if train:
+        ax[0].plot(*zip(*train), "s--", color="C2", label="training episodes (exploring)")
+        ax[0].legend(fontsize=8)
     ax[0].set_xlabel("env steps"), ax[0].set_ylabel("eval success (%)"), ax[0].grid(alpha=0.3)
     ax[1].plot(steps, [h["return"] or 0 for h in history], "o-", color="C1")
     ax[1].set_xlabel("env steps"), ax[1].set_ylabel("eval episode return"), ax[1].grid(alpha=0.3)

@@ -21,6 +21,9 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
     ({"model_path": "/nonexistent/crane.xml"}, "model file not found"),
     ({"task.side": "middle"}, "task.side must be"),
     ({"physics_substeps": 1}, "too coarse"),
+    ({"residual.space": "cartesian"}, "residual.space must be"),
+    ({"residual.space": "tcp", "residual.mode": "blend"}, "needs residual.mode 'add'"),
+    ({"residual.tcp_scale": (0.05, -0.05, 0.05)}, "tcp_scale needs 3 values >= 0"),
 ])
 def test_validate_rejects(changes, fragment):
     with pytest.raises(ConfigError, match=fragment):

@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from crane_mjx.env import METRIC_KEYS
+from crane_mjx.model import tcp_jacobian
 from crane_mjx.observations import LAYOUT, OBS_SIZE
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -50,11 +51,36 @@ def test_residual_only_acts_in_segment_b():
     u_nor = jnp.ones(7) * 0.01
     task = state.task
     action = jnp.ones(7)
+    jac = tcp_jacobian(env.model, state.data.qpos[env.model.crane_qpos])
     for seg, expect in ((0, False), (1, True), (2, False)):
-        u, u_res, _ = env._apply_residual(u_nor, action, jnp.int32(seg), task.kin, task.points[1], task)
+        u, u_res, _ = env._apply_residual(u_nor, action, jnp.int32(seg), task.kin, task.points[1], jac)
         assert bool(jnp.any(u_res != 0)) == expect
         if expect:
             np.testing.assert_allclose(u - u_nor, np.asarray(env.cfg.residual.scale), rtol=1e-6)
+
+
+def test_tcp_space_residual_moves_the_tcp_by_the_commanded_velocity():
+    """residual.space = 'tcp': a 3-d action is a TCP velocity; J u_res reproduces it (up to the IK's
+    damping), it acts only in B like the joint-space residual, and the observation pads it to 7."""
+    from crane_mjx.config import replace, tracking_antiswing_rrl
+    from crane_mjx.env import CraneLiftEnv
+
+    env = CraneLiftEnv(replace(tracking_antiswing_rrl(), **{"residual.space": "tcp"}))
+    assert env.action_size == 3
+    state = jax.jit(env.reset_side)(jax.random.PRNGKey(1), 1.0)
+    jac = tcp_jacobian(env.model, state.data.qpos[env.model.crane_qpos])
+    u_nor = jnp.zeros(7)
+    for action in (jnp.array([0.0, 0.0, 1.0]), jnp.array([0.4, -0.6, 0.2])):
+        _, u_res, a7 = env._apply_residual(u_nor, action, jnp.int32(1), state.task.kin, state.task.points[1], jac)
+        v_cmd = np.asarray(env.cfg.residual.tcp_scale) * np.asarray(action)
+        np.testing.assert_allclose(np.asarray(jac @ u_res), v_cmd, atol=0.03 * np.abs(v_cmd).max())
+        np.testing.assert_array_equal(np.asarray(a7), np.concatenate([np.asarray(action), np.zeros(4)]))
+        _, u_res_a, _ = env._apply_residual(u_nor, action, jnp.int32(0), state.task.kin, state.task.points[1], jac)
+        assert not bool(jnp.any(u_res_a != 0))
+    # one env step takes a (3,) action and writes it, clipped and padded, into the observation
+    state = jax.jit(env.step)(state, jnp.array([2.0, -0.5, 0.0]))
+    lo, hi = LAYOUT["prev_action"]
+    np.testing.assert_allclose(np.asarray(state.obs[lo:hi]), [1.0, -0.5, 0, 0, 0, 0, 0])
 
 
 def test_large_batch_multistep_rollout_does_not_hang():

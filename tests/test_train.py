@@ -19,7 +19,7 @@ from crane_mjx.wrappers import ResamplingAutoReset
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 TINY = ["--preset", "smoke", "--num-envs", "8", "--num-eval-envs", "8", "--batch-size", "8",
         "--num-minibatches", "2", "--unroll-length", "5", "--num-updates-per-batch", "1",
-        "--set", "termination.episode_steps=40", "--no-progress"]
+        "--set", "termination.episode_steps=40", "--training-metrics-steps", "80", "--no-progress"]
 
 
 def run_train(*args):
@@ -141,6 +141,8 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     history = json.loads((logdir / "train_summary.json").read_text())["history"]
     walls = [h["wall_time_s"] for h in history]
     assert walls == sorted(walls) and len(history) >= 4
+    # the training envs' own episodes (exploring policy) are summarised beside each evaluation
+    assert all(h["train_success"] is not None and 0.0 <= h["train_success"] <= 1.0 for h in history[1:])
 
     # export: the small folder loads the same parameters as the run it came from
     from crane_mjx import export

@@ -70,6 +70,17 @@ def _best_time(fn, repeats: int) -> float:
     return best
 
 
+def _compile_and_time(fn, arg, repeats: int) -> tuple[float, float]:
+    """(compile seconds, best wall seconds of ``repeats`` runs after one warm-up) of jit(fn)(arg)."""
+    import jax  # noqa: PLC0415
+
+    t0 = time.perf_counter()
+    compiled = jax.jit(fn).lower(arg).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(compiled(arg))  # warm-up
+    return compile_s, _best_time(lambda: compiled(arg), repeats)
+
+
 def _peak_bytes():
     import jax  # noqa: PLC0415
 
@@ -103,11 +114,7 @@ def bench_env(env, batch: int, steps: int, repeats: int) -> dict:
     def run(s):
         return jax.lax.scan(lambda c, _: (v_step(c, actions), None), s, None, length=steps)[0]
 
-    t0 = time.perf_counter()
-    compiled = jax.jit(run).lower(state).compile()
-    compile_s = time.perf_counter() - t0
-    jax.block_until_ready(compiled(state))  # warm-up
-    wall = _best_time(lambda: compiled(state), repeats)
+    compile_s, wall = _compile_and_time(run, state, repeats)
     leaves = jax.tree.leaves(state)
     state_bytes = sum(int(getattr(x, "nbytes", 0)) for x in leaves) / batch
     cps = batch * steps / wall
@@ -131,14 +138,8 @@ def bench_train_step(env, batch: int, steps: int, repeats: int) -> dict:
     def run(s):
         return jax.lax.scan(lambda c, _: (wrapped.step(c, actions), None), s, None, length=steps)[0]
 
-    t0 = time.perf_counter()
-    compiled = jax.jit(run).lower(state).compile()
-    compile_s = time.perf_counter() - t0
-    jax.block_until_ready(compiled(state))
-    wall = _best_time(lambda: compiled(state), repeats)
-    reset = jax.jit(jax.vmap(env.reset)).lower(keys).compile()
-    jax.block_until_ready(reset(keys))
-    reset_wall = _best_time(lambda: reset(keys), repeats)
+    compile_s, wall = _compile_and_time(run, state, repeats)
+    _, reset_wall = _compile_and_time(jax.vmap(env.reset), keys, repeats)
     return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "control_steps_per_s": batch * steps / wall,
             "reset_s": reset_wall}
 
@@ -157,11 +158,7 @@ def bench_physics(env, start, ctrl, batch: int, nstep: int, repeats: int) -> dic
     def run(d):
         return jax.lax.scan(lambda c, _: (v_step(c), None), d, None, length=nstep)[0]
 
-    t0 = time.perf_counter()
-    compiled = jax.jit(run).lower(data).compile()
-    compile_s = time.perf_counter() - t0
-    jax.block_until_ready(compiled(data))
-    wall = _best_time(lambda: compiled(data), repeats)
+    compile_s, wall = _compile_and_time(run, data, repeats)
     return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "physics_steps_per_s": batch * nstep / wall}
 
 

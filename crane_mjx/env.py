@@ -78,6 +78,9 @@ class State:
     info: dict = struct.field(default_factory=dict)
 
 
+PRIVILEGED_FEATURES = ("container_height", "container_tilt", "container_minus_hook_x", "container_minus_hook_y",
+                       "container_minus_hook_z", "container_velocity_z", "segment_a", "segment_b", "segment_c",
+                       "progress")
 METRIC_KEYS = (
     [f"reward/{k}" for k in rewards.TERMS]
     + [f"termination/{k}" for k in terminations.TERMS]
@@ -304,6 +307,20 @@ class CraneLiftEnv:
         lam = jnp.where(active, r.blend_lambda_max * jnp.tanh(err / r.blend_error_ref), 0.0)
         u = (1.0 - lam) * u_nor + lam * jnp.asarray(r.blend_scale) * a
         return u, u - u_nor, a
+
+    def privileged_observation(self, data, task) -> jax.Array:
+        """Critic-only features (asymmetric actor-critic, ``ppo.network.privileged_critic``), in the order
+        of PRIVILEGED_FEATURES.  The policy's observation (the paper's Table 1) has no container state,
+        so whether the hooks caught the rings shows only once the load reaches the crane, seconds into
+        the lift; a value function that sees the container can credit the insertion in B right away."""
+        m = self.model
+        height, tilt = self.container_height_tilt(data)
+        rel = data.qpos[m.container_qpos:m.container_qpos + 3] - task.kin.hook
+        vz = data.qvel[m.container_dof + 2]  # free joint: linear velocity first, world frame
+        active = trajectory.active_index(task.reached, self.num_points)
+        segment = jax.nn.one_hot(task.segment_ids[active], 3)
+        progress = task.reached.astype(jnp.float32) / self.num_points
+        return jnp.concatenate([jnp.stack([height, tilt]), rel, vz[None], segment, progress[None]])
 
     def _kinematics(self, data) -> Kinematics:
         theta, theta_dot, swing, tcp, tcp_vel, hook = swing_state(self.model, data.qpos, data.qvel)

@@ -32,40 +32,55 @@ class Policy:
         return self.fn(obs)
 
 
-def build_networks(train_cfg, observation_size: int = 78, action_size: int | None = None):
+def build_networks(train_cfg, action_size: int | None = None):
+    """Brax PPO networks of a training config (sizes, action space, privileged critic)."""
     from brax.training.acme import running_statistics  # noqa: PLC0415
 
     from crane_mjx.config import action_size as residual_action_size  # noqa: PLC0415
     from crane_mjx.ppo_config import network_factory  # noqa: PLC0415
+    from crane_mjx.wrappers import observation_size  # noqa: PLC0415
 
     if action_size is None:  # 7 joint velocities, or 3 TCP velocity components (residual.space)
         action_size = residual_action_size(train_cfg.env.residual)
-
     factory = network_factory(train_cfg.ppo.network)
     preprocess = running_statistics.normalize if train_cfg.ppo.normalize_observations else (lambda x, y: x)
-    return factory(observation_size, action_size, preprocess_observations_fn=preprocess)
+    return factory(observation_size(train_cfg.ppo.network.privileged_critic), action_size,
+                   preprocess_observations_fn=preprocess)
 
 
-def param_template(networks, observation_size: int = 78):
+def param_template(networks, privileged_critic: bool = False):
     import jax  # noqa: PLC0415
     import jax.numpy as jnp  # noqa: PLC0415
     from brax.training.acme import running_statistics, specs  # noqa: PLC0415
 
+    from crane_mjx.wrappers import observation_size  # noqa: PLC0415
+
+    size = observation_size(privileged_critic)
+    spec = (specs.Array((size,), jnp.dtype("float32")) if isinstance(size, int)
+            else {k: specs.Array(v, jnp.dtype("float32")) for k, v in size.items()})
     key = jax.random.PRNGKey(0)
-    normalizer = running_statistics.init_state(specs.Array((observation_size,), jnp.dtype("float32")))
+    normalizer = running_statistics.init_state(spec)
     return normalizer, networks.policy_network.init(key), networks.value_network.init(key)
 
 
-def inference_fn(networks, params):
+def inference_fn(networks, params, privileged_critic: bool = False):
+    """Jitted deterministic obs (78,) or (B, 78) -> action; a privileged critic's extra input is not needed."""
     import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
     from brax.training.agents.ppo import networks as ppo_networks  # noqa: PLC0415
+
+    from crane_mjx.wrappers import observation_size  # noqa: PLC0415
 
     make_policy = ppo_networks.make_inference_fn(networks)
     policy = make_policy((params[0], params[1]), deterministic=True)
     key = jax.random.PRNGKey(0)  # unused by the deterministic policy
+    size = observation_size(privileged_critic)
 
     @jax.jit
     def act(obs):
+        if not isinstance(size, int):  # the policy reads 'state' only; the critic's input is a placeholder
+            extra = jnp.zeros(obs.shape[:-1] + (size["privileged_state"][0],))
+            obs = {"state": obs, "privileged_state": extra}
         action, _ = policy(obs, key)
         return action
 
@@ -77,6 +92,7 @@ def load(path: str | pathlib.Path, which: str = "best") -> Policy:
     logdir, step = checkpoint.resolve(path, which)
     train_cfg = checkpoint.read_config(logdir)
     networks = build_networks(train_cfg)
-    params, meta = checkpoint.restore(logdir, step, param_template(networks))
-    return Policy(fn=inference_fn(networks, params), params=params, step=step, metrics=meta.get("metrics", {}),
+    privileged = train_cfg.ppo.network.privileged_critic
+    params, meta = checkpoint.restore(logdir, step, param_template(networks, privileged))
+    return Policy(fn=inference_fn(networks, params, privileged), params=params, step=step, metrics=meta.get("metrics", {}),
                   train_config=train_cfg, path=logdir)

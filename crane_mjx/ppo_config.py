@@ -23,6 +23,12 @@ class NetworkConfig:
     value_hidden: tuple[int, ...] = (256, 256, 128)
     init_noise_std: float = 0.3  # initial std of the residual's Gaussian exploration (action units)
     zero_init_mean: bool = True  # mean layer starts at zero: u = u_nor at the first step
+    # Asymmetric actor-critic (ours, not the paper): the value network also sees the container state
+    # (env.PRIVILEGED_FEATURES); the policy keeps the paper's 78 observations, so a trained policy runs
+    # without them.  Why: with only the policy's observation, whether the hooks caught the rings becomes
+    # visible to the critic seconds after the insertion, too late for GAE (lambda 0.95: ~20 steps) to
+    # credit the insertion actions with the lift.
+    privileged_critic: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,6 +133,8 @@ def network_factory(net: NetworkConfig):
                   distribution_type="normal", noise_std_type="scalar", init_noise_std=net.init_noise_std)
     if net.zero_init_mean:
         kwargs["mean_kernel_init_fn"] = lambda: jax.nn.initializers.zeros
+    if net.privileged_critic:
+        kwargs.update(policy_obs_key="state", value_obs_key="privileged_state")
     return functools.partial(ppo_networks.make_ppo_networks, **kwargs)
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import pathlib
 import sys
@@ -59,6 +60,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     g.add_argument("--policy-hidden", type=int, nargs="+", default=None)
     g.add_argument("--value-hidden", type=int, nargs="+", default=None)
     g.add_argument("--init-noise-std", type=float, default=None)
+    g.add_argument("--privileged-critic", type=lambda s: s.lower() in ("1", "true", "yes", "on"), default=None,
+                   help="value network also sees the container state (asymmetric actor-critic; ours)")
     return p.parse_args(argv)
 
 
@@ -67,7 +70,8 @@ def config_overrides(args) -> list[str]:
     names = [f.name for f in dataclasses.fields(PPOConfig) if f.name != "network"]
     flags = [_flag(n) for n in names if getattr(args, f"ppo_{n}") is not None]
     flags += [flag for flag, value in (("--scale-range", args.scale_range), ("--policy-hidden", args.policy_hidden),
-                                       ("--value-hidden", args.value_hidden), ("--init-noise-std", args.init_noise_std))
+                                       ("--value-hidden", args.value_hidden), ("--init-noise-std", args.init_noise_std),
+                                       ("--privileged-critic", args.privileged_critic))
               if value is not None]
     if args.set:
         flags.append("--set")
@@ -91,7 +95,8 @@ def build_config(args) -> TrainConfig:
     ppo_changes = {f.name: getattr(args, f"ppo_{f.name}") for f in dataclasses.fields(PPOConfig)
                    if f.name != "network" and getattr(args, f"ppo_{f.name}") is not None}
     net_changes = {k: v for k, v in (("policy_hidden", args.policy_hidden), ("value_hidden", args.value_hidden),
-                                     ("init_noise_std", args.init_noise_std)) if v is not None}
+                                     ("init_noise_std", args.init_noise_std),
+                                     ("privileged_critic", args.privileged_critic)) if v is not None}
     ppo = replace(cfg.ppo, **ppo_changes, **{f"network.{k}": v for k, v in net_changes.items()})
     return dataclasses.replace(cfg, env=env, ppo=ppo)
 
@@ -254,7 +259,8 @@ def main(argv=None) -> int:
         print("error: --time-budget-min must be > 0", file=sys.stderr)
         return 2
     if args.resume:
-        restore_params, _ = checkpoint.restore(logdir, offset, param_template(build_networks(cfg)))
+        template = param_template(build_networks(cfg), cfg.ppo.network.privileged_critic)
+        restore_params, _ = checkpoint.restore(logdir, offset, template)
         print(f"resuming {logdir} from step {offset:,d}")
     checkpoint.write_config(logdir, cfg)
     env = CraneLiftEnv(cfg.env)
@@ -269,7 +275,8 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     stopped = None
     try:
-        ppo.train(environment=env, wrap_env_fn=wrap_for_brax_training, progress_fn=logger.progress_fn,
+        wrap = functools.partial(wrap_for_brax_training, privileged_critic=cfg.ppo.network.privileged_critic)
+        ppo.train(environment=env, wrap_env_fn=wrap, progress_fn=logger.progress_fn,
                   policy_params_fn=logger.policy_params_fn, restore_params=restore_params, **kwargs)
     except TimeBudgetReached as err:
         stopped = str(err)

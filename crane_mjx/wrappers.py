@@ -30,14 +30,24 @@ from crane_mjx.terminations import FAILURES
 class ResamplingAutoReset:
     """Vmapped env whose finished episodes restart from ``env.reset(new_key)``."""
 
-    def __init__(self, env: CraneLiftEnv):
+    def __init__(self, env: CraneLiftEnv, privileged_critic: bool = False):
         self.env = env
+        self.privileged_critic = privileged_critic
         self._reset = jax.vmap(env.reset)
         self._step = jax.vmap(env.step)
+        self._privileged = jax.vmap(env.privileged_observation)
 
     @property
-    def observation_size(self) -> int:
-        return self.env.observation_size
+    def observation_size(self):
+        return observation_size(self.privileged_critic)
+
+    def _observe(self, state: State) -> State:
+        """Plain observation, or Brax's dict form: the policy reads 'state' (the paper's 78 values), the
+        value function 'privileged_state' (the same plus env.PRIVILEGED_FEATURES)."""
+        if not self.privileged_critic:
+            return state
+        privileged = jnp.concatenate([state.obs, self._privileged(state.data, state.task)], axis=-1)
+        return state.replace(obs={"state": state.obs, "privileged_state": privileged})
 
     @property
     def action_size(self) -> int:
@@ -61,7 +71,7 @@ class ResamplingAutoReset:
         episode_metrics.update({k: jnp.zeros(n) for k in state.metrics})
         info = {"rng": keys[:, 2], "truncation": jnp.zeros(n), "steps": jnp.zeros(n), "episode_done": jnp.zeros(n),
                 "episode_metrics": episode_metrics, "next_start": _start(pool), "next_start_fresh": jnp.ones(n)}
-        return state.replace(info=info, done=state.done.astype(jnp.float32))
+        return self._observe(state.replace(info=info, done=state.done.astype(jnp.float32)))
 
     def step(self, state: State, action: jax.Array) -> State:
         info = state.info
@@ -70,12 +80,10 @@ class ResamplingAutoReset:
         keys = jax.vmap(jax.random.split)(info["rng"])
         # redraw the spent pool entries only when an env with a spent entry has just finished
         spent = info["next_start_fresh"] < 0.5
-        pool = jax.lax.cond(
-            jnp.any(done & spent),
-            lambda p: _where(spent, _start(self._reset(keys[:, 1])), p),
-            lambda p: p,
-            info["next_start"])
-        fresh = jnp.where(jnp.any(done & spent), 1.0, info["next_start_fresh"])
+        refill = jnp.any(done & spent)
+        pool = jax.lax.cond(refill, lambda p: _where(spent, _start(self._reset(keys[:, 1])), p), lambda p: p,
+                            info["next_start"])
+        fresh = jnp.where(refill, 1.0, info["next_start_fresh"])
         start = _where(done, pool, _start(stepped))
         # truncated = ended by the time limit alone (PPO bootstraps the value there)
         truncation = jnp.where(done, stepped.metrics["termination/time_limit"] * (1.0 - _any_failure(stepped)), 0.0)
@@ -91,8 +99,18 @@ class ResamplingAutoReset:
         new_info = {"rng": keys[:, 0], "truncation": truncation, "steps": steps,
                     "episode_done": done.astype(jnp.float32), "episode_metrics": episode_metrics,
                     "next_start": pool, "next_start_fresh": jnp.where(done, 0.0, fresh)}
-        return stepped.replace(data=start["data"], task=start["task"], obs=start["obs"],
-                               done=done.astype(jnp.float32), info=new_info)
+        return self._observe(stepped.replace(data=start["data"], task=start["task"], obs=start["obs"],
+                                             done=done.astype(jnp.float32), info=new_info))
+
+
+def observation_size(privileged_critic: bool = False):
+    """What Brax's networks are built for: 78, or {'state': (78,), 'privileged_state': (78 + 10,)}."""
+    from crane_mjx.env import PRIVILEGED_FEATURES  # noqa: PLC0415
+    from crane_mjx.observations import OBS_SIZE  # noqa: PLC0415
+
+    if not privileged_critic:
+        return OBS_SIZE
+    return {"state": (OBS_SIZE,), "privileged_state": (OBS_SIZE + len(PRIVILEGED_FEATURES),)}
 
 
 def _start(state: State) -> dict:
@@ -115,7 +133,7 @@ def _any_failure(state: State) -> jax.Array:
 
 
 def wrap_for_brax_training(env: CraneLiftEnv, episode_length: int | None = None, action_repeat: int = 1,
-                           randomization_fn=None) -> ResamplingAutoReset:
+                           randomization_fn=None, privileged_critic: bool = False) -> ResamplingAutoReset:
     """``wrap_env_fn`` for ``brax.training.agents.ppo.train``.
 
     The episode length is the env's own time limit (``termination.episode_steps``); Brax's argument must
@@ -128,4 +146,4 @@ def wrap_for_brax_training(env: CraneLiftEnv, episode_length: int | None = None,
     if episode_length is not None and episode_length != env.cfg.termination.episode_steps:
         raise ValueError(f"episode_length {episode_length} != env termination.episode_steps "
                          f"{env.cfg.termination.episode_steps}")
-    return ResamplingAutoReset(env)
+    return ResamplingAutoReset(env, privileged_critic=privileged_critic)

@@ -57,6 +57,12 @@ def test_residual_only_acts_in_segment_b():
         assert bool(jnp.any(u_res != 0)) == expect
         if expect:
             np.testing.assert_allclose(u - u_nor, np.asarray(env.cfg.residual.scale), rtol=1e-6)
+    # the hand-written lifting residual (crane_mjx.scripted) moves the TCP straight up at v
+    from crane_mjx.scripted import lift_bias
+
+    a = lift_bias(env, 0.03)(state.obs)
+    assert np.all(np.abs(np.asarray(a)) < 1.0)  # not clipped here
+    np.testing.assert_allclose(np.asarray(jac @ (jnp.asarray(env.cfg.residual.scale) * a)), [0, 0, 0.03], atol=1e-4)
 
 
 def test_tcp_space_residual_moves_the_tcp_by_the_commanded_velocity():

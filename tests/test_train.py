@@ -29,14 +29,26 @@ def run_train(*args):
 
 
 def test_consecutive_episodes_of_one_env_differ():
-    """Brax/Playground auto-reset would restore a cached first state; ours draws a new episode."""
-    from crane_mjx.env import CraneLiftEnv
+    """Brax/Playground auto-reset would restore a cached first state; ours draws a new episode.
+
+    Run with the privileged critic's dict observation (one compilation serves both checks)."""
+    from crane_mjx.env import PRIVILEGED_FEATURES, CraneLiftEnv
     from crane_mjx.config import replace
 
     cfg = replace(smoke().env, **{"termination.episode_steps": 5})
-    wrapped = ResamplingAutoReset(CraneLiftEnv(cfg))
+    wrapped = ResamplingAutoReset(CraneLiftEnv(cfg), privileged_critic=True)
     state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
     step = jax.jit(wrapped.step)
+    # the policy's part is the paper's 78 values; the critic's adds the container state
+    obs, priv = np.asarray(state.obs["state"]), np.asarray(state.obs["privileged_state"])
+    assert obs.shape == (2, 78) and priv.shape == (2, 78 + len(PRIVILEGED_FEATURES))
+    np.testing.assert_array_equal(priv[:, :78], obs)
+    feat = dict(zip(PRIVILEGED_FEATURES, priv[:, 78:].T))
+    np.testing.assert_allclose(feat["container_height"], 0.0, atol=0.02)  # standing on the ground
+    np.testing.assert_array_equal(feat["segment_a"], 1.0)
+    np.testing.assert_array_equal(feat["progress"], 0.0)
+    # smoke task: the TCP starts 0.6 m above the start of B, so the hook is well above the container
+    assert np.all(feat["container_minus_hook_z"] < -0.3)
     firsts = [np.asarray(state.data.qpos[:, 11:14])]
     masses = [np.asarray(state.task.params.container_mass)]
     for t in range(15):
@@ -74,6 +86,23 @@ def test_network_sizes():
     # policy MLP [128, 64, 32] (paper) + the mean layer (7); the std is a separate scalar parameter
     assert kernel_shapes(policy) == sorted([(78, 128), (128, 64), (64, 32), (32, 7)])
     assert kernel_shapes(value) == sorted([(78, 256), (256, 256), (256, 128), (128, 1)])
+
+
+def test_privileged_critic_networks_and_policy_without_its_inputs():
+    import dataclasses
+
+    from crane_mjx.policy import build_networks, inference_fn, param_template
+
+    cfg = TrainConfig()
+    cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(
+        cfg.ppo, network=dataclasses.replace(cfg.ppo.network, privileged_critic=True)))
+    nets = build_networks(cfg)
+    params = param_template(nets, privileged_critic=True)
+    assert kernel_shapes(params[1]) == sorted([(78, 128), (128, 64), (64, 32), (32, 7)])
+    assert kernel_shapes(params[2]) == sorted([(88, 256), (256, 256), (256, 128), (128, 1)])
+    # a trained policy runs on the paper's observation alone
+    act = inference_fn(nets, params, privileged_critic=True)
+    assert act(jnp.ones((3, 78))).shape == (3, 7)
 
 
 def test_zero_initialised_residual_mean():

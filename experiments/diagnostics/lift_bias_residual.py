@@ -13,31 +13,19 @@ a biased residual.  Output: lift_bias_residual.txt beside this file.
 import sys
 
 import jax
-import jax.numpy as jnp
 
 from crane_mjx.config import PRESETS
 from crane_mjx.env import CraneLiftEnv
-from crane_mjx.model import tcp_jacobian
-from crane_mjx.observations import LAYOUT
 from crane_mjx.rollout import environment_info
 from crane_mjx.runner import run_episodes
+from crane_mjx.scripted import lift_bias
 
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 64
 speeds = [float(x) for x in sys.argv[2:]] or [0.002, 0.005, 0.01]
 env = CraneLiftEnv(PRESETS["tracking_antiswing_rrl"]())
-scale = jnp.asarray(env.cfg.residual.scale)
 print(f"preset tracking_antiswing_rrl (residual in B only), {n} episodes, seed 0, scale (0.5, 1.5); "
       f"{environment_info()}")
 for v in speeds:
-    up = jnp.array([0.0, 0.0, v])
-
-    def lift_bias(obs, up=up):
-        def one(o):
-            q = o[LAYOUT["crane_q"][0]:LAYOUT["crane_q"][0] + 7]  # newest joint positions
-            return jnp.clip(jnp.linalg.pinv(tcp_jacobian(env.model, q)) @ up / scale, -1.0, 1.0)
-
-        return jax.vmap(one)(obs)
-
-    batch = run_episodes(env, seed=0, num_episodes=n, policy=lift_bias, progress=False)
+    batch = run_episodes(env, seed=0, num_episodes=n, policy=jax.vmap(lift_bias(env, v)), progress=False)
     print(f"upward TCP residual {v:.3f} m/s in B: success {batch.success.mean():.3f} ({batch.success.sum()}/{n})",
           flush=True)

@@ -17,18 +17,16 @@ import numpy as np
 from crane_mjx import rewards
 from crane_mjx.config import PRESETS
 from crane_mjx.env import CraneLiftEnv
-from crane_mjx.model import tcp_jacobian
-from crane_mjx.observations import LAYOUT
 from crane_mjx.ppo_config import PPOConfig
 from crane_mjx.rollout import environment_info
 from crane_mjx.runner import split_sides
+from crane_mjx.scripted import lift_bias
 
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 64
 speeds = [float(x) for x in sys.argv[2:]] or [0.0, 0.01, 0.03]
 cfg = PRESETS["tracking_antiswing_rrl"]()
 env = CraneLiftEnv(cfg)
 gamma = PPOConfig().discounting
-scale = jnp.asarray(cfg.residual.scale)
 steps = cfg.termination.episode_steps
 base = jax.random.PRNGKey(0)
 keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.arange(n))
@@ -40,12 +38,7 @@ print("reward weights:", weights)
 
 @jax.jit
 def episode_sums(v):
-    up = jnp.array([0.0, 0.0, 1.0]) * v
-
-    def act(o):
-        q = o[LAYOUT["crane_q"][0]:LAYOUT["crane_q"][0] + 7]
-        return jnp.clip(jnp.linalg.pinv(tcp_jacobian(env.model, q)) @ up / scale, -1.0, 1.0)
-
+    act = lift_bias(env, v)
     state = jax.vmap(env.reset_side)(keys, sides)
 
     def one(carry, t):

@@ -94,5 +94,5 @@ def load(path: str | pathlib.Path, which: str = "best") -> Policy:
     networks = build_networks(train_cfg)
     privileged = train_cfg.ppo.network.privileged_critic
     params, meta = checkpoint.restore(logdir, step, param_template(networks, privileged))
-    return Policy(fn=inference_fn(networks, params, privileged), params=params, step=step, metrics=meta.get("metrics", {}),
-                  train_config=train_cfg, path=logdir)
+    return Policy(fn=inference_fn(networks, params, privileged), params=params, step=step,
+                  metrics=meta.get("metrics", {}), train_config=train_cfg, path=logdir)

@@ -156,8 +156,8 @@ class Logger:
         line = (f"step {step:>11,d}/{self.total:,d}  {sps:8.0f} steps/s  ETA {eta / 60:6.1f} min  "
                 f"eval success {100 * (row['success'] or 0):5.1f} %  return {row['return'] or 0:9.2f}")
         if row["train_success"] is not None:
-            line += f"  | training episodes: success {100 * row['train_success']:5.1f} %  return {row['train_return']:9.2f}"
-
+            line += (f"  | training episodes: success {100 * row['train_success']:5.1f} %  "
+                     f"return {row['train_return']:9.2f}")
         if self.bar is not None:
             self.bar.n = min(step, self.total)
             self.bar.set_postfix(success=f"{100 * (row['success'] or 0):.1f}%", ret=f"{row['return'] or 0:.1f}")

@@ -32,19 +32,18 @@ class Policy:
         return self.fn(obs)
 
 
-def build_networks(train_cfg, action_size: int | None = None):
+def build_networks(train_cfg):
     """Brax PPO networks of a training config (sizes, action space, privileged critic)."""
     from brax.training.acme import running_statistics  # noqa: PLC0415
 
-    from crane_mjx.config import action_size as residual_action_size  # noqa: PLC0415
+    from crane_mjx.config import action_size  # noqa: PLC0415
     from crane_mjx.ppo_config import network_factory  # noqa: PLC0415
     from crane_mjx.wrappers import observation_size  # noqa: PLC0415
 
-    if action_size is None:  # 7 joint velocities, or 3 TCP velocity components (residual.space)
-        action_size = residual_action_size(train_cfg.env.residual)
     factory = network_factory(train_cfg.ppo.network)
     preprocess = running_statistics.normalize if train_cfg.ppo.normalize_observations else (lambda x, y: x)
-    return factory(observation_size(train_cfg.ppo.network.privileged_critic), action_size,
+    # action: 7 joint velocities, or 3 TCP velocity components (residual.space)
+    return factory(observation_size(train_cfg.ppo.network.privileged_critic), action_size(train_cfg.env.residual),
                    preprocess_observations_fn=preprocess)
 
 

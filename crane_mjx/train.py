@@ -36,6 +36,18 @@ def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
+def _parse_bool(text: str) -> bool:
+    return text.lower() in ("1", "true", "yes", "on")
+
+
+# NetworkConfig fields settable from the command line (the flag is the field name with dashes)
+NETWORK_FLAGS = ("policy_hidden", "value_hidden", "init_noise_std", "privileged_critic")
+
+
+def _network_changes(args) -> dict:
+    return {k: getattr(args, k) for k in NETWORK_FLAGS if getattr(args, k) is not None}
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m crane_mjx.train", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -55,12 +67,12 @@ def parse_args(argv=None) -> argparse.Namespace:
     for f in dataclasses.fields(PPOConfig):
         if f.name == "network":
             continue
-        kind = {"bool": lambda s: s.lower() in ("1", "true", "yes", "on")}.get(type(f.default).__name__, type(f.default))
+        kind = _parse_bool if isinstance(f.default, bool) else type(f.default)
         g.add_argument(_flag(f.name), type=kind, default=None, dest=f"ppo_{f.name}")
     g.add_argument("--policy-hidden", type=int, nargs="+", default=None)
     g.add_argument("--value-hidden", type=int, nargs="+", default=None)
     g.add_argument("--init-noise-std", type=float, default=None)
-    g.add_argument("--privileged-critic", type=lambda s: s.lower() in ("1", "true", "yes", "on"), default=None,
+    g.add_argument("--privileged-critic", type=_parse_bool, default=None,
                    help="value network also sees the container state (asymmetric actor-critic; ours)")
     return p.parse_args(argv)
 
@@ -69,10 +81,9 @@ def config_overrides(args) -> list[str]:
     """The command-line flags that change the run's config (as opposed to how this process runs it)."""
     names = [f.name for f in dataclasses.fields(PPOConfig) if f.name != "network"]
     flags = [_flag(n) for n in names if getattr(args, f"ppo_{n}") is not None]
-    flags += [flag for flag, value in (("--scale-range", args.scale_range), ("--policy-hidden", args.policy_hidden),
-                                       ("--value-hidden", args.value_hidden), ("--init-noise-std", args.init_noise_std),
-                                       ("--privileged-critic", args.privileged_critic))
-              if value is not None]
+    if args.scale_range is not None:
+        flags.append("--scale-range")
+    flags += [_flag(n) for n in _network_changes(args)]
     if args.set:
         flags.append("--set")
     return flags
@@ -94,10 +105,7 @@ def build_config(args) -> TrainConfig:
     env = replace(cfg.env, **env_changes) if env_changes else cfg.env
     ppo_changes = {f.name: getattr(args, f"ppo_{f.name}") for f in dataclasses.fields(PPOConfig)
                    if f.name != "network" and getattr(args, f"ppo_{f.name}") is not None}
-    net_changes = {k: v for k, v in (("policy_hidden", args.policy_hidden), ("value_hidden", args.value_hidden),
-                                     ("init_noise_std", args.init_noise_std),
-                                     ("privileged_critic", args.privileged_critic)) if v is not None}
-    ppo = replace(cfg.ppo, **ppo_changes, **{f"network.{k}": v for k, v in net_changes.items()})
+    ppo = replace(cfg.ppo, **ppo_changes, **{f"network.{k}": v for k, v in _network_changes(args).items()})
     return dataclasses.replace(cfg, env=env, ppo=ppo)
 
 

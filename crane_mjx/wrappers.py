@@ -23,7 +23,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from crane_mjx.env import CraneLiftEnv, State
+from crane_mjx.env import PRIVILEGED_FEATURES, CraneLiftEnv, State
+from crane_mjx.observations import OBS_SIZE
 from crane_mjx.terminations import FAILURES
 
 
@@ -105,9 +106,6 @@ class ResamplingAutoReset:
 
 def observation_size(privileged_critic: bool = False):
     """What Brax's networks are built for: 78, or {'state': (78,), 'privileged_state': (78 + 10,)}."""
-    from crane_mjx.env import PRIVILEGED_FEATURES  # noqa: PLC0415
-    from crane_mjx.observations import OBS_SIZE  # noqa: PLC0415
-
     if not privileged_critic:
         return OBS_SIZE
     return {"state": (OBS_SIZE,), "privileged_state": (OBS_SIZE + len(PRIVILEGED_FEATURES),)}

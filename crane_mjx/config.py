@@ -104,6 +104,13 @@ class ResidualConfig:
     # configuration J+(q) e_z that the policy must learn across the workspace.  Only with mode 'add'.
     space: Literal["joint", "tcp"] = "joint"
     tcp_scale: tuple[float, float, float] = (0.05, 0.05, 0.05)  # m/s per unit action; nominal B speed is 0.08
+    # Decision interval (ours, not the paper; 1 = the paper: a new action every control step).  With k > 1
+    # the env takes a new action only on control steps 0, k, 2k, ... of an episode and holds it in between,
+    # and PPO decides once per k steps (Brax's action_repeat, set from this).  Why: the correction the task
+    # needs is a slow bias; white exploration noise at every 20 ms step averages out in the closed loop
+    # (the admittance corrects within ~1 s), and the payoff comes seconds later.  Holding an action k steps
+    # makes each exploratory deviation k times longer and shortens the horizon in decisions k-fold.
+    hold_steps: int = 1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -272,6 +279,7 @@ def validate(cfg: EnvConfig) -> EnvConfig:
     _require(r.space in ("joint", "tcp"), f"residual.space must be 'joint' or 'tcp', got {r.space!r}")
     _require(len(r.tcp_scale) == 3 and all(v >= 0 for v in r.tcp_scale), "residual.tcp_scale needs 3 values >= 0")
     _require(r.space == "joint" or r.mode == "add", "residual.space 'tcp' needs residual.mode 'add'")
+    _require(isinstance(r.hold_steps, int) and r.hold_steps >= 1, f"residual.hold_steps must be an integer >= 1, got {r.hold_steps!r}")
     t = cfg.task
     _require(t.side in ("left", "right", "both"), f"task.side must be left, right or both, got {t.side!r}")
     _range("task.container_x", t.container_x)

@@ -206,7 +206,10 @@ class CraneLiftEnv:
         u_nor = ctl.dls_ik(jac, adm_state.v_d, q, q_c, cfg.ik.damping, cfg.ik.nullspace_gain,
                            jnp.asarray(cfg.ik.posture_weight))
 
-        # 3. residual
+        # 3. residual (with residual.hold_steps = k > 1 a new action only every k control steps)
+        k = cfg.residual.hold_steps
+        if k > 1:
+            action = jnp.where(task.step % k == 0, action, task.prev_action[:self.action_size])
         u, u_res, a = self._apply_residual(u_nor, action, segment, kin, x_ref, jac)
         v_lim = jnp.asarray(cfg.pid.velocity_limit)
         u = jnp.clip(u, -v_lim, v_lim)

@@ -115,6 +115,10 @@ def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
     if (p.batch_size * p.num_minibatches) % p.num_envs:
         raise ConfigError(f"ppo.batch_size * ppo.num_minibatches ({p.batch_size * p.num_minibatches}) must be "
                           f"divisible by ppo.num_envs ({p.num_envs})")
+    hold = cfg.env.residual.hold_steps
+    if cfg.env.termination.episode_steps % hold:
+        raise ConfigError(f"termination.episode_steps ({cfg.env.termination.episode_steps}) must be divisible by "
+                          f"residual.hold_steps ({hold}): Brax evaluates episode_steps // hold_steps decisions")
     if p.num_evals < 2:
         raise ConfigError("ppo.num_evals must be >= 2 (an initial and a final evaluation)")
     if any(h < 1 for h in p.network.policy_hidden + p.network.value_hidden):
@@ -150,5 +154,5 @@ def ppo_kwargs(cfg: TrainConfig) -> dict:
         reward_scaling=p.reward_scaling, max_grad_norm=p.max_grad_norm,
         normalize_observations=p.normalize_observations, seed=p.seed, deterministic_eval=True,
         log_training_metrics=p.log_training_metrics, training_metrics_steps=p.training_metrics_steps,
-        network_factory=network_factory(p.network),
+        network_factory=network_factory(p.network), action_repeat=cfg.env.residual.hold_steps,
     )

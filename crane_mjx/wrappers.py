@@ -23,7 +23,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from crane_mjx.env import PRIVILEGED_FEATURES, CraneLiftEnv, State
+from crane_mjx.env import METRIC_KEYS, PRIVILEGED_FEATURES, CraneLiftEnv, State
 from crane_mjx.observations import OBS_SIZE
 from crane_mjx.terminations import FAILURES
 
@@ -34,6 +34,8 @@ class ResamplingAutoReset:
     def __init__(self, env: CraneLiftEnv, privileged_critic: bool = False):
         self.env = env
         self.privileged_critic = privileged_critic
+        # one wrapper step = residual.hold_steps control steps with the same action (Brax's action_repeat)
+        self.action_repeat = env.cfg.residual.hold_steps
         self._reset = jax.vmap(env.reset)
         self._step = jax.vmap(env.step)
         self._privileged = jax.vmap(env.privileged_observation)
@@ -76,8 +78,9 @@ class ResamplingAutoReset:
 
     def step(self, state: State, action: jax.Array) -> State:
         info = state.info
-        stepped = self._step(state.replace(info={}), action)
-        done = stepped.done
+        plain_obs = state.obs["state"] if self.privileged_critic else state.obs
+        stepped, substeps = self._repeat_step(state.replace(info={}, obs=plain_obs), action)
+        done = stepped.done.astype(bool)
         keys = jax.vmap(jax.random.split)(info["rng"])
         # redraw the spent pool entries only when an env with a spent entry has just finished
         spent = info["next_start_fresh"] < 0.5
@@ -90,18 +93,44 @@ class ResamplingAutoReset:
         truncation = jnp.where(done, stepped.metrics["termination/time_limit"] * (1.0 - _any_failure(stepped)), 0.0)
         # steps of the current episode, kept at its length on the done step (Brax's EvalWrapper reads the
         # episode length there) and restarted on the step after
-        steps = jnp.where(info["episode_done"] > 0, 0.0, info["steps"]) + 1.0
+        steps = jnp.where(info["episode_done"] > 0, 0.0, info["steps"]) + substeps
         # running sums over the current episode (restarted after a done), as Brax's EpisodeWrapper keeps them
         keep = 1.0 - info["episode_done"]
         prev = info["episode_metrics"]
         episode_metrics = {"sum_reward": prev["sum_reward"] * keep + stepped.reward,
-                           "length": prev["length"] * keep + 1.0}
+                           "length": prev["length"] * keep + substeps}
         episode_metrics.update({k: prev[k] * keep + v for k, v in stepped.metrics.items()})
         new_info = {"rng": keys[:, 0], "truncation": truncation, "steps": steps,
                     "episode_done": done.astype(jnp.float32), "episode_metrics": episode_metrics,
                     "next_start": pool, "next_start_fresh": jnp.where(done, 0.0, fresh)}
         return self._observe(stepped.replace(data=start["data"], task=start["task"], obs=start["obs"],
                                              done=done.astype(jnp.float32), info=new_info))
+
+
+    def _repeat_step(self, state: State, action: jax.Array) -> tuple[State, jax.Array]:
+        """``action_repeat`` control steps with one action: (state, control steps taken per env).
+
+        The reward and every metric are summed over the substeps, so episode sums are the same sums over
+        control steps as without repeat; an env that finishes inside stays frozen at its done state."""
+        if self.action_repeat == 1:
+            return self._step(state, action), jnp.ones(action.shape[0])
+
+        def substep(carry, _):
+            current, alive, reward, metrics = carry
+            nxt = self._step(current, action)
+            nxt = nxt.replace(done=nxt.done.astype(jnp.float32))  # the carry's dtype
+            reward = reward + alive * nxt.reward
+            metrics = {k: metrics[k] + alive * v for k, v in nxt.metrics.items()}
+            current = _where(alive > 0, nxt, current)
+            return (current, alive * (1.0 - nxt.done), reward, metrics), alive
+
+        n = action.shape[0]
+        # the env's own metric keys (Brax's EvalWrapper adds 'reward' to the incoming state's)
+        zero_metrics = {k: jnp.zeros(n) for k in METRIC_KEYS}
+        state = state.replace(metrics=zero_metrics)
+        (final, _, reward, metrics), alive = jax.lax.scan(
+            substep, (state, jnp.ones(n), jnp.zeros(n), zero_metrics), None, length=self.action_repeat)
+        return final.replace(reward=reward, metrics=metrics), jnp.sum(alive, axis=0)
 
 
 def observation_size(privileged_critic: bool = False):
@@ -139,8 +168,9 @@ def wrap_for_brax_training(env: CraneLiftEnv, episode_length: int | None = None,
     """
     if randomization_fn is not None:
         raise ValueError("crane_mjx randomises at every reset inside the env; pass randomization_fn=None")
-    if action_repeat != 1:
-        raise ValueError("action_repeat must be 1 (the env already runs physics substeps)")
+    if action_repeat != env.cfg.residual.hold_steps:
+        raise ValueError(f"action_repeat ({action_repeat}) must equal the env's residual.hold_steps "
+                         f"({env.cfg.residual.hold_steps}); train.py passes it")
     if episode_length is not None and episode_length != env.cfg.termination.episode_steps:
         raise ValueError(f"episode_length {episode_length} != env termination.episode_steps "
                          f"{env.cfg.termination.episode_steps}")

@@ -24,6 +24,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
     ({"residual.space": "cartesian"}, "residual.space must be"),
     ({"residual.space": "tcp", "residual.mode": "blend"}, "needs residual.mode 'add'"),
     ({"residual.tcp_scale": (0.05, -0.05, 0.05)}, "tcp_scale needs 3 values >= 0"),
+    ({"residual.hold_steps": 0}, "hold_steps must be an integer >= 1"),
 ])
 def test_validate_rejects(changes, fragment):
     with pytest.raises(ConfigError, match=fragment):

@@ -73,6 +73,40 @@ def test_consecutive_episodes_of_one_env_differ():
                 assert masses[a, env_i] != masses[b, env_i], "container mass repeated"
 
 
+def test_held_action_repeat_matches_control_steps():
+    """residual.hold_steps = 2: the env holds an action between decisions, and one wrapper step is two
+    control steps with sums of their rewards and metrics; an episode ending inside a step stops there."""
+    from crane_mjx.config import replace
+    from crane_mjx.env import CraneLiftEnv
+
+    cfg = replace(smoke().env, **{"termination.episode_steps": 3, "residual.hold_steps": 2})
+    env = CraneLiftEnv(cfg)
+    wrapped = ResamplingAutoReset(env)
+    assert wrapped.action_repeat == 2
+    state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(1), 2))
+    first, second = jnp.full((2, 7), 0.5), jnp.full((2, 7), -0.25)
+    # by hand: decision at control step 0, control step 1 ignores its (different) action
+    env_step = jax.jit(jax.vmap(env.step))
+    plain = state.replace(info={}, done=state.done.astype(bool))
+    s1 = env_step(plain, first)
+    s2 = env_step(s1, second)
+    np.testing.assert_array_equal(np.asarray(s2.task.prev_action), np.asarray(first))
+    step = jax.jit(wrapped.step)
+    w1 = step(state, first)
+    np.testing.assert_allclose(np.asarray(w1.reward), np.asarray(s1.reward + s2.reward), rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(w1.metrics["reward/tube"]),
+                               np.asarray(s1.metrics["reward/tube"] + s2.metrics["reward/tube"]), rtol=1e-6)
+    np.testing.assert_array_equal(np.asarray(w1.info["steps"]), [2.0, 2.0])
+    np.testing.assert_array_equal(np.asarray(w1.task.step), [2, 2])
+    assert np.all(np.asarray(w1.done) == 0.0)
+    # control step 3 is the time limit: the second wrapper step ends after one substep, then a new episode
+    w2 = step(w1, second)
+    np.testing.assert_array_equal(np.asarray(w2.done), [1.0, 1.0])
+    np.testing.assert_array_equal(np.asarray(w2.info["truncation"]), [1.0, 1.0])
+    np.testing.assert_array_equal(np.asarray(w2.info["episode_metrics"]["length"]), [3.0, 3.0])
+    np.testing.assert_array_equal(np.asarray(w2.task.step), [0, 0])
+
+
 def kernel_shapes(params):
     flat = jax.tree_util.tree_flatten_with_path(params)[0]
     return sorted(leaf.shape for path, leaf in flat if getattr(path[-1], "key", None) == "kernel")
@@ -211,6 +245,8 @@ def test_train_cli_rejects_bad_values(tmp_path):
     assert proc.returncode == 2 and "must be divisible by ppo.num_envs" in proc.stderr
     proc = run_train("--learning-rate", "-1", "--logdir", str(tmp_path / "x"))
     assert proc.returncode == 2 and "ppo.learning_rate must be > 0" in proc.stderr
+    proc = run_train("--set", "residual.hold_steps=4", "--logdir", str(tmp_path / "x"))  # smoke: 450 % 4 != 0
+    assert proc.returncode == 2 and "must be divisible by residual.hold_steps (4)" in proc.stderr
     proc = run_train("--logdir", str(tmp_path / "missing"), "--resume")
     assert proc.returncode == 2 and "not a crane_mjx training run" in proc.stderr
     proc = run_train("--logdir", str(tmp_path / "missing"), "--resume", "--num-envs", "64")

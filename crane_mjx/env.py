@@ -311,6 +311,14 @@ class CraneLiftEnv:
         u = (1.0 - lam) * u_nor + lam * jnp.asarray(r.blend_scale) * a
         return u, u - u_nor, a
 
+    def residual_active_next(self, task) -> jax.Array:
+        """Whether the next ``step`` from this task state applies the residual (its segment is one of
+        residual.segments): the same reference advance that ``step`` does first."""
+        reached = trajectory.advance(task.reached, task.kin.tcp, task.points, task.segment_ids,
+                                     self.cfg.task.switch_radius)
+        segment = task.segment_ids[trajectory.active_index(reached, self.num_points)]
+        return jnp.logical_and(self.cfg.residual.enabled, jnp.any(jnp.asarray(self.cfg.residual.segments) == segment))
+
     def privileged_observation(self, data, task) -> jax.Array:
         """Critic-only features (asymmetric actor-critic, ``ppo.network.privileged_critic``), in the order
         of PRIVILEGED_FEATURES.  The policy's observation (the paper's Table 1) has no container state,

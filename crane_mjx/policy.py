@@ -43,18 +43,19 @@ def build_networks(train_cfg):
     factory = network_factory(train_cfg.ppo.network)
     preprocess = running_statistics.normalize if train_cfg.ppo.normalize_observations else (lambda x, y: x)
     # action: 7 joint velocities, or 3 TCP velocity components (residual.space)
-    return factory(observation_size(train_cfg.ppo.network.privileged_critic), action_size(train_cfg.env.residual),
+    return factory(observation_size(train_cfg.ppo.network), action_size(train_cfg.env.residual),
                    preprocess_observations_fn=preprocess)
 
 
-def param_template(networks, privileged_critic: bool = False):
+def param_template(networks, network=None):
+    """(normaliser, policy, value) parameters shaped for ``networks``, built for NetworkConfig ``network``."""
     import jax  # noqa: PLC0415
     import jax.numpy as jnp  # noqa: PLC0415
     from brax.training.acme import running_statistics, specs  # noqa: PLC0415
 
     from crane_mjx.wrappers import observation_size  # noqa: PLC0415
 
-    size = observation_size(privileged_critic)
+    size = observation_size(network)
     spec = (specs.Array((size,), jnp.dtype("float32")) if isinstance(size, int)
             else {k: specs.Array(v, jnp.dtype("float32")) for k, v in size.items()})
     key = jax.random.PRNGKey(0)
@@ -62,8 +63,11 @@ def param_template(networks, privileged_critic: bool = False):
     return normalizer, networks.policy_network.init(key), networks.value_network.init(key)
 
 
-def inference_fn(networks, params, privileged_critic: bool = False):
-    """Jitted deterministic obs (78,) or (B, 78) -> action; a privileged critic's extra input is not needed."""
+def inference_fn(networks, params, network=None):
+    """Jitted deterministic obs (78,) or (B, 78) -> action from the paper's 78 observations alone.
+
+    A privileged critic's input is not needed; a gated policy (NetworkConfig.gate_policy) runs ungated:
+    outside the residual's segments the env ignores the action anyway."""
     import jax  # noqa: PLC0415
     import jax.numpy as jnp  # noqa: PLC0415
     from brax.training.agents.ppo import networks as ppo_networks  # noqa: PLC0415
@@ -73,13 +77,16 @@ def inference_fn(networks, params, privileged_critic: bool = False):
     make_policy = ppo_networks.make_inference_fn(networks)
     policy = make_policy((params[0], params[1]), deterministic=True)
     key = jax.random.PRNGKey(0)  # unused by the deterministic policy
-    size = observation_size(privileged_critic)
+    size = observation_size(network)
 
     @jax.jit
     def act(obs):
         if not isinstance(size, int):  # the policy reads 'state' only; the critic's input is a placeholder
-            extra = jnp.zeros(obs.shape[:-1] + (size["privileged_state"][0],))
-            obs = {"state": obs, "privileged_state": extra}
+            obs_dict = {k: jnp.zeros(obs.shape[:-1] + v) for k, v in size.items()}
+            obs_dict["state"] = obs
+            if "residual_active" in obs_dict:
+                obs_dict["residual_active"] = jnp.ones(obs.shape[:-1] + (1,))
+            obs = obs_dict
         action, _ = policy(obs, key)
         return action
 
@@ -91,7 +98,7 @@ def load(path: str | pathlib.Path, which: str = "best") -> Policy:
     logdir, step = checkpoint.resolve(path, which)
     train_cfg = checkpoint.read_config(logdir)
     networks = build_networks(train_cfg)
-    privileged = train_cfg.ppo.network.privileged_critic
-    params, meta = checkpoint.restore(logdir, step, param_template(networks, privileged))
-    return Policy(fn=inference_fn(networks, params, privileged), params=params, step=step,
+    net = train_cfg.ppo.network
+    params, meta = checkpoint.restore(logdir, step, param_template(networks, net))
+    return Policy(fn=inference_fn(networks, params, net), params=params, step=step,
                   metrics=meta.get("metrics", {}), train_config=train_cfg, path=logdir)

@@ -29,6 +29,17 @@ class NetworkConfig:
     # visible to the critic seconds after the insertion, too late for GAE (lambda 0.95: ~20 steps) to
     # credit the insertion actions with the lift.
     privileged_critic: bool = False
+    # Policy gated to the residual's segments (ours, not the paper): where the env ignores the residual
+    # (segments A and C by default, 2/3 of an episode) the policy's mean is 0 and its std a constant without
+    # gradient, so those steps add nothing to the policy gradient.  Why: their sampled actions have no
+    # effect, so their advantage-weighted log-probabilities are pure noise in the update, and the shared
+    # network carries that noise into segment B.  The env computes the gate (wrappers: obs['residual_active']).
+    gate_policy: bool = False
+
+    @property
+    def dict_observation(self) -> bool:
+        """Whether the networks read Brax's dict observation instead of the plain 78 values."""
+        return self.privileged_critic or self.gate_policy
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,7 +150,26 @@ def network_factory(net: NetworkConfig):
         kwargs["mean_kernel_init_fn"] = lambda: jax.nn.initializers.zeros
     if net.privileged_critic:
         kwargs.update(policy_obs_key="state", value_obs_key="privileged_state")
-    return functools.partial(ppo_networks.make_ppo_networks, **kwargs)
+    make = functools.partial(ppo_networks.make_ppo_networks, **kwargs)
+    if not net.gate_policy:
+        return make
+    return lambda *args, **kw: gate_policy(make(*args, **kw))
+
+
+def gate_policy(networks):
+    """PPO networks whose policy outputs mean 0 and a gradient-free std where obs['residual_active'] is 0."""
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+    from brax.training import networks as brax_networks  # noqa: PLC0415
+
+    inner = networks.policy_network
+
+    def apply(processor_params, policy_params, obs):
+        loc, std = inner.apply(processor_params, policy_params, obs)
+        on = jnp.asarray(obs["residual_active"], loc.dtype)
+        return loc * on, on * std + (1.0 - on) * jax.lax.stop_gradient(std)
+
+    return networks.replace(policy_network=brax_networks.FeedForwardNetwork(init=inner.init, apply=apply))
 
 
 def ppo_kwargs(cfg: TrainConfig) -> dict:
@@ -153,6 +183,8 @@ def ppo_kwargs(cfg: TrainConfig) -> dict:
         num_updates_per_batch=p.num_updates_per_batch, clipping_epsilon=p.clipping_epsilon,
         reward_scaling=p.reward_scaling, max_grad_norm=p.max_grad_norm,
         normalize_observations=p.normalize_observations, seed=p.seed, deterministic_eval=True,
-        log_training_metrics=p.log_training_metrics, training_metrics_steps=p.training_metrics_steps,
+        log_training_metrics=p.log_training_metrics,
+        # Brax's EpisodeMetricsLogger counts decisions (wrapper steps), not control steps
+        training_metrics_steps=max(1, p.training_metrics_steps // cfg.env.residual.hold_steps),
         network_factory=network_factory(p.network), action_repeat=cfg.env.residual.hold_steps,
     )

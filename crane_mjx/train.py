@@ -41,7 +41,7 @@ def _parse_bool(text: str) -> bool:
 
 
 # NetworkConfig fields settable from the command line (the flag is the field name with dashes)
-NETWORK_FLAGS = ("policy_hidden", "value_hidden", "init_noise_std", "privileged_critic")
+NETWORK_FLAGS = ("policy_hidden", "value_hidden", "init_noise_std", "privileged_critic", "gate_policy")
 
 
 def _network_changes(args) -> dict:
@@ -74,6 +74,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     g.add_argument("--init-noise-std", type=float, default=None)
     g.add_argument("--privileged-critic", type=_parse_bool, default=None,
                    help="value network also sees the container state (asymmetric actor-critic; ours)")
+    g.add_argument("--gate-policy", type=_parse_bool, default=None,
+                   help="policy mean 0 and no policy gradient where the residual does not act (ours)")
     return p.parse_args(argv)
 
 
@@ -267,7 +269,7 @@ def main(argv=None) -> int:
         print("error: --time-budget-min must be > 0", file=sys.stderr)
         return 2
     if args.resume:
-        template = param_template(build_networks(cfg), cfg.ppo.network.privileged_critic)
+        template = param_template(build_networks(cfg), cfg.ppo.network)
         restore_params, _ = checkpoint.restore(logdir, offset, template)
         print(f"resuming {logdir} from step {offset:,d}")
     checkpoint.write_config(logdir, cfg)
@@ -283,7 +285,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     stopped = None
     try:
-        wrap = functools.partial(wrap_for_brax_training, privileged_critic=cfg.ppo.network.privileged_critic)
+        wrap = functools.partial(wrap_for_brax_training, network=cfg.ppo.network)
         ppo.train(environment=env, wrap_env_fn=wrap, progress_fn=logger.progress_fn,
                   policy_params_fn=logger.policy_params_fn, restore_params=restore_params, **kwargs)
     except TimeBudgetReached as err:

@@ -25,32 +25,40 @@ import jax.numpy as jnp
 
 from crane_mjx.env import METRIC_KEYS, PRIVILEGED_FEATURES, CraneLiftEnv, State
 from crane_mjx.observations import OBS_SIZE
+from crane_mjx.ppo_config import NetworkConfig
 from crane_mjx.terminations import FAILURES
 
 
 class ResamplingAutoReset:
     """Vmapped env whose finished episodes restart from ``env.reset(new_key)``."""
 
-    def __init__(self, env: CraneLiftEnv, privileged_critic: bool = False):
+    def __init__(self, env: CraneLiftEnv, network: NetworkConfig | None = None):
         self.env = env
-        self.privileged_critic = privileged_critic
+        self.network = network or NetworkConfig()
         # one wrapper step = residual.hold_steps control steps with the same action (Brax's action_repeat)
         self.action_repeat = env.cfg.residual.hold_steps
         self._reset = jax.vmap(env.reset)
         self._step = jax.vmap(env.step)
         self._privileged = jax.vmap(env.privileged_observation)
+        self._residual_active = jax.vmap(env.residual_active_next)
 
     @property
     def observation_size(self):
-        return observation_size(self.privileged_critic)
+        return observation_size(self.network)
 
     def _observe(self, state: State) -> State:
-        """Plain observation, or Brax's dict form: the policy reads 'state' (the paper's 78 values), the
-        value function 'privileged_state' (the same plus env.PRIVILEGED_FEATURES)."""
-        if not self.privileged_critic:
+        """Plain observation, or Brax's dict form: the policy reads 'state' (the paper's 78 values), a
+        privileged value function 'privileged_state' (the same plus env.PRIVILEGED_FEATURES), a gated
+        policy 'residual_active' (1 where the env's next step applies the residual)."""
+        net = self.network
+        if not net.dict_observation:
             return state
-        privileged = jnp.concatenate([state.obs, self._privileged(state.data, state.task)], axis=-1)
-        return state.replace(obs={"state": state.obs, "privileged_state": privileged})
+        obs = {"state": state.obs}
+        if net.privileged_critic:
+            obs["privileged_state"] = jnp.concatenate([state.obs, self._privileged(state.data, state.task)], axis=-1)
+        if net.gate_policy:
+            obs["residual_active"] = self._residual_active(state.task).astype(jnp.float32)[:, None]
+        return state.replace(obs=obs)
 
     @property
     def action_size(self) -> int:
@@ -78,7 +86,7 @@ class ResamplingAutoReset:
 
     def step(self, state: State, action: jax.Array) -> State:
         info = state.info
-        plain_obs = state.obs["state"] if self.privileged_critic else state.obs
+        plain_obs = state.obs["state"] if self.network.dict_observation else state.obs
         stepped, substeps = self._repeat_step(state.replace(info={}, obs=plain_obs), action)
         done = stepped.done.astype(bool)
         keys = jax.vmap(jax.random.split)(info["rng"])
@@ -133,11 +141,18 @@ class ResamplingAutoReset:
         return final.replace(reward=reward, metrics=metrics), jnp.sum(alive, axis=0)
 
 
-def observation_size(privileged_critic: bool = False):
-    """What Brax's networks are built for: 78, or {'state': (78,), 'privileged_state': (78 + 10,)}."""
-    if not privileged_critic:
+def observation_size(network: NetworkConfig | None = None):
+    """What Brax's networks are built for: 78, or a dict {'state': (78,), 'privileged_state': (78 + 10,)
+    (privileged critic), 'residual_active': (1,) (gated policy)}."""
+    net = network or NetworkConfig()
+    if not net.dict_observation:
         return OBS_SIZE
-    return {"state": (OBS_SIZE,), "privileged_state": (OBS_SIZE + len(PRIVILEGED_FEATURES),)}
+    size = {"state": (OBS_SIZE,)}
+    if net.privileged_critic:
+        size["privileged_state"] = (OBS_SIZE + len(PRIVILEGED_FEATURES),)
+    if net.gate_policy:
+        size["residual_active"] = (1,)
+    return size
 
 
 def _start(state: State) -> dict:
@@ -160,7 +175,7 @@ def _any_failure(state: State) -> jax.Array:
 
 
 def wrap_for_brax_training(env: CraneLiftEnv, episode_length: int | None = None, action_repeat: int = 1,
-                           randomization_fn=None, privileged_critic: bool = False) -> ResamplingAutoReset:
+                           randomization_fn=None, network: NetworkConfig | None = None) -> ResamplingAutoReset:
     """``wrap_env_fn`` for ``brax.training.agents.ppo.train``.
 
     The episode length is the env's own time limit (``termination.episode_steps``); Brax's argument must
@@ -174,4 +189,4 @@ def wrap_for_brax_training(env: CraneLiftEnv, episode_length: int | None = None,
     if episode_length is not None and episode_length != env.cfg.termination.episode_steps:
         raise ValueError(f"episode_length {episode_length} != env termination.episode_steps "
                          f"{env.cfg.termination.episode_steps}")
-    return ResamplingAutoReset(env, privileged_critic=privileged_critic)
+    return ResamplingAutoReset(env, network=network)

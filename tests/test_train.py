@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from crane_mjx import checkpoint
-from crane_mjx.ppo_config import TrainConfig, smoke
+from crane_mjx.ppo_config import NetworkConfig, TrainConfig, smoke
 from crane_mjx.wrappers import ResamplingAutoReset
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -36,13 +36,14 @@ def test_consecutive_episodes_of_one_env_differ():
     from crane_mjx.config import replace
 
     cfg = replace(smoke().env, **{"termination.episode_steps": 5})
-    wrapped = ResamplingAutoReset(CraneLiftEnv(cfg), privileged_critic=True)
+    wrapped = ResamplingAutoReset(CraneLiftEnv(cfg), network=NetworkConfig(privileged_critic=True, gate_policy=True))
     state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
     step = jax.jit(wrapped.step)
     # the policy's part is the paper's 78 values; the critic's adds the container state
     obs, priv = np.asarray(state.obs["state"]), np.asarray(state.obs["privileged_state"])
     assert obs.shape == (2, 78) and priv.shape == (2, 78 + len(PRIVILEGED_FEATURES))
     np.testing.assert_array_equal(priv[:, :78], obs)
+    np.testing.assert_array_equal(np.asarray(state.obs["residual_active"]), 0.0)  # segment A: no residual
     feat = dict(zip(PRIVILEGED_FEATURES, priv[:, 78:].T))
     np.testing.assert_allclose(feat["container_height"], 0.0, atol=0.02)  # standing on the ground
     np.testing.assert_array_equal(feat["segment_a"], 1.0)
@@ -131,12 +132,65 @@ def test_privileged_critic_networks_and_policy_without_its_inputs():
     cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(
         cfg.ppo, network=dataclasses.replace(cfg.ppo.network, privileged_critic=True)))
     nets = build_networks(cfg)
-    params = param_template(nets, privileged_critic=True)
+    params = param_template(nets, cfg.ppo.network)
     assert kernel_shapes(params[1]) == sorted([(78, 128), (128, 64), (64, 32), (32, 7)])
     assert kernel_shapes(params[2]) == sorted([(88, 256), (256, 256), (256, 128), (128, 1)])
     # a trained policy runs on the paper's observation alone
-    act = inference_fn(nets, params, privileged_critic=True)
+    act = inference_fn(nets, params, cfg.ppo.network)
     assert act(jnp.ones((3, 78))).shape == (3, 7)
+
+
+def test_gated_policy_has_no_gradient_where_the_residual_does_not_act():
+    import dataclasses
+
+    from crane_mjx.policy import build_networks, inference_fn, param_template
+
+    cfg = TrainConfig()
+    net = dataclasses.replace(cfg.ppo.network, gate_policy=True, zero_init_mean=False)
+    cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, network=net))
+    nets = build_networks(cfg)
+    normalizer, policy_params, _ = param_template(nets, net)
+    obs = {"state": jax.random.normal(jax.random.PRNGKey(0), (4, 78)),
+           "residual_active": jnp.array([[1.0], [0.0], [1.0], [0.0]])}
+    actions = jax.random.normal(jax.random.PRNGKey(1), (4, 7))
+    dist = nets.parametric_action_distribution
+
+    def log_prob(params, rows):
+        logits = nets.policy_network.apply(normalizer, params, obs)
+        return jnp.sum(dist.log_prob(logits, actions) * rows)
+
+    loc, std = nets.policy_network.apply(normalizer, policy_params, obs)
+    np.testing.assert_array_equal(np.asarray(loc[1::2]), 0.0)
+    assert np.all(np.abs(np.asarray(loc[0::2])) > 0)
+    np.testing.assert_allclose(np.asarray(std), 0.3, rtol=1e-6)
+    inactive = jax.grad(log_prob)(policy_params, jnp.array([0.0, 1.0, 0.0, 1.0]))
+    active = jax.grad(log_prob)(policy_params, jnp.array([1.0, 0.0, 1.0, 0.0]))
+    assert all(np.all(np.asarray(g) == 0) for g in jax.tree.leaves(inactive))
+    assert sum(float(jnp.sum(jnp.abs(g))) for g in jax.tree.leaves(active)) > 0
+    # the loaded policy runs ungated on the paper's 78 observations
+    act = inference_fn(nets, (normalizer, policy_params, None), net)
+    np.testing.assert_allclose(np.asarray(act(obs["state"][0::2])), np.asarray(loc[0::2]), rtol=1e-5, atol=1e-6)
+    assert np.all(np.abs(np.asarray(act(obs["state"][1::2]))) > 0)
+
+
+def test_residual_gate_matches_where_the_env_applies_the_residual():
+    """env.residual_active_next (the gate in the observation) says 1 exactly before the steps on which
+    the env adds the residual: through segments A, B and C of a smoke episode."""
+    from crane_mjx.env import CraneLiftEnv
+
+    env = CraneLiftEnv(smoke().env)
+
+    @jax.jit
+    def run(key):
+        def body(state, _):
+            gate = env.residual_active_next(state.task)
+            nxt = env.step(state, jnp.ones(7))
+            return nxt, (gate, nxt.metrics["residual_applied"], nxt.metrics["segment"])
+        return jax.lax.scan(body, env.reset(key), None, length=400)[1]
+
+    gate, applied, segment = (np.asarray(x) for x in run(jax.random.PRNGKey(3)))
+    np.testing.assert_array_equal(gate.astype(np.float32), applied)
+    assert set(np.unique(segment)) == {0.0, 1.0, 2.0} and 0 < gate.sum() < 400
 
 
 def test_zero_initialised_residual_mean():

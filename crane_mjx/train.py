@@ -263,7 +263,7 @@ def main(argv=None) -> int:
 
     from crane_mjx.env import CraneLiftEnv  # noqa: PLC0415
     from crane_mjx.policy import build_networks, param_template  # noqa: PLC0415
-    from crane_mjx.wrappers import wrap_for_brax_training  # noqa: PLC0415
+    from crane_mjx.wrappers import FixedEpisodes, wrap_for_brax_training  # noqa: PLC0415
 
     if args.time_budget_min is not None and args.time_budget_min <= 0:
         print("error: --time-budget-min must be > 0", file=sys.stderr)
@@ -286,7 +286,8 @@ def main(argv=None) -> int:
     stopped = None
     try:
         wrap = functools.partial(wrap_for_brax_training, network=cfg.ppo.network)
-        ppo.train(environment=env, wrap_env_fn=wrap, progress_fn=logger.progress_fn,
+        eval_env = FixedEpisodes(CraneLiftEnv(cfg.env), cfg.ppo.eval_seed) if cfg.ppo.fixed_eval_episodes else None
+        ppo.train(environment=env, eval_env=eval_env, wrap_env_fn=wrap, progress_fn=logger.progress_fn,
                   policy_params_fn=logger.policy_params_fn, restore_params=restore_params, **kwargs)
     except TimeBudgetReached as err:
         stopped = str(err)

@@ -32,9 +32,11 @@ from crane_mjx.terminations import FAILURES
 class ResamplingAutoReset:
     """Vmapped env whose finished episodes restart from ``env.reset(new_key)``."""
 
-    def __init__(self, env: CraneLiftEnv, network: NetworkConfig | None = None):
+    def __init__(self, env: CraneLiftEnv, network: NetworkConfig | None = None, fixed_reset_seed: int | None = None):
         self.env = env
         self.network = network or NetworkConfig()
+        # evaluation only: reset ignores its keys and starts the same episodes every time (FixedEpisodes)
+        self.fixed_reset_seed = fixed_reset_seed
         # one wrapper step = residual.hold_steps control steps with the same action (Brax's action_repeat)
         self.action_repeat = env.cfg.residual.hold_steps
         self._reset = jax.vmap(env.reset)
@@ -73,7 +75,9 @@ class ResamplingAutoReset:
         return self.env
 
     def reset(self, rng: jax.Array) -> State:
-        """rng: (num_envs, 2) keys, one per env."""
+        """rng: (num_envs, 2) keys, one per env (ignored with ``fixed_reset_seed``)."""
+        if self.fixed_reset_seed is not None:
+            rng = jax.random.split(jax.random.PRNGKey(self.fixed_reset_seed), rng.shape[0])
         keys = jax.vmap(lambda k: jax.random.split(k, 3))(rng)
         state = self._reset(keys[:, 0])
         pool = self._reset(keys[:, 1])
@@ -141,6 +145,19 @@ class ResamplingAutoReset:
         return final.replace(reward=reward, metrics=metrics), jnp.sum(alive, axis=0)
 
 
+class FixedEpisodes:
+    """``ppo.train(eval_env=FixedEpisodes(env))``: every evaluation runs the same episodes.
+
+    Brax's Evaluator draws new reset keys at each evaluation, so its success rates at two steps compare
+    different episodes (64 episodes: +-5 % binomial noise each, enough to read a random draw as a trend).
+    With fixed episodes each evaluation is paired with the first one, i.e. with the nominal controller
+    (the residual starts at zero), and with every other run evaluated on the same seed."""
+
+    def __init__(self, env: CraneLiftEnv, seed: int):
+        self.env = env
+        self.seed = seed
+
+
 def observation_size(network: NetworkConfig | None = None):
     """What Brax's networks are built for: 78, or a dict {'state': (78,), 'privileged_state': (78 + 10,)
     (privileged critic), 'residual_active': (1,) (gated policy)}."""
@@ -181,6 +198,9 @@ def wrap_for_brax_training(env: CraneLiftEnv, episode_length: int | None = None,
     The episode length is the env's own time limit (``termination.episode_steps``); Brax's argument must
     match it.  Domain randomisation is the env's (per reset), so Brax's ``randomization_fn`` must be None.
     """
+    fixed_seed = None
+    if isinstance(env, FixedEpisodes):
+        env, fixed_seed = env.env, env.seed
     if randomization_fn is not None:
         raise ValueError("crane_mjx randomises at every reset inside the env; pass randomization_fn=None")
     if action_repeat != env.cfg.residual.hold_steps:
@@ -189,4 +209,4 @@ def wrap_for_brax_training(env: CraneLiftEnv, episode_length: int | None = None,
     if episode_length is not None and episode_length != env.cfg.termination.episode_steps:
         raise ValueError(f"episode_length {episode_length} != env termination.episode_steps "
                          f"{env.cfg.termination.episode_steps}")
-    return ResamplingAutoReset(env, network=network)
+    return ResamplingAutoReset(env, network=network, fixed_reset_seed=fixed_seed)

@@ -74,6 +74,21 @@ def test_consecutive_episodes_of_one_env_differ():
                 assert masses[a, env_i] != masses[b, env_i], "container mass repeated"
 
 
+def test_fixed_evaluation_episodes_repeat_whatever_the_keys():
+    """The evaluation env of a training run (FixedEpisodes) starts the same episodes at every evaluation."""
+    from crane_mjx.env import CraneLiftEnv
+    from crane_mjx.wrappers import FixedEpisodes, wrap_for_brax_training
+
+    env = CraneLiftEnv(smoke().env)
+    reset = jax.jit(wrap_for_brax_training(FixedEpisodes(env, seed=7), episode_length=450).reset)
+    a, b = (reset(jax.random.split(jax.random.PRNGKey(k), 3)) for k in (0, 1))
+    np.testing.assert_array_equal(np.asarray(a.data.qpos), np.asarray(b.data.qpos))
+    np.testing.assert_array_equal(np.asarray(a.task.params.container_mass), np.asarray(b.task.params.container_mass))
+    # three different episodes, all the same every time (that unfixed resets follow their keys:
+    # test_consecutive_episodes_of_one_env_differ)
+    assert len(set(np.asarray(a.task.params.container_mass).tolist())) == 3
+
+
 def test_held_action_repeat_matches_control_steps():
     """residual.hold_steps = 2: the env holds an action between decisions, and one wrapper step is two
     control steps with sums of their rewards and metrics; an episode ending inside a step stops there."""

@@ -62,13 +62,13 @@ class PPOConfig:
     max_grad_norm: float = 1.0
     normalize_observations: bool = True
     seed: int = 0
-    # Episode statistics of the *training* envs (stochastic policy), logged as train_episode/* every
-    # training_metrics_steps env steps: one host callback per PPO update, negligible next to an update.
     # Every evaluation runs the same num_eval_envs episodes (seed eval_seed, the same for every run), so
     # evaluations are paired with each other and with step 0 (= the nominal controller); False = Brax's
     # default, fresh episodes at each evaluation.
     fixed_eval_episodes: bool = True
     eval_seed: int = 20_261_214
+    # Episode statistics of the *training* envs (stochastic policy), logged as train_episode/* every
+    # training_metrics_steps env steps: one host callback per PPO update, negligible next to an update.
     log_training_metrics: bool = True
     training_metrics_steps: int = 1_000_000
     network: NetworkConfig = NetworkConfig()

@@ -118,7 +118,6 @@ class ResamplingAutoReset:
         return self._observe(stepped.replace(data=start["data"], task=start["task"], obs=start["obs"],
                                              done=done.astype(jnp.float32), info=new_info))
 
-
     def _repeat_step(self, state: State, action: jax.Array) -> tuple[State, jax.Array]:
         """``action_repeat`` control steps with one action: (state, control steps taken per env).
 

@@ -1,5 +1,7 @@
 """Training: tiny CPU PPO runs write checkpoints the loader restores bit-for-bit; resume continues;
-the networks have the stated sizes; consecutive episodes of one env differ (true auto-reset)."""
+the networks have the stated sizes; consecutive episodes of one env differ (true auto-reset); evaluation
+episodes are fixed; held actions repeat exactly k control steps; the gated policy has no gradient where
+the residual does not act, and its gate matches where the env applies the residual."""
 
 import json
 import os

@@ -185,8 +185,7 @@ class CraneLiftEnv:
         q = state.data.qpos[m.crane_qpos]
 
         # 1. reference
-        reached = trajectory.advance(task.reached, kin.tcp, task.points, task.segment_ids, cfg.task.switch_radius)
-        active = trajectory.active_index(reached, self.num_points)
+        reached, active = self._advance_reference(task)
         x_ref = task.points[active]
         v_ref = trajectory.reference_velocity(task.points, task.segment_ids, active, reached, cfg.task.segment_speed)
         segment = task.segment_ids[active]
@@ -311,12 +310,17 @@ class CraneLiftEnv:
         u = (1.0 - lam) * u_nor + lam * jnp.asarray(r.blend_scale) * a
         return u, u - u_nor, a
 
+    def _advance_reference(self, task):
+        """(control points reached, index of the active one) at the start of a step from ``task``."""
+        reached = trajectory.advance(task.reached, task.kin.tcp, task.points, task.segment_ids,
+                                     self.cfg.task.switch_radius)
+        return reached, trajectory.active_index(reached, self.num_points)
+
     def residual_active_next(self, task) -> jax.Array:
         """Whether the next ``step`` from this task state applies the residual (its segment is one of
         residual.segments): the same reference advance that ``step`` does first."""
-        reached = trajectory.advance(task.reached, task.kin.tcp, task.points, task.segment_ids,
-                                     self.cfg.task.switch_radius)
-        segment = task.segment_ids[trajectory.active_index(reached, self.num_points)]
+        _, active = self._advance_reference(task)
+        segment = task.segment_ids[active]
         return jnp.logical_and(self.cfg.residual.enabled, jnp.any(jnp.asarray(self.cfg.residual.segments) == segment))
 
     def privileged_observation(self, data, task) -> jax.Array:

@@ -85,7 +85,7 @@ METRIC_KEYS = (
     [f"reward/{k}" for k in rewards.TERMS]
     + [f"termination/{k}" for k in terminations.TERMS]
     + ["tracking_error", "tube_delta", "swing_angle", "container_height", "container_tilt", "segment",
-       "progress", "success", "success_at_done", "residual_applied"]
+       "progress", "success", "success_at_done", "residual_applied", "residual_tcp_vz"]
 )
 
 
@@ -280,6 +280,10 @@ class CraneLiftEnv:
             # 1 only on the step an episode ends successfully: its episode sum is the success flag
             "success_at_done": jnp.logical_and(success, done).astype(jnp.float32),
             "residual_applied": jnp.any(u_res != 0).astype(jnp.float32),
+            # vertical TCP velocity (m/s) the residual commands, J u_res: whether a policy learns the lift
+            # that the insertion needs (scripted.lift_bias adds +0.03 m/s in B); its episode sum divided by
+            # residual_applied's is the mean over the residual's steps
+            "residual_tcp_vz": (jac @ u_res)[2],
         })
         new_task = task.replace(
             reached=reached, step=step_count, admittance=adm_state, pid=pid, theta_f=theta_f,

@@ -7,6 +7,11 @@ Presets:
   cpu    - the paper's task and network unchanged (full 1300-step episodes, same evaluation conditions) at
            a batch two CPU cores can carry (128 envs, ~15 s per PPO update): the fallback when no GPU is
            lent, run for hours with --time-budget-min and --resume across sessions.
+  cpu_tcp_1s - the cpu preset with the changes under which PPO raised success on 2 CPU cores (session 6,
+           README "Training"; none of them is the paper's): the residual is a TCP velocity (residual.space
+           'tcp'), a new decision every 50 control steps = 1 s (residual.hold_steps), the policy gated to
+           segment B, discount 0.99 per decision, reward_scaling 0.01 (value targets of order 10 instead of
+           100s), learning rate 1e-3, 32k control steps per update.
 """
 
 from __future__ import annotations
@@ -104,7 +109,18 @@ def cpu(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     return TrainConfig(variant=variant, env=PRESETS[variant](), ppo=ppo)
 
 
-TRAIN_PRESETS = {"smoke": smoke, "paper": paper, "cpu": cpu}
+def cpu_tcp_1s(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    base = cpu(variant)
+    env = replace(base.env, **{"residual.space": "tcp", "residual.hold_steps": 50})
+    # 128 envs x 5 decisions x 50 control steps x (64 x 2 / 128) = 32k control steps per update; an
+    # evaluation every 500k steps (~8 min on 2 cores)
+    ppo = dataclasses.replace(base.ppo, num_timesteps=6_000_000, num_evals=13, unroll_length=5, batch_size=64,
+                              num_minibatches=2, discounting=0.99, reward_scaling=0.01, learning_rate=1e-3,
+                              network=dataclasses.replace(base.ppo.network, gate_policy=True))
+    return TrainConfig(variant=variant, env=env, ppo=ppo)
+
+
+TRAIN_PRESETS = {"smoke": smoke, "paper": paper, "cpu": cpu, "cpu_tcp_1s": cpu_tcp_1s}
 RRL_VARIANTS = ("tracking_rrl", "tracking_antiswing_rrl")
 
 

@@ -129,6 +129,9 @@ def main(argv=None) -> int:
     print(f"swing angle         {summary['swing_mean_deg']:.2f} deg mean, {summary['swing_max_deg_mean']:.2f} deg mean of per-episode max")
     print(f"tube delta          {summary['tube_delta_mean_m']:.4f} m")
     print(f"terminations        {summary['termination_causes']}")
+    if summary["residual_tcp_vz_mean_mps"] is not None:
+        print(f"residual            acts on {100 * summary['residual_steps_share']:.1f} % of the steps; mean upward "
+              f"TCP velocity there {1000 * summary['residual_tcp_vz_mean_mps']:+.2f} mm/s")
     print(f"throughput          {summary['control_steps_per_s']:.0f} control steps/s = "
           f"{summary['physics_steps_per_s']:.0f} physics steps/s at batch {batch_size} "
           f"(compile {summary['compile_time_s']:.1f} s, simulation {summary['wall_time_s']:.1f} s)")

@@ -19,7 +19,8 @@ from crane_mjx.env import CraneLiftEnv
 from crane_mjx.metrics import wilson_interval
 
 # per-step metrics kept as (T, B) traces; reward, tcp, ref and hook are added beside them
-RECORDED = ("tracking_error", "tube_delta", "swing_angle", "container_height", "segment")
+RECORDED = ("tracking_error", "tube_delta", "swing_angle", "container_height", "segment", "residual_applied",
+            "residual_tcp_vz")
 
 PolicyFn = Callable[[jax.Array], jax.Array]  # obs (B, 78) -> action (B, 7)
 
@@ -173,6 +174,9 @@ def summarize(batch: EpisodeBatch) -> dict:
     causes = {name: int(np.sum(np.asarray(batch.cause_names) == name)) for name in terminations.TERMS}
     swing = batch.traces["swing_angle"]
     max_swing = np.max(np.where(alive, swing, 0.0), axis=0)
+    # what the residual did where it acted: its mean vertical TCP velocity (scripted.lift_bias: +0.03 m/s)
+    acted = alive & (batch.traces["residual_applied"] > 0)
+    vz = float(np.sum(np.where(acted, batch.traces["residual_tcp_vz"], 0.0)) / np.sum(acted)) if acted.any() else None
     return {
         "episodes": n,
         "success_rate": k / n,
@@ -186,6 +190,8 @@ def summarize(batch: EpisodeBatch) -> dict:
         "episode_length_mean": float(batch.length.mean()),
         "termination_causes": causes,
         "reached_lift_share": float(np.mean(batch.lift_step >= 0)),
+        "residual_steps_share": float(np.sum(acted) / max(np.sum(alive), 1)),
+        "residual_tcp_vz_mean_mps": vz,
         "wall_time_s": batch.wall_time,
         "compile_time_s": batch.compile_time,
         # every env runs every step (masked after done): all of them count as simulated control steps

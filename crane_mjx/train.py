@@ -91,6 +91,25 @@ def config_overrides(args) -> list[str]:
     return flags
 
 
+def eval_interval(p: PPOConfig) -> float:
+    """Env steps between two evaluations as the run was configured (Brax rounds up to whole updates)."""
+    return p.num_timesteps / (p.num_evals - 1)
+
+
+def evals_for(p: PPOConfig, remaining: int) -> int:
+    """Brax num_evals for the ``remaining`` steps of a (resumed) run at the run's own evaluation interval;
+    a fresh run gets its configured num_evals.  Without this a resumed run would spread its num_evals
+    over the remaining steps and evaluate (and checkpoint) ever more often."""
+    return max(2, round(remaining / eval_interval(p)) + 1)
+
+
+def extend_run(cfg: TrainConfig, num_timesteps: int) -> TrainConfig:
+    """The run's config with a new total step count (``--resume --num-timesteps``), same eval interval."""
+    p = cfg.ppo
+    evals = max(2, round(num_timesteps / eval_interval(p)) + 1)
+    return dataclasses.replace(cfg, ppo=dataclasses.replace(p, num_timesteps=num_timesteps, num_evals=evals))
+
+
 def build_config(args) -> TrainConfig:
     cfg = TRAIN_PRESETS[args.preset](args.variant)
     env_changes = {}
@@ -130,6 +149,7 @@ class Logger:
         self.params = None
         self.train_episodes: dict[str, float] = {}
         self.history: list[dict] = []
+        self.on_evaluation = lambda: None  # main() sets it to rewrite train_summary.json
         self.total = step_offset + cfg.ppo.num_timesteps
         self.bar = None
         if progress:
@@ -162,6 +182,7 @@ class Logger:
                "train_success": self.train_episodes.get(TRAIN_SUCCESS_KEY),
                "train_return": self.train_episodes.get(TRAIN_RETURN_KEY)}
         self.history.append(row)
+        self.on_evaluation()
         eta = (self.total - step) / sps if sps > 0 else float("nan")
         line = (f"step {step:>11,d}/{self.total:,d}  {sps:8.0f} steps/s  ETA {eta / 60:6.1f} min  "
                 f"eval success {100 * (row['success'] or 0):5.1f} %  return {row['return'] or 0:9.2f}")
@@ -229,11 +250,14 @@ def main(argv=None) -> int:
     offset, restore_params, previous = 0, None, []
     try:
         if args.resume:
-            ignored = config_overrides(args)
+            ignored = [f for f in config_overrides(args) if f != "--num-timesteps"]
             if ignored:
                 raise ConfigError(f"--resume continues the run with its own config.json; these flags would be "
-                                  f"ignored: {', '.join(ignored)} (start a new --logdir to change them)")
+                                  f"ignored: {', '.join(ignored)} (start a new --logdir to change them; "
+                                  "--num-timesteps may extend the run)")
             cfg = checkpoint.read_config(logdir)
+            if args.ppo_num_timesteps is not None:
+                cfg = extend_run(cfg, args.ppo_num_timesteps)
             offset = checkpoint.latest_step(logdir) or 0
             summary_path = logdir / "train_summary.json"
             if summary_path.is_file():
@@ -279,10 +303,12 @@ def main(argv=None) -> int:
                     offset, progress=not args.no_progress, time_budget_s=budget,
                     wall_offset_s=previous[-1]["wall_time_s"] if previous else 0.0)
     logger.history = list(previous)
+    t0 = time.perf_counter()
+    logger.on_evaluation = lambda: write_summary(logdir, cfg, logger, offset, t0)
     kwargs = ppo_kwargs(cfg)
     kwargs["num_timesteps"] = remaining
+    kwargs["num_evals"] = evals_for(cfg.ppo, remaining)
     kwargs["seed"] = cfg.ppo.seed + offset  # a resumed run continues with fresh randomness
-    t0 = time.perf_counter()
     stopped = None
     try:
         wrap = functools.partial(wrap_for_brax_training, network=cfg.ppo.network)
@@ -294,23 +320,34 @@ def main(argv=None) -> int:
         print(stopped)
     finally:
         logger.close()
+    summary = write_summary(logdir, cfg, logger, offset, t0, stopped)
+    plot_curve(logger.history, logdir / "training_curve.png", f"{cfg.variant} ({summary['device']})")
+    print(f"done: {summary['env_steps']:,d} env steps, {summary['wall_time_s_this_run']:.0f} s this run; "
+          f"best {summary['best'] and summary['best']['score']}")
+    return 0
+
+
+def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset: int, t0: float,
+                  stopped: str | None = None) -> dict:
+    """train_summary.json: written after every evaluation (so a killed run keeps its history up to its
+    last checkpoint) and once more at the end."""
+    import jax  # noqa: PLC0415
+
     wall = time.perf_counter() - t0
     dev = jax.devices()[0]
     final_step = logger.history[-1]["step"] if logger.history else offset
+    best_path = checkpoint.checkpoint_dir(logdir) / checkpoint.BEST_FILE
     summary = {
         "variant": cfg.variant, "logdir": str(logdir), "env_steps": final_step,
         "wall_time_s_this_run": wall, "steps_this_run": final_step - offset,
         "wall_time_s_total": logger.history[-1]["wall_time_s"] if logger.history else None,
         "steps_per_s_this_run": (final_step - offset) / wall if wall > 0 else None,
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax": jax.__version__,
-        "best": json.loads((checkpoint.checkpoint_dir(logdir) / checkpoint.BEST_FILE).read_text())
-        if (checkpoint.checkpoint_dir(logdir) / checkpoint.BEST_FILE).is_file() else None,
+        "best": json.loads(best_path.read_text()) if best_path.is_file() else None,
         "command": " ".join(sys.argv), "stopped_early": stopped, "history": logger.history,
     }
     (logdir / "train_summary.json").write_text(json.dumps(summary, indent=2))
-    plot_curve(logger.history, logdir / "training_curve.png", f"{cfg.variant} ({summary['device']})")
-    print(f"done: {final_step:,d} env steps, {wall:.0f} s this run; best {summary['best'] and summary['best']['score']}")
-    return 0
+    return summary
 
 
 if __name__ == "__main__":

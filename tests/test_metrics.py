@@ -110,3 +110,26 @@ def test_tables_layout(tmp_path):
     tables.write_csv(results, tmp_path / "r.csv")
     lines = (tmp_path / "r.csv").read_text().splitlines()
     assert len(lines) == 6 and lines[0].startswith("configuration,group")
+
+
+def test_summary_of_the_residual_covers_only_its_alive_steps():
+    from crane_mjx.runner import EpisodeBatch, summarize
+
+    T, B = 6, 2
+    zeros = np.zeros((T, B))
+    applied = zeros.copy()
+    applied[2:5, :] = 1.0  # the residual acts on steps 2..4 of both episodes
+    vz = np.where(applied > 0, 0.01, 0.0)
+    vz[4, 1] = 0.07  # episode 1 has ended before step 4: must not count
+    alive = np.ones((T, B), bool)
+    alive[4:, 1] = False
+    traces = {"tracking_error": zeros, "tube_delta": zeros, "swing_angle": zeros, "residual_applied": applied,
+              "residual_tcp_vz": vz}
+    batch = EpisodeBatch(traces=traces, alive=alive, success=np.array([True, False]), length=np.array([6, 4]),
+                         cause=np.zeros(B, int), side=np.array([1, -1]), lift_step=np.array([5, -1]),
+                         wall_time=1.0, compile_time=0.0)
+    s = summarize(batch)
+    assert s["residual_tcp_vz_mean_mps"] == pytest.approx(0.01)  # 5 alive acting steps, all 0.01
+    assert s["residual_steps_share"] == pytest.approx(5 / 10)
+    traces["residual_applied"] = zeros
+    assert summarize(batch)["residual_tcp_vz_mean_mps"] is None  # no residual: no number

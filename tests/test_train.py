@@ -202,11 +202,14 @@ def test_residual_gate_matches_where_the_env_applies_the_residual():
         def body(state, _):
             gate = env.residual_active_next(state.task)
             nxt = env.step(state, jnp.ones(7))
-            return nxt, (gate, nxt.metrics["residual_applied"], nxt.metrics["segment"])
+            m = nxt.metrics
+            return nxt, (gate, m["residual_applied"], m["segment"], m["residual_tcp_vz"])
         return jax.lax.scan(body, env.reset(key), None, length=400)[1]
 
-    gate, applied, segment = (np.asarray(x) for x in run(jax.random.PRNGKey(3)))
+    gate, applied, segment, vz = (np.asarray(x) for x in run(jax.random.PRNGKey(3)))
     np.testing.assert_array_equal(gate.astype(np.float32), applied)
+    # the residual's vertical TCP velocity metric is nonzero exactly where the residual acts
+    np.testing.assert_array_equal((np.abs(vz) > 1e-6).astype(np.float32), applied)
     assert set(np.unique(segment)) == {0.0, 1.0, 2.0} and 0 < gate.sum() < 400
 
 
@@ -262,15 +265,16 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     assert summary["residual"] is True and summary["policy"]["step"] == checkpoint.best_step(logdir)
     assert summary["episode_steps"] == 40
 
-    # resume continues the step count from the last complete checkpoint
-    cfg = json.loads((logdir / "config.json").read_text())
-    cfg["ppo"]["num_timesteps"] = 1600
-    (logdir / "config.json").write_text(json.dumps(cfg))
-    proc = run_train("--logdir", str(logdir), "--resume", "--no-progress")
+    # resume continues the step count from the last complete checkpoint; --num-timesteps extends the run
+    # at its own evaluation interval (800 steps, 3 evaluations: one every 400)
+    proc = run_train("--logdir", str(logdir), "--resume", "--num-timesteps", "1600", "--no-progress")
     assert proc.returncode == 0, proc.stderr[-4000:]
     assert f"resuming {logdir} from step {steps[-1]:,d}" in proc.stdout
     new_steps = checkpoint.complete_steps(logdir)
     assert new_steps[-1] >= 1600 and min(s for s in new_steps if s not in steps) > steps[-1]
+    assert len(new_steps) - len(steps) == 2  # evaluations after ~1200 and ~1600 steps, as before the resume
+    ppo_cfg = json.loads((logdir / "config.json").read_text())["ppo"]
+    assert (ppo_cfg["num_timesteps"], ppo_cfg["num_evals"]) == (1600, 5)
     # the wall-clock of the history adds up across the two runs
     history = json.loads((logdir / "train_summary.json").read_text())["history"]
     walls = [h["wall_time_s"] for h in history]
@@ -323,3 +327,13 @@ def test_train_cli_rejects_bad_values(tmp_path):
     proc = run_train("--logdir", str(tmp_path / "missing"), "--resume", "--num-envs", "64")
     assert proc.returncode == 2 and "these flags would be ignored: --num-envs" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_cpu_tcp_1s_preset_is_the_committed_run():
+    """The preset reproduces the config of the committed CPU run that raised success (session 6); a change
+    to the preset or to the defaults below it would no longer train what the README reports."""
+    from crane_mjx.ppo_config import cpu_tcp_1s
+
+    run = checkpoint.read_config(ROOT / "experiments" / "training_cpu" / "cpu_tcp_hold50_gate_rs001")
+    assert cpu_tcp_1s() == run
+    assert run.env.residual.space == "tcp" and run.env.residual.hold_steps == 50 and run.ppo.network.gate_policy

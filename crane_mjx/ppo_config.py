@@ -10,7 +10,7 @@ Presets:
   cpu_tcp_1s - the cpu preset with the changes under which PPO raised success on 2 CPU cores (session 6,
            README "Training"; none of them is the paper's): the residual is a TCP velocity (residual.space
            'tcp'), a new decision every 50 control steps = 1 s (residual.hold_steps), the policy gated to
-           segment B, discount 0.99 per decision, reward_scaling 0.01 (value targets of order 10 instead of
+           segment B, discount 0.99 per decision, reward_scaling 0.01 (value targets of tens instead of
            100s), learning rate 1e-3, 32k control steps per update.
 """
 

@@ -334,6 +334,13 @@ def test_cpu_tcp_1s_preset_is_the_committed_run():
     to the preset or to the defaults below it would no longer train what the README reports."""
     from crane_mjx.ppo_config import cpu_tcp_1s
 
+    import dataclasses
+
+    from crane_mjx.config import replace
+
     run = checkpoint.read_config(ROOT / "experiments" / "training_cpu" / "cpu_tcp_hold50_gate_rs001")
-    assert cpu_tcp_1s() == run
+    preset = cpu_tcp_1s()
+    # the MJCF path is this checkout's; the run names the file of the checkout it was trained in
+    assert dataclasses.replace(preset, env=replace(preset.env, model_path=run.env.model_path)) == run
+    assert pathlib.Path(run.env.model_path).name == pathlib.Path(preset.env.model_path).name
     assert run.env.residual.space == "tcp" and run.env.residual.hold_steps == 50 and run.ppo.network.gate_policy

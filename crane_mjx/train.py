@@ -106,8 +106,8 @@ def evals_for(p: PPOConfig, remaining: int) -> int:
 def extend_run(cfg: TrainConfig, num_timesteps: int) -> TrainConfig:
     """The run's config with a new total step count (``--resume --num-timesteps``), same eval interval."""
     p = cfg.ppo
-    evals = max(2, round(num_timesteps / eval_interval(p)) + 1)
-    return dataclasses.replace(cfg, ppo=dataclasses.replace(p, num_timesteps=num_timesteps, num_evals=evals))
+    return dataclasses.replace(cfg, ppo=dataclasses.replace(p, num_timesteps=num_timesteps,
+                                                            num_evals=evals_for(p, num_timesteps)))
 
 
 def build_config(args) -> TrainConfig:

@@ -65,8 +65,17 @@ def _tuplify(value):
 
 
 def write_config(logdir: pathlib.Path, cfg) -> None:
+    """The MJCF is stored relative to the checkout when it is one of the checkout's files (normally
+    ``models/loader_crane.xml``), so a run directory copied to another machine or clone names that
+    clone's model, not the trainer's absolute path."""
+    from crane_mjx.config import REPO_ROOT  # noqa: PLC0415
+
+    data = config_to_dict(cfg)
+    model = pathlib.Path(data["env"]["model_path"]).resolve()
+    if model.is_relative_to(REPO_ROOT):
+        data["env"]["model_path"] = model.relative_to(REPO_ROOT).as_posix()
     logdir.mkdir(parents=True, exist_ok=True)
-    (logdir / CONFIG_FILE).write_text(json.dumps(config_to_dict(cfg), indent=2))
+    (logdir / CONFIG_FILE).write_text(json.dumps(data, indent=2))
 
 
 def read_config(logdir: pathlib.Path):
@@ -83,11 +92,14 @@ def read_config(logdir: pathlib.Path):
 
 
 def _localise_model_path(cfg):
-    """A run trained elsewhere (the GPU machine) names its MJCF by that machine's absolute path: when
+    """A relative MJCF path (what ``write_config`` stores) is relative to this checkout.  Runs written
+    before that, or elsewhere (the GPU machine), name the MJCF by the trainer's absolute path: when
     that file is missing here and the run used the packaged model, point at this checkout's copy."""
-    from crane_mjx.config import DEFAULT_MODEL, replace  # noqa: PLC0415
+    from crane_mjx.config import DEFAULT_MODEL, REPO_ROOT, replace  # noqa: PLC0415
 
     stored = pathlib.Path(cfg.env.model_path)
+    if not stored.is_absolute():
+        return dataclasses.replace(cfg, env=replace(cfg.env, model_path=str(REPO_ROOT / stored)))
     if not stored.is_file() and stored.name == DEFAULT_MODEL.name:
         return dataclasses.replace(cfg, env=replace(cfg.env, model_path=str(DEFAULT_MODEL)))
     return cfg

@@ -12,7 +12,8 @@ import math
 import pathlib
 from typing import Literal
 
-MODEL_DIR = pathlib.Path(__file__).resolve().parent.parent / "models"
+REPO_ROOT = pathlib.Path(__file__).resolve().parent.parent  # the checkout (editable install)
+MODEL_DIR = REPO_ROOT / "models"
 DEFAULT_MODEL = MODEL_DIR / "loader_crane.xml"
 
 Side = Literal["left", "right", "both"]

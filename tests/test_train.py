@@ -3,6 +3,7 @@ the networks have the stated sizes; consecutive episodes of one env differ (true
 episodes are fixed; held actions repeat exactly k control steps; the gated policy has no gradient where
 the residual does not act, and its gate matches where the env applies the residual."""
 
+import dataclasses
 import json
 import os
 import pathlib
@@ -344,3 +345,20 @@ def test_cpu_tcp_1s_preset_is_the_committed_run():
     assert dataclasses.replace(preset, env=replace(preset.env, model_path=run.env.model_path)) == run
     assert pathlib.Path(run.env.model_path).name == pathlib.Path(preset.env.model_path).name
     assert run.env.residual.space == "tcp" and run.env.residual.hold_steps == 50 and run.ppo.network.gate_policy
+
+
+def test_config_names_the_packaged_model_relative_to_the_checkout(tmp_path):
+    # a run directory copied to another clone or machine must name that clone's MJCF, not the trainer's path
+    from crane_mjx.config import DEFAULT_MODEL, replace  # noqa: PLC0415
+
+    cfg = TrainConfig()
+    checkpoint.write_config(tmp_path / "run", cfg)
+    stored = json.loads((tmp_path / "run" / checkpoint.CONFIG_FILE).read_text())["env"]["model_path"]
+    assert stored == "models/loader_crane.xml"
+    assert checkpoint.read_config(tmp_path / "run") == cfg
+    # an MJCF outside the checkout keeps its absolute path
+    own = tmp_path / "my_crane.xml"
+    own.write_text(DEFAULT_MODEL.read_text())
+    cfg = dataclasses.replace(cfg, env=replace(cfg.env, model_path=str(own)))
+    checkpoint.write_config(tmp_path / "run2", cfg)
+    assert checkpoint.read_config(tmp_path / "run2").env.model_path == str(own)

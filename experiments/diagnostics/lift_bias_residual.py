@@ -4,12 +4,14 @@ move the TCP straight up at ``v`` m/s (J^+ [0, 0, v], J the TCP Jacobian at the 
 positions), divided by the residual scale and clipped to [-1, 1] like a policy's output.
 
     python experiments/diagnostics/lift_bias_residual.py [episodes] [v in m/s ...]   # default 64, 0.002 0.005 0.01
+    VARIANT=tracking_rrl python experiments/diagnostics/lift_bias_residual.py ...     # the no-anti-swing variant
 
 If success rises towards the +1 cm insertion-height result, the residual can express the correction
 and PPO just has not found it yet; if not, the nominal loop (admittance with integral action) cancels
 a biased residual.  Output: lift_bias_residual.txt beside this file.
 """
 
+import os
 import sys
 
 import jax
@@ -22,8 +24,9 @@ from crane_mjx.scripted import lift_bias
 
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 64
 speeds = [float(x) for x in sys.argv[2:]] or [0.002, 0.005, 0.01]
-env = CraneLiftEnv(PRESETS["tracking_antiswing_rrl"]())
-print(f"preset tracking_antiswing_rrl (residual in B only), {n} episodes, seed 0, scale (0.5, 1.5); "
+variant = os.environ.get("VARIANT", "tracking_antiswing_rrl")
+env = CraneLiftEnv(PRESETS[variant]())
+print(f"preset {variant} (residual in B only), {n} episodes, seed 0, scale (0.5, 1.5); "
       f"{environment_info()}")
 for v in speeds:
     batch = run_episodes(env, seed=0, num_episodes=n, policy=jax.vmap(lift_bias(env, v)), progress=False)

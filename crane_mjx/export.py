@@ -3,8 +3,9 @@
     python -m crane_mjx.export runs/gpu/tracking_rrl experiments/policies/tracking_rrl --hardware "one NVIDIA H100"
 
 Copies config.json, the best checkpoint (and the last one, if different), best.json, train_summary.json,
-training_curve.png and the TensorBoard events, and writes POLICY.md: which checkpoint, its eval
-success, env steps, wall-clock, steps/s, hardware and the training command.  The parameters are not
+training_curve.png, init_from.json (a run started from another's parameters) and the TensorBoard events,
+and writes POLICY.md: which checkpoint, its eval success, env steps, wall-clock, steps/s, hardware, the
+training command and what the run started from.  The parameters are not
 touched: the exported folder loads bit-for-bit what the run saved.
 """
 
@@ -18,7 +19,7 @@ import sys
 
 from crane_mjx import checkpoint
 
-EXTRA_FILES = ("train_summary.json", "training_curve.png")
+EXTRA_FILES = ("train_summary.json", "training_curve.png", "init_from.json")
 
 
 def export(run: pathlib.Path, dest: pathlib.Path, hardware: str) -> pathlib.Path:
@@ -43,6 +44,9 @@ def export(run: pathlib.Path, dest: pathlib.Path, hardware: str) -> pathlib.Path
     rows = "\n".join(f"| {h['step']:,d} | {100 * (h['success'] or 0):.1f} | {h['return'] or 0:.1f} | "
                      f"{h['wall_time_s']:.0f} | {h['sps']:.0f} |" for h in history)
     success = meta.get("metrics", {}).get("eval/episode_success_at_done")
+    init = json.loads((run / "init_from.json").read_text()) if (run / "init_from.json").is_file() else None
+    start = ("the zero residual" if init is None else
+             f"the parameters of `{init['run']}` step {init['step']:,d} (`--init-from`)")
     text = f"""# {summary.get('variant', run.name)}
 
 Exported from `{run}` by `python -m crane_mjx.export {' '.join(sys.argv[1:])}`.
@@ -53,6 +57,7 @@ Exported from `{run}` by `python -m crane_mjx.export {' '.join(sys.argv[1:])}`.
 * env steps trained: {summary.get('env_steps', last):,d}; wall-clock in total
   {summary.get('wall_time_s_total') or 0:.0f} s (including compilation and evaluations)
 * training command (last run): `{summary.get('command', '?')}`
+* started from: {start}
 
 Training evaluations (deterministic policy, Brax eval envs of the run's config):
 

@@ -56,6 +56,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="tracking_rrl (no anti-swing) or tracking_antiswing_rrl (full system, default)")
     p.add_argument("--logdir", type=pathlib.Path, default=None, help="default: runs/<preset>_<variant>")
     p.add_argument("--resume", action="store_true", help="continue from the last complete checkpoint in --logdir")
+    p.add_argument("--init-from", type=pathlib.Path, default=None, metavar="RUN",
+                   help="start from another run's parameters (normaliser, policy, value; its best checkpoint, or "
+                        "RUN/checkpoints/<step>) instead of the zero residual; the networks must match (ours)")
     p.add_argument("--scale-range", type=float, nargs=2, default=None, metavar=("LO", "HI"),
                    help="domain-randomisation scale range (default: the preset's, 0.5 1.5)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -255,6 +258,8 @@ def main(argv=None) -> int:
                 raise ConfigError(f"--resume continues the run with its own config.json; these flags would be "
                                   f"ignored: {', '.join(ignored)} (start a new --logdir to change them; "
                                   "--num-timesteps may extend the run)")
+            if args.init_from is not None:
+                raise ConfigError("--init-from starts a new run; --resume continues one (give one of them)")
             cfg = checkpoint.read_config(logdir)
             if args.ppo_num_timesteps is not None:
                 cfg = extend_run(cfg, args.ppo_num_timesteps)
@@ -268,6 +273,12 @@ def main(argv=None) -> int:
             if checkpoint.latest_step(logdir) is not None:
                 raise ConfigError(f"{logdir} already holds checkpoints: pass --resume to continue it, "
                                   "or choose another --logdir")
+            if args.init_from is not None:
+                init_dir, init_step = checkpoint.resolve(args.init_from, "best")
+                init_cfg = checkpoint.read_config(init_dir)
+                if (init_cfg.ppo.network, init_cfg.env.residual.space) != (cfg.ppo.network, cfg.env.residual.space):
+                    raise ConfigError(f"--init-from {args.init_from}: its network or residual space differs from "
+                                      "this run's (the parameters would not fit)")
         import jax  # noqa: PLC0415
 
         validate_train(cfg, device_count=jax.local_device_count())
@@ -296,6 +307,11 @@ def main(argv=None) -> int:
         template = param_template(build_networks(cfg), cfg.ppo.network)
         restore_params, _ = checkpoint.restore(logdir, offset, template)
         print(f"resuming {logdir} from step {offset:,d}")
+    elif args.init_from is not None:
+        restore_params, _ = checkpoint.restore(init_dir, init_step, param_template(build_networks(cfg), cfg.ppo.network))
+        print(f"starting from the parameters of {init_dir} step {init_step:,d}")
+        (logdir / "init_from.json").parent.mkdir(parents=True, exist_ok=True)
+        (logdir / "init_from.json").write_text(json.dumps({"run": str(init_dir), "step": init_step}, indent=2))
     checkpoint.write_config(logdir, cfg)
     env = CraneLiftEnv(cfg.env)
     budget = None if args.time_budget_min is None else 60.0 * args.time_budget_min

@@ -328,6 +328,12 @@ def test_train_cli_rejects_bad_values(tmp_path):
     proc = run_train("--logdir", str(tmp_path / "missing"), "--resume", "--num-envs", "64")
     assert proc.returncode == 2 and "these flags would be ignored: --num-envs" in proc.stderr
     assert "Traceback" not in proc.stderr
+    proc = run_train("--logdir", str(tmp_path / "y"), "--init-from", str(tmp_path / "missing"))
+    assert proc.returncode == 2 and "checkpoint path does not exist" in proc.stderr
+    # the committed policy has a TCP-space residual and a gated policy; the smoke preset has neither
+    proc = run_train("--logdir", str(tmp_path / "y"), "--init-from", str(ROOT / "experiments/policies/tracking_antiswing_rrl"))
+    assert proc.returncode == 2 and "network or residual space differs" in proc.stderr
+    assert "Traceback" not in proc.stderr
 
 
 def test_cpu_tcp_1s_preset_is_the_committed_run():

@@ -24,6 +24,7 @@ import numpy as np
 CONFIG_FILE = "config.json"
 META_FILE = "meta.json"
 BEST_FILE = "best.json"
+INIT_FROM_FILE = "init_from.json"  # run and step a run started from (train --init-from)
 
 
 class CheckpointError(RuntimeError):

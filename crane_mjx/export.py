@@ -19,7 +19,7 @@ import sys
 
 from crane_mjx import checkpoint
 
-EXTRA_FILES = ("train_summary.json", "training_curve.png", "init_from.json")
+EXTRA_FILES = ("train_summary.json", "training_curve.png", checkpoint.INIT_FROM_FILE)
 
 
 def export(run: pathlib.Path, dest: pathlib.Path, hardware: str) -> pathlib.Path:
@@ -44,7 +44,8 @@ def export(run: pathlib.Path, dest: pathlib.Path, hardware: str) -> pathlib.Path
     rows = "\n".join(f"| {h['step']:,d} | {100 * (h['success'] or 0):.1f} | {h['return'] or 0:.1f} | "
                      f"{h['wall_time_s']:.0f} | {h['sps']:.0f} |" for h in history)
     success = meta.get("metrics", {}).get("eval/episode_success_at_done")
-    init = json.loads((run / "init_from.json").read_text()) if (run / "init_from.json").is_file() else None
+    init_path = run / checkpoint.INIT_FROM_FILE
+    init = json.loads(init_path.read_text()) if init_path.is_file() else None
     start = ("the zero residual" if init is None else
              f"the parameters of `{init['run']}` step {init['step']:,d} (`--init-from`)")
     text = f"""# {summary.get('variant', run.name)}

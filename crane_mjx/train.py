@@ -303,16 +303,17 @@ def main(argv=None) -> int:
     if args.time_budget_min is not None and args.time_budget_min <= 0:
         print("error: --time-budget-min must be > 0", file=sys.stderr)
         return 2
-    if args.resume:
+    if args.resume or args.init_from is not None:
         template = param_template(build_networks(cfg), cfg.ppo.network)
+    if args.resume:
         restore_params, _ = checkpoint.restore(logdir, offset, template)
         print(f"resuming {logdir} from step {offset:,d}")
     elif args.init_from is not None:
-        restore_params, _ = checkpoint.restore(init_dir, init_step, param_template(build_networks(cfg), cfg.ppo.network))
+        restore_params, _ = checkpoint.restore(init_dir, init_step, template)
         print(f"starting from the parameters of {init_dir} step {init_step:,d}")
-        (logdir / "init_from.json").parent.mkdir(parents=True, exist_ok=True)
-        (logdir / "init_from.json").write_text(json.dumps({"run": str(init_dir), "step": init_step}, indent=2))
-    checkpoint.write_config(logdir, cfg)
+    checkpoint.write_config(logdir, cfg)  # creates logdir
+    if args.init_from is not None:
+        (logdir / checkpoint.INIT_FROM_FILE).write_text(json.dumps({"run": str(init_dir), "step": init_step}, indent=2))
     env = CraneLiftEnv(cfg.env)
     budget = None if args.time_budget_min is None else 60.0 * args.time_budget_min
     logger = Logger(logdir, dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_timesteps=remaining)),

@@ -196,7 +196,7 @@ def main(argv=None) -> int:
         return 2
     _xla.enable_compilation_cache()
     from crane_mjx.env import CraneLiftEnv  # noqa: PLC0415
-    from crane_mjx.evaluate import git_commit  # noqa: PLC0415
+    from crane_mjx.provenance import command_line, git_commit  # noqa: PLC0415
     from crane_mjx.rollout import environment_info  # noqa: PLC0415
 
     import jax  # noqa: PLC0415
@@ -208,7 +208,7 @@ def main(argv=None) -> int:
     if not args.no_physics_only or args.native_batch:
         start = jax.jit(env.reset)(jax.random.PRNGKey(0)).data
         ctrl = holding_controls(env, start)
-    out = {"command": " ".join(["python -m crane_mjx.bench"] + (sys.argv[1:] if argv is None else list(argv))),
+    out = {"command": command_line("crane_mjx.bench", argv),
            "git_commit": git_commit(), "environment": environment_info(), "steps": args.steps,
            "physics_substeps": substeps, "dtype": "float32", "env": [], "train": [], "physics": [], "native": None}
     for b in sorted(set(args.batch_sizes)):

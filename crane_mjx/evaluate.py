@@ -18,13 +18,13 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
-import subprocess
 import sys
 import time
 
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla
 from crane_mjx.config import PRESETS, ConfigError, EnvConfig, replace, validate
+from crane_mjx.provenance import command_line, git_commit
 
 # per-step traces kept in --traces files (the figures' inputs)
 TRACE_KEYS = ("tcp", "ref", "tracking_error", "tube_delta", "swing_angle", "container_height", "segment")
@@ -72,19 +72,6 @@ def eval_env_config(policy=None, antiswing: bool | None = None, scale_range=(0.5
 
 def configuration_name(cfg: EnvConfig) -> str:
     return "tracking" + ("_antiswing" if cfg.antiswing.enabled else "") + ("_rrl" if cfg.residual.enabled else "")
-
-
-def git_commit() -> str | None:
-    root = pathlib.Path(__file__).resolve().parent.parent
-    try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if head.returncode != 0:
-        return None
-    return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
 
 
 def check_episodes(episodes: int, batch_size: int | None) -> int:
@@ -188,7 +175,7 @@ def main(argv=None) -> int:
         return 2
     result, batch = evaluate(cfg, policy, args.episodes, args.seed, args.side, args.batch_size,
                              progress=not args.no_progress,
-                             command=" ".join(["python -m crane_mjx.evaluate"] + (sys.argv[1:] if argv is None else list(argv))))
+                             command=command_line("crane_mjx.evaluate", argv))
     print(format_result(result))
     if args.json:
         args.json.write_text(json.dumps(result, indent=2))

@@ -18,6 +18,7 @@ import shutil
 import sys
 
 from crane_mjx import checkpoint
+from crane_mjx.provenance import command_line
 
 EXTRA_FILES = ("train_summary.json", "training_curve.png", checkpoint.INIT_FROM_FILE)
 
@@ -50,7 +51,7 @@ def export(run: pathlib.Path, dest: pathlib.Path, hardware: str) -> pathlib.Path
              f"the parameters of `{init['run']}` step {init['step']:,d} (`--init-from`)")
     text = f"""# {summary.get('variant', run.name)}
 
-Exported from `{run}` by `python -m crane_mjx.export {' '.join(sys.argv[1:])}`.
+Exported from `{run}` by `{command_line('crane_mjx.export', [run, dest, '--hardware', hardware])}`.
 
 * hardware: {hardware} (JAX device `{summary.get('device', '?')}`, jax {summary.get('jax', '?')})
 * checkpoint used by `crane_mjx.policy.load` (best eval success): step {best:,d}

@@ -11,7 +11,10 @@ Presets:
            README "Training"; none of them is the paper's): the residual is a TCP velocity (residual.space
            'tcp'), a new decision every 50 control steps = 1 s (residual.hold_steps), the policy gated to
            segment B, discount 0.99 per decision, reward_scaling 0.01 (value targets of tens instead of
-           100s), learning rate 1e-3, 32k control steps per update.
+           100s), learning rate 1e-3, 32k control steps per update.  For tracking_rrl (no anti-swing
+           controller, larger swing penalties per step) reward_scaling 0.003 and 8M steps: at 0.01 its
+           value loss stayed at 130-360 and the policy did not move in 2M steps (session 7); at 0.003 it
+           learned until ~6M and was flat from there to 10.75M (session 8).
 """
 
 from __future__ import annotations
@@ -114,9 +117,11 @@ def cpu_tcp_1s(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     env = replace(base.env, **{"residual.space": "tcp", "residual.hold_steps": 50})
     # 128 envs x 5 decisions x 50 control steps x (64 x 2 / 128) = 32k control steps per update; an
     # evaluation every 500k steps (~8 min on 2 cores)
-    ppo = dataclasses.replace(base.ppo, num_timesteps=6_000_000, num_evals=13, unroll_length=5, batch_size=64,
-                              num_minibatches=2, discounting=0.99, reward_scaling=0.01, learning_rate=1e-3,
-                              network=dataclasses.replace(base.ppo.network, gate_policy=True))
+    no_antiswing = variant == "tracking_rrl"
+    ppo = dataclasses.replace(base.ppo, num_timesteps=8_000_000 if no_antiswing else 6_000_000,
+                              num_evals=17 if no_antiswing else 13, unroll_length=5, batch_size=64,
+                              num_minibatches=2, discounting=0.99, reward_scaling=0.003 if no_antiswing else 0.01,
+                              learning_rate=1e-3, network=dataclasses.replace(base.ppo.network, gate_policy=True))
     return TrainConfig(variant=variant, env=env, ppo=ppo)
 
 

@@ -6,6 +6,7 @@ every statistic (``alive``), and its success is frozen at that instant.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import time
 from typing import Callable
@@ -85,8 +86,17 @@ def _build_chunk(env: CraneLiftEnv, policy: PolicyFn | None, chunk: int):
     return run_chunk
 
 
-# compiled (reset, chunk) per (env, policy, batch, chunk): a sweep reuses them across scale groups
-_COMPILED: dict = {}
+# compiled (reset, chunk) per (env, policy, batch, chunk), most recently used last: a sweep reuses them across
+# scale groups; bounded, so that a notebook that builds env after env does not keep every executable alive
+_COMPILED: collections.OrderedDict = collections.OrderedDict()
+_COMPILED_MAX = 16
+
+
+def _remember(key, value) -> None:
+    _COMPILED[key] = value
+    _COMPILED.move_to_end(key)
+    while len(_COMPILED) > _COMPILED_MAX:
+        _COMPILED.popitem(last=False)
 
 
 def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "both",
@@ -117,6 +127,8 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
     memo_key = (id(env), id(policy), batch_size, chunk)
     # the env and policy are kept in the value so that their ids cannot be reused while cached
     v_reset, compiled, _, _ = _COMPILED.get(memo_key, (None, None, env, policy))
+    if memo_key in _COMPILED:
+        _COMPILED.move_to_end(memo_key)
     compile_time = 0.0
     if v_reset is None:  # ahead-of-time compile reset and chunk, so compile time stands on its own
         tc = time.perf_counter()
@@ -134,7 +146,7 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
             compiled = _build_chunk(env, policy, chunk).lower(carry).compile()
             compile_time += time.perf_counter() - tc
             t0 += time.perf_counter() - tc
-            _COMPILED[memo_key] = (v_reset, compiled, env, policy)
+            _remember(memo_key, (v_reset, compiled, env, policy))
         recs = []
         for _ in range(n_chunks):
             carry, rec = compiled(carry)

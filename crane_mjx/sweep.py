@@ -34,7 +34,8 @@ import time
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla
 from crane_mjx.config import SCALE_GROUPS, ConfigError
-from crane_mjx.evaluate import check_episodes, eval_env_config, git_commit, load_policy
+from crane_mjx.evaluate import check_episodes, eval_env_config, load_policy
+from crane_mjx.provenance import command_line, git_commit
 
 TRAINING_GROUP = "scale_0.5_1.5"
 ABLATIONS = ("tracking", "tracking_rrl", "tracking_antiswing", "tracking_antiswing_rrl")
@@ -156,7 +157,7 @@ def main(argv=None) -> int:
     envs = {}  # one env per configuration: its compiled reset/step serve every scale range
     t0 = time.perf_counter()
     results = {}
-    command = " ".join(["python -m crane_mjx.sweep"] + (sys.argv[1:] if argv is None else list(argv)))
+    command = command_line("crane_mjx.sweep", argv)
     for k, run in enumerate(runs, 1):
         policy = policies.get(run.configuration)
         path = args.out / f"{run.name}.json"

@@ -25,6 +25,7 @@ import crane_mjx  # noqa: F401  (XLA flags before JAX)
 from crane_mjx import _xla, checkpoint
 from crane_mjx.config import ConfigError, replace
 from crane_mjx.ppo_config import PPOConfig, RRL_VARIANTS, TRAIN_PRESETS, TrainConfig, ppo_kwargs, validate_train
+from crane_mjx.provenance import command_line
 
 SUCCESS_KEY = "eval/episode_success_at_done"
 RETURN_KEY = "eval/episode_reward"
@@ -321,7 +322,8 @@ def main(argv=None) -> int:
                     wall_offset_s=previous[-1]["wall_time_s"] if previous else 0.0)
     logger.history = list(previous)
     t0 = time.perf_counter()
-    logger.on_evaluation = lambda: write_summary(logdir, cfg, logger, offset, t0)
+    command = command_line("crane_mjx.train", argv)
+    logger.on_evaluation = lambda: write_summary(logdir, cfg, logger, offset, t0, command)
     kwargs = ppo_kwargs(cfg)
     kwargs["num_timesteps"] = remaining
     kwargs["num_evals"] = evals_for(cfg.ppo, remaining)
@@ -337,17 +339,16 @@ def main(argv=None) -> int:
         print(stopped)
     finally:
         logger.close()
-    summary = write_summary(logdir, cfg, logger, offset, t0, stopped)
-    plot_curve(logger.history, logdir / "training_curve.png", f"{cfg.variant} ({summary['device']})")
+    summary = write_summary(logdir, cfg, logger, offset, t0, command, stopped)
     print(f"done: {summary['env_steps']:,d} env steps, {summary['wall_time_s_this_run']:.0f} s this run; "
           f"best {summary['best'] and summary['best']['score']}")
     return 0
 
 
-def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset: int, t0: float,
+def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset: int, t0: float, command: str,
                   stopped: str | None = None) -> dict:
-    """train_summary.json: written after every evaluation (so a killed run keeps its history up to its
-    last checkpoint) and once more at the end."""
+    """train_summary.json and training_curve.png: written after every evaluation (so a killed run keeps its
+    history and curve up to its last checkpoint) and once more at the end."""
     import jax  # noqa: PLC0415
 
     wall = time.perf_counter() - t0
@@ -361,9 +362,10 @@ def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset
         "steps_per_s_this_run": (final_step - offset) / wall if wall > 0 else None,
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax": jax.__version__,
         "best": json.loads(best_path.read_text()) if best_path.is_file() else None,
-        "command": " ".join(sys.argv), "stopped_early": stopped, "history": logger.history,
+        "command": command, "stopped_early": stopped, "history": logger.history,
     }
     (logdir / "train_summary.json").write_text(json.dumps(summary, indent=2))
+    plot_curve(logger.history, logdir / "training_curve.png", f"{cfg.variant} ({summary['device']})")
     return summary
 
 

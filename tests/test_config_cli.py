@@ -79,3 +79,15 @@ def test_rollout_cli_end_to_end(tmp_path):
     assert summary["episode_steps"] == 120
     assert png.stat().st_size > 10_000
     assert "success rate" in proc.stdout
+
+
+def test_recorded_command_lines_can_be_pasted_back_into_a_shell():
+    import shlex  # noqa: PLC0415
+
+    from crane_mjx.provenance import command_line  # noqa: PLC0415
+
+    args = ["runs/a b", "experiments/policies/x", "--hardware", "one NVIDIA H100 (80 GB)", "--set", 'residual.space="tcp"']
+    line = command_line("crane_mjx.export", args)
+    assert line.startswith("python -m crane_mjx.export ")
+    assert shlex.split(line)[3:] == args
+    assert command_line("crane_mjx.sweep", []) == "python -m crane_mjx.sweep"

@@ -82,3 +82,20 @@ def test_bad_values_give_one_clear_error(tmp_path, capsys):
             train_config = paper("tracking_antiswing_rrl")
             env_config = train_config.env
         evaluate.eval_env_config(FakePolicy(), antiswing=False)
+
+
+def test_compiled_episode_functions_are_kept_for_the_most_recent_configurations_only(monkeypatch):
+    """The runner's cache of compiled functions is bounded (a notebook building env after env must not keep
+    every executable alive) and keeps the most recently used entries."""
+    import collections  # noqa: PLC0415
+
+    from crane_mjx import runner  # noqa: PLC0415
+
+    monkeypatch.setattr(runner, "_COMPILED", collections.OrderedDict())
+    for k in range(runner._COMPILED_MAX + 5):
+        runner._remember(k, (None, None, None, None))
+    assert len(runner._COMPILED) == runner._COMPILED_MAX
+    assert list(runner._COMPILED) == list(range(5, runner._COMPILED_MAX + 5))
+    runner._COMPILED.move_to_end(5)  # what run_episodes does on a hit: 5 is now the most recent
+    runner._remember("new", (None,) * 4)
+    assert 5 in runner._COMPILED and 6 not in runner._COMPILED

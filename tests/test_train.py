@@ -289,6 +289,7 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     dest = export.export(logdir, tmp_path / "exported", hardware="test CPU")
     text = (dest / "POLICY.md").read_text()
     assert "test CPU" in text and f"step {checkpoint.best_step(logdir):,d}" in text
+    assert "--hardware 'test CPU'" in text  # the export command is quoted so that it can be pasted back
     a = policy.load(logdir)
     b = policy.load(dest)
     assert a.step == b.step
@@ -337,20 +338,27 @@ def test_train_cli_rejects_bad_values(tmp_path):
 
 
 def test_cpu_tcp_1s_preset_is_the_committed_run():
-    """The preset reproduces the config of the committed CPU run that raised success (session 6); a change
-    to the preset or to the defaults below it would no longer train what the README reports."""
+    """The preset reproduces the configs of the committed CPU runs that raised success (full system, session 6;
+    tracking + RRL, sessions 7-8); a change to the preset or to the defaults below it would no longer train
+    what the README reports."""
     from crane_mjx.ppo_config import cpu_tcp_1s
+    from crane_mjx.train import extend_run
 
     import dataclasses
 
     from crane_mjx.config import replace
 
-    run = checkpoint.read_config(ROOT / "experiments" / "training_cpu" / "cpu_tcp_hold50_gate_rs001")
-    preset = cpu_tcp_1s()
-    # the MJCF path is this checkout's; the run names the file of the checkout it was trained in
-    assert dataclasses.replace(preset, env=replace(preset.env, model_path=run.env.model_path)) == run
-    assert pathlib.Path(run.env.model_path).name == pathlib.Path(preset.env.model_path).name
-    assert run.env.residual.space == "tcp" and run.env.residual.hold_steps == 50 and run.ppo.network.gate_policy
+    for variant, run_name in (("tracking_antiswing_rrl", "cpu_tcp_hold50_gate_rs001"),
+                              ("tracking_rrl", "cpu_trk_tcp_1s_rs0003")):
+        run = checkpoint.read_config(ROOT / "experiments" / "training_cpu" / run_name)
+        # the runs were extended or ended early by `--resume --num-timesteps N`: same config, other N
+        preset = extend_run(cpu_tcp_1s(variant), run.ppo.num_timesteps)
+        # the MJCF path is this checkout's; the run names the file of the checkout it was trained in
+        assert dataclasses.replace(preset, env=replace(preset.env, model_path=run.env.model_path)) == run, variant
+        assert pathlib.Path(run.env.model_path).name == pathlib.Path(preset.env.model_path).name
+        assert run.env.residual.space == "tcp" and run.env.residual.hold_steps == 50 and run.ppo.network.gate_policy
+    assert cpu_tcp_1s("tracking_rrl").ppo.reward_scaling == 0.003 and cpu_tcp_1s().ppo.reward_scaling == 0.01
+    assert extend_run(cpu_tcp_1s(), 6_000_000) == cpu_tcp_1s()
 
 
 def test_config_names_the_packaged_model_relative_to_the_checkout(tmp_path):

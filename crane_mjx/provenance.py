@@ -1,0 +1,29 @@
+"""Where a result came from: the command line that made it and the git commit of the code."""
+
+from __future__ import annotations
+
+import pathlib
+import shlex
+import subprocess
+import sys
+
+
+def command_line(module: str, argv=None) -> str:
+    """The command as a user retypes it: ``python -m <module>`` and the arguments, shell-quoted (a value with
+    spaces such as ``--hardware "one NVIDIA H100"`` stays one argument when pasted back into a shell)."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    return f"python -m {module}" + ("" if not args else " " + shlex.join(str(a) for a in args))
+
+
+def git_commit() -> str | None:
+    """HEAD of the checkout this package runs from, with ``-dirty`` when tracked files differ from it."""
+    root = pathlib.Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if head.returncode != 0:
+        return None
+    return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")

@@ -15,13 +15,19 @@ def command_line(module: str, argv=None) -> str:
     return f"python -m {module}" + ("" if not args else " " + shlex.join(str(a) for a in args))
 
 
+# outputs and prose: a sweep rewriting experiments/results/ while it runs does not make its own code "dirty"
+_NOT_CODE = (":(exclude)experiments/results", ":(exclude)experiments/training_cpu", ":(exclude)experiments/training_gpu",
+             ":(exclude)*.md")
+
+
 def git_commit() -> str | None:
-    """HEAD of the checkout this package runs from, with ``-dirty`` when tracked files differ from it."""
+    """HEAD of the checkout this package runs from, with ``-dirty`` when a tracked file that can change a
+    result (code, model, configs, committed policies) differs from it."""
     root = pathlib.Path(__file__).resolve().parent.parent
     try:
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", *_NOT_CODE],
+                               cwd=root, capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):
         return None
     if head.returncode != 0:

@@ -16,8 +16,8 @@ def command_line(module: str, argv=None) -> str:
 
 
 # outputs and prose: a sweep rewriting experiments/results/ while it runs does not make its own code "dirty"
-_NOT_CODE = (":(exclude)experiments/results", ":(exclude)experiments/training_cpu", ":(exclude)experiments/training_gpu",
-             ":(exclude)*.md")
+_NOT_CODE = (":(exclude)experiments/results", ":(exclude)experiments/training_cpu",
+             ":(exclude)experiments/training_gpu", ":(exclude)*.md")
 
 
 def git_commit() -> str | None:

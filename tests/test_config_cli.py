@@ -86,7 +86,8 @@ def test_recorded_command_lines_can_be_pasted_back_into_a_shell():
 
     from crane_mjx.provenance import command_line  # noqa: PLC0415
 
-    args = ["runs/a b", "experiments/policies/x", "--hardware", "one NVIDIA H100 (80 GB)", "--set", 'residual.space="tcp"']
+    args = ["runs/a b", "experiments/policies/x", "--hardware", "one NVIDIA H100 (80 GB)",
+            "--set", 'residual.space="tcp"']
     line = command_line("crane_mjx.export", args)
     assert line.startswith("python -m crane_mjx.export ")
     assert shlex.split(line)[3:] == args

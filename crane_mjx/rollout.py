@@ -121,7 +121,8 @@ def main(argv=None) -> int:
                     "policy": None if policy is None else {"path": str(policy.path), "step": policy.step},
                     "side": args.side, "seed": args.seed,
                     "scale_range": list(cfg.randomization.scale_range), "randomization": cfg.randomization.enabled,
-                    "episode_steps": cfg.termination.episode_steps, "command": command_line("crane_mjx.rollout", argv),
+                    "episode_steps": cfg.termination.episode_steps,
+                    "command": command_line("crane_mjx.rollout", argv),
                     "environment": environment_info()})
     lo, hi = summary["success_ci95"]
     print(f"success rate        {100 * summary['success_rate']:.1f} %  (95 % CI {100 * lo:.1f}-{100 * hi:.1f} %, "

@@ -92,6 +92,14 @@ _COMPILED: collections.OrderedDict = collections.OrderedDict()
 _COMPILED_MAX = 16
 
 
+def _recall(key):
+    """The cached entry for ``key``, now the most recently used one, or None."""
+    if key not in _COMPILED:
+        return None
+    _COMPILED.move_to_end(key)
+    return _COMPILED[key]
+
+
 def _remember(key, value) -> None:
     _COMPILED[key] = value
     _COMPILED.move_to_end(key)
@@ -126,9 +134,7 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
     out = []
     memo_key = (id(env), id(policy), batch_size, chunk)
     # the env and policy are kept in the value so that their ids cannot be reused while cached
-    v_reset, compiled, _, _ = _COMPILED.get(memo_key, (None, None, env, policy))
-    if memo_key in _COMPILED:
-        _COMPILED.move_to_end(memo_key)
+    v_reset, compiled, _, _ = _recall(memo_key) or (None, None, env, policy)
     compile_time = 0.0
     if v_reset is None:  # ahead-of-time compile reset and chunk, so compile time stands on its own
         tc = time.perf_counter()

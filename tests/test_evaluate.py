@@ -96,6 +96,6 @@ def test_compiled_episode_functions_are_kept_for_the_most_recent_configurations_
         runner._remember(k, (None, None, None, None))
     assert len(runner._COMPILED) == runner._COMPILED_MAX
     assert list(runner._COMPILED) == list(range(5, runner._COMPILED_MAX + 5))
-    runner._COMPILED.move_to_end(5)  # what run_episodes does on a hit: 5 is now the most recent
+    assert runner._recall(5) == (None,) * 4 and runner._recall("absent") is None  # a hit: 5 is now the newest
     runner._remember("new", (None,) * 4)
     assert 5 in runner._COMPILED and 6 not in runner._COMPILED

@@ -74,3 +74,32 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> str:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     return path
+
+
+# jax.monitoring events (the same names in jax 0.9 and 0.11): one lowering per jit cache miss (trace +
+# lower to MLIR, counted whether or not the persistent cache then spares the XLA compile), and the seconds
+# XLA spends compiling what the persistent cache did not hold.
+LOWERING_EVENT = "/jax/core/compile/jaxpr_to_mlir_module_duration"
+BACKEND_COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
+
+
+class CompilationCounter:
+    """Counts this process's JAX compilations from the moment it is made (process-wide, all threads).
+
+    Why: a training loop that recompiles between evaluations (a shape or a Python constant changing from one
+    epoch to the next) costs minutes per evaluation on CPU and shows up nowhere else; train.py logs the
+    count per evaluation and the smoke test asserts that it falls to zero once every program exists.
+    """
+
+    def __init__(self):
+        import jax.monitoring  # noqa: PLC0415
+
+        self.lowerings = 0
+        self.backend_compile_s = 0.0
+        jax.monitoring.register_event_duration_secs_listener(self._on_event)
+
+    def _on_event(self, event: str, duration_secs: float, **_) -> None:
+        if event == LOWERING_EVENT:
+            self.lowerings += 1
+        elif event == BACKEND_COMPILE_EVENT:
+            self.backend_compile_s += duration_secs

@@ -154,6 +154,8 @@ class Logger:
         self.train_episodes: dict[str, float] = {}
         self.history: list[dict] = []
         self.on_evaluation = lambda: None  # main() sets it to rewrite train_summary.json
+        self.compilations = _xla.CompilationCounter()
+        self._lowerings_seen = 0
         self.total = step_offset + cfg.ppo.num_timesteps
         self.bar = None
         if progress:
@@ -184,7 +186,14 @@ class Logger:
         row = {"step": step, "wall_time_s": self.wall_offset_s + elapsed, "sps": sps,
                "success": scalars.get(SUCCESS_KEY), "return": scalars.get(RETURN_KEY),
                "train_success": self.train_episodes.get(TRAIN_SUCCESS_KEY),
-               "train_return": self.train_episodes.get(TRAIN_RETURN_KEY)}
+               "train_return": self.train_episodes.get(TRAIN_RETURN_KEY),
+               # jit cache misses since the previous evaluation: 0 once the training epoch and the evaluator
+               # are compiled (a recompiling loop would pay minutes per evaluation on CPU)
+               "compilations": self.compilations.lowerings - self._lowerings_seen,
+               "compile_s_total": self.compilations.backend_compile_s}
+        self._lowerings_seen = self.compilations.lowerings
+        self.writer.add_scalar("train/compilations_since_last_eval", row["compilations"], step)
+        self.writer.add_scalar("train/xla_compile_s_total", row["compile_s_total"], step)
         self.history.append(row)
         self.on_evaluation()
         eta = (self.total - step) / sps if sps > 0 else float("nan")
@@ -294,7 +303,7 @@ def main(argv=None) -> int:
     _xla.enable_compilation_cache()
     from crane_mjx._compat import patch_jax  # noqa: PLC0415
 
-    patch_jax()  # brax 0.14.2 on jax >= 0.11
+    patch_jax()  # brax 0.14.2: initial training state placed as pmap places it (no second epoch compile)
     from brax.training.agents.ppo import train as ppo  # noqa: PLC0415
 
     from crane_mjx.env import CraneLiftEnv  # noqa: PLC0415

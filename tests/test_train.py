@@ -280,6 +280,10 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     history = json.loads((logdir / "train_summary.json").read_text())["history"]
     walls = [h["wall_time_s"] for h in history]
     assert walls == sorted(walls) and len(history) >= 4
+    # no jit cache miss once the training epoch and the evaluator exist: the row after each process's
+    # first training epoch (steps 800 and 1600) counts 0 compilations (the second epoch recompiled the
+    # whole epoch before _compat placed the initial state as the training pmap does)
+    assert [h["compilations"] for h in history if h["step"] in (800, 1600)] == [0, 0], history
     # the training envs' own episodes (exploring policy) are summarised beside each evaluation
     assert all(h["train_success"] is not None and 0.0 <= h["train_success"] <= 1.0 for h in history[1:])
 
@@ -295,6 +299,24 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     assert a.step == b.step
     for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(b.params)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_replicated_initial_state_is_not_recompiled_by_the_second_pmap_call():
+    """brax's PPO places its initial training state with jax.device_put_replicated and feeds each epoch the
+    previous epoch's pmap output: with _compat's replacement the second call hits the first one's compile."""
+    from crane_mjx import _compat, _xla
+
+    counter = _xla.CompilationCounter()
+    epoch = jax.pmap(lambda s, k: s * 0.5 + k.sum(), axis_name=_compat.BRAX_PMAP_AXIS, donate_argnums=(0,))
+    state = _compat._device_put_replicated(jnp.arange(5.0), jax.local_devices()[:1])
+    keys = jnp.ones((1, 2))
+    new_compiles = []
+    for _ in range(3):
+        before = counter.lowerings
+        state = jax.block_until_ready(epoch(state, keys))
+        new_compiles.append(counter.lowerings - before)
+    assert new_compiles[0] >= 1 and new_compiles[1:] == [0, 0], new_compiles
+    np.testing.assert_allclose(np.asarray(state)[0], np.arange(5.0) / 8 + 2.0 * (1 + 0.5 + 0.25))
 
 
 def test_bad_checkpoints_give_one_clear_error(tmp_path):

@@ -7,11 +7,15 @@ the pmap axis), so the *second* training epoch missed the jit cache and compiled
 measured 56 s on 2 CPU cores for the smoke preset, and never persisted, as the epoch holds host
 callbacks (brax's training-episode metrics). brax PR google/brax#674 (open) makes the same diagnosis.
 
-``patch_jax`` installs a drop-in replacement -- stack ``len(devices)`` copies along a new leading axis,
-sharded over a mesh whose one axis has brax's pmap axis name -- so the state the first epoch receives
-already looks like what every later epoch receives. ``train.py`` checks the effect: every evaluation
-row of train_summary.json counts the compilations since the previous one (0 from the second epoch on,
-``tests/test_train.py``).
+Its leaves also keep their weak types, which brax strips from every epoch's input and output but not
+from the parameters it hands its evaluator at step 0, so the evaluation program was traced a second time
+at the second evaluation (25 s of tracing on 2 CPU cores for the smoke preset).
+
+``patch_jax`` installs a drop-in replacement -- stack ``len(devices)`` strong-typed copies along a new
+leading axis, sharded over a mesh whose one axis has brax's pmap axis name -- so the state the first
+epoch (and the first evaluation) receives already looks like what every later one receives.
+``train.py`` checks the effect: every evaluation row of train_summary.json counts the compilations since
+the previous one (0 from the second epoch on, ``tests/test_train.py``).
 """
 
 from __future__ import annotations
@@ -27,7 +31,14 @@ def _device_put_replicated(x, devices):
 
     devices = list(devices)
     n = len(devices)
-    stacked = jax.tree.map(lambda a: jnp.broadcast_to(jnp.asarray(a)[None], (n,) + jnp.shape(a)), x)
+
+    def stack(a):
+        a = jnp.asarray(a)
+        # strong-typed, as brax's _strip_weak_type gives every later epoch's state (its evaluator, fed this
+        # state's parameters at step 0 and the epoch's output afterwards, would otherwise trace again)
+        return jnp.broadcast_to(a.astype(a.dtype)[None], (n,) + a.shape)
+
+    stacked = jax.tree.map(stack, x)
     mesh = jax.sharding.Mesh(np.array(devices), (BRAX_PMAP_AXIS,))
     return jax.device_put(stacked, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(BRAX_PMAP_AXIS)))
 

@@ -11,6 +11,9 @@ For each batch size B it measures, after compiling (compile time reported on its
   fresh draws, episode sums) -- what Brax PPO steps; and ``reset``: one batched ``env.reset``;
 * physics: ``--steps * physics_substeps`` MJX steps of ``vmap(mjx.step)`` alone (same model, same start
   state, actuators holding the gravity torques of that state): physics steps/s;
+* solver (``--solver-iterations``): the env row again, at the smallest batch size, with MJX's Newton solver
+  capped at each given iteration count instead of the model's 8 -- a speed probe only (fewer iterations
+  change the contact physics; nothing here checks by how much);
 * memory: the GPU's peak bytes in use per env when JAX reports it, else the env state's bytes per env.
 
 The reference a user would otherwise pick: ``mujoco.rollout`` (MuJoCo C, ``--threads``, default all
@@ -43,6 +46,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--threads", type=int, default=None, help="native MuJoCo threads (default: all CPUs)")
     p.add_argument("--no-physics-only", action="store_true", help="skip the physics-only MJX measurement")
     p.add_argument("--no-train-step", action="store_true", help="skip the training-wrapper and reset measurement")
+    p.add_argument("--solver-iterations", type=int, nargs="*", default=[],
+                   help="also time the env step (first batch size) with the Newton solver capped at each of these "
+                        "iteration counts (the model's own: 8); a speed probe, the physics changes below it")
     p.add_argument("--json", type=pathlib.Path, default=None)
     return p.parse_args(argv)
 
@@ -55,6 +61,8 @@ def check_args(args) -> None:
             raise ConfigError(f"--{name} must be >= 1, got {getattr(args, name)}")
     if args.native_batch < 0 or (args.threads is not None and args.threads < 1):
         raise ConfigError("--native-batch must be >= 0 and --threads >= 1")
+    if any(n < 1 for n in args.solver_iterations):
+        raise ConfigError(f"--solver-iterations must be >= 1, got {args.solver_iterations}")
     if args.json is not None and not args.json.parent.exists():
         raise ConfigError(f"output folder does not exist: {args.json.parent}")
 
@@ -162,6 +170,16 @@ def bench_physics(env, start, ctrl, batch: int, nstep: int, repeats: int) -> dic
     return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "physics_steps_per_s": batch * nstep / wall}
 
 
+def with_solver_iterations(env, iterations: int):
+    """A fresh env of the same config whose MJX model caps the Newton solver at ``iterations``."""
+    from mujoco import mjx  # noqa: PLC0415
+
+    probe = type(env)(env.cfg)
+    probe.model.mj_model.opt.iterations = iterations
+    probe.mjx_model = probe.model.mjx_model = mjx.put_model(probe.model.mj_model)
+    return probe
+
+
 def bench_native(env, start, ctrl, batch: int, nstep: int, threads: int, repeats: int) -> dict:
     """The same start state and controls as ``bench_physics``, stepped by MuJoCo C."""
     import mujoco  # noqa: PLC0415
@@ -210,7 +228,9 @@ def main(argv=None) -> int:
         ctrl = holding_controls(env, start)
     out = {"command": command_line("crane_mjx.bench", argv),
            "git_commit": git_commit(), "environment": environment_info(), "steps": args.steps,
-           "physics_substeps": substeps, "dtype": "float32", "env": [], "train": [], "physics": [], "native": None}
+           "physics_substeps": substeps, "dtype": "float32",
+           "solver_iterations": int(env.model.mj_model.opt.iterations),
+           "env": [], "train": [], "physics": [], "solver": [], "native": None}
     for b in sorted(set(args.batch_sizes)):
         row = bench_env(env, b, args.steps, args.repeats)
         out["env"].append(row)
@@ -226,6 +246,11 @@ def main(argv=None) -> int:
             out["physics"].append(phys)
             line += f"  | MJX physics only {phys['physics_steps_per_s']:>11,.0f} steps/s"
         print(line, flush=True)
+    for n in args.solver_iterations:
+        b = min(args.batch_sizes)
+        row = {"iterations": n, **bench_env(with_solver_iterations(env, n), b, args.steps, args.repeats)}
+        out["solver"].append(row)
+        print(f"solver iterations {n:>2d}: batch {b}  env {row['control_steps_per_s']:>11,.0f} control steps/s", flush=True)
     if args.native_batch:
         threads = args.threads or os.cpu_count() or 1
         nat = bench_native(env, start, ctrl, args.native_batch, args.steps * substeps, threads, args.repeats)

@@ -18,9 +18,25 @@ import shutil
 import sys
 
 from crane_mjx import checkpoint
+from crane_mjx.curves import time_to_train
 from crane_mjx.provenance import command_line
 
 EXTRA_FILES = ("train_summary.json", "training_curve.png", checkpoint.INIT_FROM_FILE)
+
+
+def _time_to_train_line(history: list[dict]) -> str:
+    """One line of POLICY.md: the crane_mjx.curves measures (wall-clock including compilation)."""
+    if len(history) < 2:
+        return "n/a (fewer than two evaluations)"
+    t = time_to_train(history)
+
+    def reach(r):
+        return "never" if r["wall_time_s"] is None else f"{r['wall_time_s'] / 60:.1f} min (step {r['step']:,d})"
+
+    few = "" if t["enough_evaluations"] else ", too few for a plateau"
+    return (f"plateau {100 * t['plateau']:.1f} % (mean of the last {t['plateau_evaluations']} evaluations{few}); "
+            f"90 % of it after {reach(t['of_plateau'])}, 90 % of the gain over the initial "
+            f"{100 * t['initial_success']:.1f} % after {reach(t['of_gain'])} (`crane_mjx.curves`)")
 
 
 def export(run: pathlib.Path, dest: pathlib.Path, hardware: str) -> pathlib.Path:
@@ -58,6 +74,7 @@ Exported from `{run}` by `{command_line('crane_mjx.export', [run, dest, '--hardw
   (eval success {'n/a' if success is None else f'{100 * success:.1f} %'}); last checkpoint: step {last:,d}
 * env steps trained: {summary.get('env_steps', last):,d}; wall-clock in total
   {summary.get('wall_time_s_total') or 0:.0f} s (including compilation and evaluations)
+* time-to-train: {_time_to_train_line(history)}
 * training command (last run): `{summary.get('command', '?')}`
 * started from: {start}
 

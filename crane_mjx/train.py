@@ -25,6 +25,7 @@ import crane_mjx  # noqa: F401  (XLA flags before JAX)
 from crane_mjx import _xla, checkpoint
 from crane_mjx.config import ConfigError, replace
 from crane_mjx.ppo_config import PPOConfig, RRL_VARIANTS, TRAIN_PRESETS, TrainConfig, ppo_kwargs, validate_train
+from crane_mjx.curves import time_to_train
 from crane_mjx.provenance import command_line
 
 SUCCESS_KEY = "eval/episode_success_at_done"
@@ -371,7 +372,9 @@ def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset
         "steps_per_s_this_run": (final_step - offset) / wall if wall > 0 else None,
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax": jax.__version__,
         "best": json.loads(best_path.read_text()) if best_path.is_file() else None,
-        "command": command, "stopped_early": stopped, "history": logger.history,
+        "command": command, "stopped_early": stopped,
+        "time_to_train": time_to_train(logger.history) if len(logger.history) >= 2 else None,
+        "history": logger.history,
     }
     (logdir / "train_summary.json").write_text(json.dumps(summary, indent=2))
     plot_curve(logger.history, logdir / "training_curve.png", f"{cfg.variant} ({summary['device']})")

@@ -8,7 +8,7 @@ from crane_mjx import bench
 def test_bench_writes_all_measurements(tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert bench.main(["--batch-sizes", "2", "--steps", "3", "--repeats", "1", "--native-batch", "4",
-                       "--threads", "1", "--json", str(out)]) == 0
+                       "--threads", "1", "--solver-iterations", "2", "--json", str(out)]) == 0
     d = json.loads(out.read_text())
     env, phys, nat = d["env"][0], d["physics"][0], d["native"]
     assert env["batch"] == 2 and env["control_steps_per_s"] > 0
@@ -18,6 +18,17 @@ def test_bench_writes_all_measurements(tmp_path, capsys):
     assert d["environment"]["jax"] and "device" in d["environment"]
     train = d["train"][0]
     assert train["batch"] == 2 and train["control_steps_per_s"] > 0 and train["reset_s"] > 0
+    solver = d["solver"][0]
+    assert d["solver_iterations"] == 8 and solver["iterations"] == 2 and solver["control_steps_per_s"] > 0
+
+
+def test_solver_iteration_probe_leaves_the_env_alone():
+    from crane_mjx.env import CraneLiftEnv
+
+    env = CraneLiftEnv()
+    probe = bench.with_solver_iterations(env, 3)
+    assert int(probe.mjx_model.opt.iterations) == 3 and int(env.mjx_model.opt.iterations) == 8
+    assert probe.cfg == env.cfg
 
 
 def test_bench_rejects_bad_values(capsys):
@@ -25,3 +36,5 @@ def test_bench_rejects_bad_values(capsys):
     assert "--batch-sizes must be positive" in capsys.readouterr().err
     assert bench.main(["--steps", "0"]) == 2
     assert "--steps must be >= 1" in capsys.readouterr().err
+    assert bench.main(["--solver-iterations", "0"]) == 2
+    assert "--solver-iterations must be >= 1" in capsys.readouterr().err

@@ -277,7 +277,9 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     ppo_cfg = json.loads((logdir / "config.json").read_text())["ppo"]
     assert (ppo_cfg["num_timesteps"], ppo_cfg["num_evals"]) == (1600, 5)
     # the wall-clock of the history adds up across the two runs
-    history = json.loads((logdir / "train_summary.json").read_text())["history"]
+    train_summary = json.loads((logdir / "train_summary.json").read_text())
+    history = train_summary["history"]
+    assert train_summary["time_to_train"]["evaluations"] == len(history)  # crane_mjx.curves on the whole run
     walls = [h["wall_time_s"] for h in history]
     assert walls == sorted(walls) and len(history) >= 4
     # no jit cache miss once the training epoch and the evaluator exist: the row after each process's
@@ -294,6 +296,7 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     text = (dest / "POLICY.md").read_text()
     assert "test CPU" in text and f"step {checkpoint.best_step(logdir):,d}" in text
     assert "--hardware 'test CPU'" in text  # the export command is quoted so that it can be pasted back
+    assert "* time-to-train: plateau " in text
     a = policy.load(logdir)
     b = policy.load(dest)
     assert a.step == b.step
@@ -317,6 +320,9 @@ def test_replicated_initial_state_is_not_recompiled_by_the_second_pmap_call():
         new_compiles.append(counter.lowerings - before)
     assert new_compiles[0] >= 1 and new_compiles[1:] == [0, 0], new_compiles
     np.testing.assert_allclose(np.asarray(state)[0], np.arange(5.0) / 8 + 2.0 * (1 + 0.5 + 0.25))
+    # strong-typed like every later epoch's state, so that the evaluator fed its parameters does not retrace
+    weak = jnp.asarray(2.0)
+    assert weak.weak_type and not _compat._device_put_replicated(weak, jax.local_devices()[:1]).weak_type
 
 
 def test_bad_checkpoints_give_one_clear_error(tmp_path):

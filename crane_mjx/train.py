@@ -347,12 +347,19 @@ def main(argv=None) -> int:
     except TimeBudgetReached as err:
         stopped = str(err)
         print(stopped)
+    except KeyboardInterrupt:
+        # Ctrl-C lands once the jitted epoch or evaluation in flight returns; what the last evaluation saved
+        # (checkpoint, summary, curve) stays, and the summary says where the run stopped
+        last = logger.history[-1]["step"] if logger.history else offset
+        stopped = (f"interrupted (Ctrl-C) after the evaluation at step {last:,d}; continue with "
+                   f"--resume --logdir {logdir}")
+        print(f"\n{stopped}", file=sys.stderr)
     finally:
         logger.close()
     summary = write_summary(logdir, cfg, logger, offset, t0, command, stopped)
     print(f"done: {summary['env_steps']:,d} env steps, {summary['wall_time_s_this_run']:.0f} s this run; "
           f"best {summary['best'] and summary['best']['score']}")
-    return 0
+    return 130 if stopped and stopped.startswith("interrupted") else 0
 
 
 def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset: int, t0: float, command: str,

@@ -365,6 +365,31 @@ def test_train_cli_rejects_bad_values(tmp_path):
     assert "Traceback" not in proc.stderr
 
 
+def test_ctrl_c_stops_with_a_summary_and_no_traceback(tmp_path, monkeypatch, capsys):
+    """Ctrl-C (KeyboardInterrupt out of brax's loop, here raised by a stand-in for ppo.train after one
+    evaluation) ends the CLI with exit code 130, the summary of what was done and how to resume."""
+    import brax.training.agents.ppo.train as brax_ppo
+
+    from crane_mjx import train
+
+    def interrupted_train(progress_fn, **_):
+        progress_fn(0, {train.SUCCESS_KEY: 0.25, train.RETURN_KEY: 3.0})
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(brax_ppo, "train", interrupted_train)
+    logdir = tmp_path / "run"
+    try:
+        rc = train.main([*TINY, "--num-timesteps", "800", "--num-evals", "3", "--logdir", str(logdir)])
+    except KeyboardInterrupt:  # would otherwise stop the whole pytest session
+        pytest.fail("KeyboardInterrupt escaped train.main")
+    assert rc == 130
+    summary = json.loads((logdir / "train_summary.json").read_text())
+    assert summary["stopped_early"].startswith("interrupted (Ctrl-C) after the evaluation at step 0")
+    assert [h["success"] for h in summary["history"]] == [0.25]
+    err = capsys.readouterr().err
+    assert f"--resume --logdir {logdir}" in err and "Traceback" not in err
+
+
 def test_cpu_tcp_1s_preset_is_the_committed_run():
     """The preset reproduces the configs of the committed CPU runs that raised success (full system, session 6;
     tracking + RRL, sessions 7-8); a change to the preset or to the defaults below it would no longer train

@@ -250,7 +250,8 @@ def main(argv=None) -> int:
         b = min(args.batch_sizes)
         row = {"iterations": n, **bench_env(with_solver_iterations(env, n), b, args.steps, args.repeats)}
         out["solver"].append(row)
-        print(f"solver iterations {n:>2d}: batch {b}  env {row['control_steps_per_s']:>11,.0f} control steps/s", flush=True)
+        print(f"solver iterations {n:>2d}: batch {b}  env {row['control_steps_per_s']:>11,.0f} control steps/s",
+              flush=True)
     if args.native_batch:
         threads = args.threads or os.cpu_count() or 1
         nat = bench_native(env, start, ctrl, args.native_batch, args.steps * substeps, threads, args.repeats)

@@ -92,7 +92,8 @@ def format_table(rows: list[tuple[str, dict, dict]]) -> str:
             f"| {name} | {summary.get('device', '?')} | {t['evaluations']} | {100 * t['initial_success']:.1f} % | "
             f"{100 * t['plateau']:.1f} % ({100 * t['plateau_sd']:.1f}, last {t['plateau_evaluations']})"
             f"{'' if t['enough_evaluations'] else ' (too few evaluations)'} | "
-            f"{_minutes(p['wall_time_s'])} ({p['step'] or 0:,d}) | {_minutes(g['wall_time_s'])} ({g['step'] or 0:,d}) | "
+            f"{_minutes(p['wall_time_s'])} ({p['step'] or 0:,d}) | "
+            f"{_minutes(g['wall_time_s'])} ({g['step'] or 0:,d}) | "
             f"{_minutes(t['final_wall_time_s'])} |")
     if rows and any(t["fraction"] != 0.9 for _, _, t in rows):
         lines[0] = lines[0].replace("90 %", f"{100 * rows[0][2]['fraction']:.0f} %")

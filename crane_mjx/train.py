@@ -24,8 +24,8 @@ import time
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
 from crane_mjx import _xla, checkpoint
 from crane_mjx.config import ConfigError, replace
-from crane_mjx.ppo_config import PPOConfig, RRL_VARIANTS, TRAIN_PRESETS, TrainConfig, ppo_kwargs, validate_train
 from crane_mjx.curves import time_to_train
+from crane_mjx.ppo_config import PPOConfig, RRL_VARIANTS, TRAIN_PRESETS, TrainConfig, ppo_kwargs, validate_train
 from crane_mjx.provenance import command_line
 
 SUCCESS_KEY = "eval/episode_success_at_done"

@@ -56,7 +56,8 @@ def test_cli_table_json_and_errors(tmp_path, capsys):
     table = capsys.readouterr().out
     assert "| 90.0 % (" in table and "| 5.0 (4,000) |" in table  # plateau, minutes to 90 % of it (300 s)
     written = json.loads(out.read_text())
-    assert written["runs"][str(run)]["of_gain"]["step"] == 4000 and written["command"].startswith("python -m crane_mjx.curves")
+    assert written["runs"][str(run)]["of_gain"]["step"] == 4000
+    assert written["command"].startswith("python -m crane_mjx.curves")
     assert curves.main([str(tmp_path / "missing")]) == 2
     assert "no train_summary.json" in capsys.readouterr().err
     assert curves.main([str(run), "--fraction", "1.5"]) == 2

@@ -12,8 +12,9 @@ For each batch size B it measures, after compiling (compile time reported on its
 * physics: ``--steps * physics_substeps`` MJX steps of ``vmap(mjx.step)`` alone (same model, same start
   state, actuators holding the gravity torques of that state): physics steps/s;
 * solver (``--solver-iterations``): the env row again, at the smallest batch size, with MJX's Newton solver
-  capped at each given iteration count instead of the model's 8 -- a speed probe only (fewer iterations
-  change the contact physics; nothing here checks by how much);
+  capped at each given iteration count instead of the model's 8; and with ``--solver-episodes N`` the
+  other side of that trade, N nominal episodes at each count: success rate and how many episodes end
+  otherwise (success, termination cause) than with 8;
 * memory: the GPU's peak bytes in use per env when JAX reports it, else the env state's bytes per env.
 
 The reference a user would otherwise pick: ``mujoco.rollout`` (MuJoCo C, ``--threads``, default all
@@ -49,6 +50,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--solver-iterations", type=int, nargs="*", default=[],
                    help="also time the env step (first batch size) with the Newton solver capped at each of these "
                         "iteration counts (the model's own: 8); a speed probe, the physics changes below it")
+    p.add_argument("--solver-episodes", type=int, default=0,
+                   help="with --solver-iterations: also run this many nominal episodes (seed 0, the study's "
+                        "randomisation) at each iteration count and at the model's own, and compare the outcomes "
+                        "episode by episode (default 0 = skip)")
     p.add_argument("--json", type=pathlib.Path, default=None)
     return p.parse_args(argv)
 
@@ -63,6 +68,8 @@ def check_args(args) -> None:
         raise ConfigError("--native-batch must be >= 0 and --threads >= 1")
     if any(n < 1 for n in args.solver_iterations):
         raise ConfigError(f"--solver-iterations must be >= 1, got {args.solver_iterations}")
+    if args.solver_episodes < 0 or (args.solver_episodes and not args.solver_iterations):
+        raise ConfigError("--solver-episodes must be >= 0 and needs --solver-iterations")
     if args.json is not None and not args.json.parent.exists():
         raise ConfigError(f"output folder does not exist: {args.json.parent}")
 
@@ -180,6 +187,25 @@ def with_solver_iterations(env, iterations: int):
     return probe
 
 
+def solver_fidelity(env, iterations: list[int], episodes: int) -> list[dict]:
+    """Nominal episodes (seed 0) at the model's own iteration count and at each of ``iterations``: success
+    rate, and how many episodes end otherwise (success or termination cause) than with the model's own."""
+    import numpy as np  # noqa: PLC0415
+
+    from crane_mjx.runner import run_episodes  # noqa: PLC0415
+
+    own = int(env.model.mj_model.opt.iterations)
+    reference = run_episodes(env, 0, episodes, progress=False)
+    rows = []
+    for n in [own, *iterations]:
+        batch = reference if n == own else run_episodes(with_solver_iterations(env, n), 0, episodes, progress=False)
+        rows.append({"iterations": n, "episodes": episodes, "success_rate": float(batch.success.mean()),
+                     "success_differs": int(np.sum(batch.success != reference.success)),
+                     "cause_differs": int(np.sum(batch.cause != reference.cause)),
+                     "wall_s": batch.wall_time, "compile_s": batch.compile_time})
+    return rows
+
+
 def bench_native(env, start, ctrl, batch: int, nstep: int, threads: int, repeats: int) -> dict:
     """The same start state and controls as ``bench_physics``, stepped by MuJoCo C."""
     import mujoco  # noqa: PLC0415
@@ -252,6 +278,12 @@ def main(argv=None) -> int:
         out["solver"].append(row)
         print(f"solver iterations {n:>2d}: batch {b}  env {row['control_steps_per_s']:>11,.0f} control steps/s",
               flush=True)
+    if args.solver_episodes:
+        out["solver_fidelity"] = solver_fidelity(env, args.solver_iterations, args.solver_episodes)
+        for r in out["solver_fidelity"]:
+            print(f"solver iterations {r['iterations']:>2d}: {r['episodes']} nominal episodes, success "
+                  f"{100 * r['success_rate']:.1f} %, {r['success_differs']} end otherwise than with "
+                  f"{out['solver_iterations']} ({r['cause_differs']} by cause), {r['wall_s']:.0f} s", flush=True)
     if args.native_batch:
         threads = args.threads or os.cpu_count() or 1
         nat = bench_native(env, start, ctrl, args.native_batch, args.steps * substeps, threads, args.repeats)

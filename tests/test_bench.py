@@ -38,3 +38,5 @@ def test_bench_rejects_bad_values(capsys):
     assert "--steps must be >= 1" in capsys.readouterr().err
     assert bench.main(["--solver-iterations", "0"]) == 2
     assert "--solver-iterations must be >= 1" in capsys.readouterr().err
+    assert bench.main(["--solver-episodes", "3"]) == 2
+    assert "needs --solver-iterations" in capsys.readouterr().err

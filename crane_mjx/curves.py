@@ -111,8 +111,6 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     rows = []
     try:
-        if not 0.0 < args.fraction <= 1.0 or not 0.0 < args.window <= 1.0:
-            raise ValueError(f"--fraction and --window must be in (0, 1], got {args.fraction} and {args.window}")
         for run in args.runs:
             summary, history = read_history(run)
             rows.append((str(run), summary, time_to_train(history, args.fraction, args.window)))

@@ -338,7 +338,7 @@ def main(argv=None) -> int:
     kwargs["num_timesteps"] = remaining
     kwargs["num_evals"] = evals_for(cfg.ppo, remaining)
     kwargs["seed"] = cfg.ppo.seed + offset  # a resumed run continues with fresh randomness
-    stopped = None
+    stopped, interrupted = None, False
     try:
         wrap = functools.partial(wrap_for_brax_training, network=cfg.ppo.network)
         eval_env = FixedEpisodes(CraneLiftEnv(cfg.env), cfg.ppo.eval_seed) if cfg.ppo.fixed_eval_episodes else None
@@ -354,12 +354,13 @@ def main(argv=None) -> int:
         stopped = (f"interrupted (Ctrl-C) after the evaluation at step {last:,d}; continue with "
                    f"--resume --logdir {logdir}")
         print(f"\n{stopped}", file=sys.stderr)
+        interrupted = True
     finally:
         logger.close()
     summary = write_summary(logdir, cfg, logger, offset, t0, command, stopped)
     print(f"done: {summary['env_steps']:,d} env steps, {summary['wall_time_s_this_run']:.0f} s this run; "
           f"best {summary['best'] and summary['best']['score']}")
-    return 130 if stopped and stopped.startswith("interrupted") else 0
+    return 130 if interrupted else 0
 
 
 def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset: int, t0: float, command: str,

@@ -62,8 +62,8 @@ live = [
     new_code_cell(
         "import os, pathlib\n"
         "import crane_mjx  # sets the XLA CPU flags before JAX starts\n"
-        "from crane_mjx.evaluate import eval_env_config, evaluate, load_policy\n"
-        "from crane_mjx.plotting import plot_episode\n"
+        "from crane_mjx.study.evaluate import eval_env_config, evaluate, load_policy\n"
+        "from crane_mjx.study.plotting import plot_episode\n"
         "from IPython.display import Image, display\n\n"
         "EPISODES = int(os.environ.get('CRANE_NB_EPISODES', 4))\n"
         "STEPS = int(os.environ.get('CRANE_NB_STEPS', 1300))\n"

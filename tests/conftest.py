@@ -22,7 +22,7 @@ _xla.enable_compilation_cache(ROOT / ".jax_cache")
 
 @pytest.fixture(scope="session")
 def env():
-    from crane_mjx.env import CraneLiftEnv
+    from crane_mjx.sim.env import CraneLiftEnv
 
     return CraneLiftEnv()
 

@@ -23,7 +23,7 @@ def compute(env=None, batched=None) -> dict:
     import jax.numpy as jnp
     import numpy as np
 
-    from crane_mjx.env import CraneLiftEnv
+    from crane_mjx.sim.env import CraneLiftEnv
 
     env = env or CraneLiftEnv()
     reset, step = batched or (jax.jit(jax.vmap(env.reset_side)), jax.jit(jax.vmap(env.step)))

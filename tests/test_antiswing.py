@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from crane_mjx.controller import antiswing_gains, low_pass
-from crane_mjx.model import GRAVITY
+from crane_mjx.sim.controller import antiswing_gains, low_pass
+from crane_mjx.sim.model import GRAVITY
 
 
 def simulate_cart_pendulum(length, k_theta, k_omega, theta0, t_end=12.0, dt=1e-3):

@@ -2,7 +2,7 @@
 
 import json
 
-from crane_mjx import bench
+from crane_mjx.study import bench
 
 
 def test_bench_writes_all_measurements(tmp_path, capsys):
@@ -23,7 +23,7 @@ def test_bench_writes_all_measurements(tmp_path, capsys):
 
 
 def test_solver_iteration_probe_leaves_the_env_alone():
-    from crane_mjx.env import CraneLiftEnv
+    from crane_mjx.sim.env import CraneLiftEnv
 
     env = CraneLiftEnv()
     probe = bench.with_solver_iterations(env, 3)

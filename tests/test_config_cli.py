@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from crane_mjx.config import ConfigError, EnvConfig, replace, validate
+from crane_mjx.sim.config import ConfigError, EnvConfig, replace, validate
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 

@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from crane_mjx import curves
+from crane_mjx.learn import curves
 
 
 def _history(successes, dt=60.0, steps=1000):

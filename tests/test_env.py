@@ -9,9 +9,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from crane_mjx.env import METRIC_KEYS
-from crane_mjx.model import tcp_jacobian
-from crane_mjx.observations import LAYOUT, OBS_SIZE
+from crane_mjx.sim.env import METRIC_KEYS
+from crane_mjx.sim.model import tcp_jacobian
+from crane_mjx.sim.observations import LAYOUT, OBS_SIZE
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -43,8 +43,8 @@ def test_short_batched_rollout_has_no_nan(env, batched):
 
 
 def test_residual_only_acts_in_segment_b():
-    from crane_mjx.config import tracking_antiswing_rrl
-    from crane_mjx.env import CraneLiftEnv
+    from crane_mjx.sim.config import tracking_antiswing_rrl
+    from crane_mjx.sim.env import CraneLiftEnv
 
     env = CraneLiftEnv(tracking_antiswing_rrl())
     state = jax.jit(env.reset_side)(jax.random.PRNGKey(1), 1.0)
@@ -57,8 +57,8 @@ def test_residual_only_acts_in_segment_b():
         assert bool(jnp.any(u_res != 0)) == expect
         if expect:
             np.testing.assert_allclose(u - u_nor, np.asarray(env.cfg.residual.scale), rtol=1e-6)
-    # the hand-written lifting residual (crane_mjx.scripted) moves the TCP straight up at v
-    from crane_mjx.scripted import lift_bias
+    # the hand-written lifting residual (crane_mjx.sim.scripted) moves the TCP straight up at v
+    from crane_mjx.sim.scripted import lift_bias
 
     a = lift_bias(env, 0.03)(state.obs)
     assert np.all(np.abs(np.asarray(a)) < 1.0)  # not clipped here
@@ -68,8 +68,8 @@ def test_residual_only_acts_in_segment_b():
 def test_tcp_space_residual_moves_the_tcp_by_the_commanded_velocity():
     """residual.space = 'tcp': a 3-d action is a TCP velocity; J u_res reproduces it (up to the IK's
     damping), it acts only in B like the joint-space residual, and the observation pads it to 7."""
-    from crane_mjx.config import replace, tracking_antiswing_rrl
-    from crane_mjx.env import CraneLiftEnv
+    from crane_mjx.sim.config import replace, tracking_antiswing_rrl
+    from crane_mjx.sim.env import CraneLiftEnv
 
     env = CraneLiftEnv(replace(tracking_antiswing_rrl(), **{"residual.space": "tcp"}))
     assert env.action_size == 3
@@ -97,7 +97,7 @@ def test_large_batch_multistep_rollout_does_not_hang():
     code = (
         "import crane_mjx, jax, jax.numpy as jnp, numpy as np\n"
         "from crane_mjx import _xla; _xla.enable_compilation_cache(%r)\n"
-        "from crane_mjx.env import CraneLiftEnv\n"
+        "from crane_mjx.sim.env import CraneLiftEnv\n"
         "env = CraneLiftEnv(); n = 256\n"
         "s = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n))\n"
         "step = jax.jit(jax.vmap(env.step))\n"

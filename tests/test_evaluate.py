@@ -6,16 +6,17 @@ import json
 import numpy as np
 import pytest
 
-from crane_mjx import checkpoint, evaluate, sweep
-from crane_mjx.config import ConfigError
-from crane_mjx.ppo_config import TrainConfig, paper
+from crane_mjx.learn import checkpoint
+from crane_mjx.learn.ppo_config import TrainConfig, paper
+from crane_mjx.sim.config import ConfigError
+from crane_mjx.study import evaluate, sweep
 
 STEPS = 60  # short episodes: this tests the machinery, not the controller
 
 
 def untrained_policy_run(logdir):
     """A run directory with the zero-initialised residual (what training starts from): acts as 0."""
-    from crane_mjx.policy import build_networks, param_template
+    from crane_mjx.learn.policy import build_networks, param_template
 
     cfg: TrainConfig = paper("tracking_antiswing_rrl")
     checkpoint.write_config(logdir, cfg)
@@ -56,7 +57,7 @@ def test_sweep_end_to_end(tmp_path, capsys):
 
 def test_rerun_with_same_seed_is_identical():
     cfg = evaluate.eval_env_config(None, antiswing=False, episode_steps=STEPS)
-    from crane_mjx.env import CraneLiftEnv
+    from crane_mjx.sim.env import CraneLiftEnv
 
     env = CraneLiftEnv(cfg)
     a, batch_a = evaluate.evaluate(cfg, None, 2, seed=3, batch_size=2, progress=False, env=env)
@@ -89,7 +90,7 @@ def test_compiled_episode_functions_are_kept_for_the_most_recent_configurations_
     every executable alive) and keeps the most recently used entries."""
     import collections  # noqa: PLC0415
 
-    from crane_mjx import runner  # noqa: PLC0415
+    from crane_mjx.study import runner  # noqa: PLC0415
 
     monkeypatch.setattr(runner, "_COMPILED", collections.OrderedDict())
     for k in range(runner._COMPILED_MAX + 5):

@@ -6,9 +6,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from crane_mjx.config import EnvConfig
-from crane_mjx.ik import reachable_targets, solve_position_ik
-from crane_mjx.model import CraneModel, chain_fk, hanging_swing_qpos, swing_state, tcp_jacobian
+from crane_mjx.sim.config import EnvConfig
+from crane_mjx.sim.ik import reachable_targets, solve_position_ik
+from crane_mjx.sim.model import (
+    CraneModel,
+    chain_fk,
+    hanging_swing_qpos,
+    swing_state,
+    tcp_jacobian,
+)
 
 
 @pytest.fixture(scope="module")

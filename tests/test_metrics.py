@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from crane_mjx import metrics, tables
-from crane_mjx.runner import split_sides
+from crane_mjx.study import metrics, tables
+from crane_mjx.study.runner import split_sides
 
 
 def test_two_stage_mean_std_weights_episodes_equally():
@@ -113,7 +113,7 @@ def test_tables_layout(tmp_path):
 
 
 def test_summary_of_the_residual_covers_only_its_alive_steps():
-    from crane_mjx.runner import EpisodeBatch, summarize
+    from crane_mjx.study.runner import EpisodeBatch, summarize
 
     T, B = 6, 2
     zeros = np.zeros((T, B))

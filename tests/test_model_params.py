@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from crane_mjx.config import EnvConfig
-from crane_mjx.model import CraneModel
+from crane_mjx.sim.config import EnvConfig
+from crane_mjx.sim.model import CraneModel
 
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from crane_mjx import randomize
-from crane_mjx.config import RandomizationConfig
+from crane_mjx.sim import randomize
+from crane_mjx.sim.config import RandomizationConfig
 
 
 def test_samples_stay_in_range(env):

@@ -3,7 +3,6 @@
 import json
 
 import numpy as np
-
 from regression_reference import REFERENCE, compute
 
 

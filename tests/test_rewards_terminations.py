@@ -5,9 +5,9 @@ import math
 import jax.numpy as jnp
 import pytest
 
-from crane_mjx import rewards, terminations
-from crane_mjx.config import RewardConfig, TerminationConfig
-from crane_mjx.context import StepContext
+from crane_mjx.sim import rewards, terminations
+from crane_mjx.sim.config import RewardConfig, TerminationConfig
+from crane_mjx.sim.context import StepContext
 
 RC, TC = RewardConfig(), TerminationConfig()
 

@@ -15,9 +15,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from crane_mjx import checkpoint
-from crane_mjx.ppo_config import NetworkConfig, TrainConfig, smoke
-from crane_mjx.wrappers import ResamplingAutoReset
+from crane_mjx.learn import checkpoint
+from crane_mjx.learn.ppo_config import NetworkConfig, TrainConfig, smoke
+from crane_mjx.learn.wrappers import ResamplingAutoReset
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 TINY = ["--preset", "smoke", "--num-envs", "8", "--num-eval-envs", "8", "--batch-size", "8",
@@ -35,8 +35,8 @@ def test_consecutive_episodes_of_one_env_differ():
     """Brax/Playground auto-reset would restore a cached first state; ours draws a new episode.
 
     Run with the privileged critic's dict observation (one compilation serves both checks)."""
-    from crane_mjx.env import PRIVILEGED_FEATURES, CraneLiftEnv
-    from crane_mjx.config import replace
+    from crane_mjx.sim.config import replace
+    from crane_mjx.sim.env import PRIVILEGED_FEATURES, CraneLiftEnv
 
     cfg = replace(smoke().env, **{"termination.episode_steps": 5})
     wrapped = ResamplingAutoReset(CraneLiftEnv(cfg), network=NetworkConfig(privileged_critic=True, gate_policy=True))
@@ -79,8 +79,8 @@ def test_consecutive_episodes_of_one_env_differ():
 
 def test_fixed_evaluation_episodes_repeat_whatever_the_keys():
     """The evaluation env of a training run (FixedEpisodes) starts the same episodes at every evaluation."""
-    from crane_mjx.env import CraneLiftEnv
-    from crane_mjx.wrappers import FixedEpisodes, wrap_for_brax_training
+    from crane_mjx.learn.wrappers import FixedEpisodes, wrap_for_brax_training
+    from crane_mjx.sim.env import CraneLiftEnv
 
     env = CraneLiftEnv(smoke().env)
     reset = jax.jit(wrap_for_brax_training(FixedEpisodes(env, seed=7), episode_length=450).reset)
@@ -95,8 +95,8 @@ def test_fixed_evaluation_episodes_repeat_whatever_the_keys():
 def test_held_action_repeat_matches_control_steps():
     """residual.hold_steps = 2: the env holds an action between decisions, and one wrapper step is two
     control steps with sums of their rewards and metrics; an episode ending inside a step stops there."""
-    from crane_mjx.config import replace
-    from crane_mjx.env import CraneLiftEnv
+    from crane_mjx.sim.config import replace
+    from crane_mjx.sim.env import CraneLiftEnv
 
     cfg = replace(smoke().env, **{"termination.episode_steps": 3, "residual.hold_steps": 2})
     env = CraneLiftEnv(cfg)
@@ -132,7 +132,7 @@ def kernel_shapes(params):
 
 
 def test_network_sizes():
-    from crane_mjx.policy import build_networks, param_template
+    from crane_mjx.learn.policy import build_networks, param_template
 
     nets = build_networks(TrainConfig())
     _, policy, value = param_template(nets)
@@ -144,7 +144,7 @@ def test_network_sizes():
 def test_privileged_critic_networks_and_policy_without_its_inputs():
     import dataclasses
 
-    from crane_mjx.policy import build_networks, inference_fn, param_template
+    from crane_mjx.learn.policy import build_networks, inference_fn, param_template
 
     cfg = TrainConfig()
     cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(
@@ -161,7 +161,7 @@ def test_privileged_critic_networks_and_policy_without_its_inputs():
 def test_gated_policy_has_no_gradient_where_the_residual_does_not_act():
     import dataclasses
 
-    from crane_mjx.policy import build_networks, inference_fn, param_template
+    from crane_mjx.learn.policy import build_networks, inference_fn, param_template
 
     cfg = TrainConfig()
     net = dataclasses.replace(cfg.ppo.network, gate_policy=True, zero_init_mean=False)
@@ -194,7 +194,7 @@ def test_gated_policy_has_no_gradient_where_the_residual_does_not_act():
 def test_residual_gate_matches_where_the_env_applies_the_residual():
     """env.residual_active_next (the gate in the observation) says 1 exactly before the steps on which
     the env adds the residual: through segments A, B and C of a smoke episode."""
-    from crane_mjx.env import CraneLiftEnv
+    from crane_mjx.sim.env import CraneLiftEnv
 
     env = CraneLiftEnv(smoke().env)
 
@@ -215,7 +215,7 @@ def test_residual_gate_matches_where_the_env_applies_the_residual():
 
 
 def test_zero_initialised_residual_mean():
-    from crane_mjx.policy import build_networks, inference_fn, param_template
+    from crane_mjx.learn.policy import build_networks, inference_fn, param_template
 
     nets = build_networks(TrainConfig())
     params = param_template(nets)
@@ -243,7 +243,8 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
 
     # the loader restores the saved parameters bit for bit
     import orbax.checkpoint as ocp
-    from crane_mjx import policy
+
+    from crane_mjx.learn import policy
 
     pi = policy.load(logdir, which=str(steps[-1]))
     raw = ocp.StandardCheckpointer().restore((logdir / "checkpoints" / str(steps[-1]) / "params").absolute())
@@ -290,7 +291,7 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     assert all(h["train_success"] is not None and 0.0 <= h["train_success"] <= 1.0 for h in history[1:])
 
     # export: the small folder loads the same parameters as the run it came from
-    from crane_mjx import export
+    from crane_mjx.learn import export
 
     dest = export.export(logdir, tmp_path / "exported", hardware="test CPU")
     text = (dest / "POLICY.md").read_text()
@@ -307,7 +308,8 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
 def test_replicated_initial_state_is_not_recompiled_by_the_second_pmap_call():
     """brax's PPO places its initial training state with jax.device_put_replicated and feeds each epoch the
     previous epoch's pmap output: with _compat's replacement the second call hits the first one's compile."""
-    from crane_mjx import _compat, _xla
+    from crane_mjx import _xla
+    from crane_mjx.learn import _compat
 
     counter = _xla.CompilationCounter()
     epoch = jax.pmap(lambda s, k: s * 0.5 + k.sum(), axis_name=_compat.BRAX_PMAP_AXIS, donate_argnums=(0,))
@@ -326,7 +328,7 @@ def test_replicated_initial_state_is_not_recompiled_by_the_second_pmap_call():
 
 
 def test_bad_checkpoints_give_one_clear_error(tmp_path):
-    from crane_mjx import policy
+    from crane_mjx.learn import policy
 
     with pytest.raises(checkpoint.CheckpointError, match="does not exist"):
         policy.load(tmp_path / "nope")
@@ -370,7 +372,7 @@ def test_ctrl_c_stops_with_a_summary_and_no_traceback(tmp_path, monkeypatch, cap
     evaluation) ends the CLI with exit code 130, the summary of what was done and how to resume."""
     import brax.training.agents.ppo.train as brax_ppo
 
-    from crane_mjx import train
+    from crane_mjx.learn import train
 
     def interrupted_train(progress_fn, **_):
         progress_fn(0, {train.SUCCESS_KEY: 0.25, train.RETURN_KEY: 3.0})
@@ -391,15 +393,14 @@ def test_ctrl_c_stops_with_a_summary_and_no_traceback(tmp_path, monkeypatch, cap
 
 
 def test_cpu_tcp_1s_preset_is_the_committed_run():
-    """The preset reproduces the configs of the committed CPU runs that raised success (full system, session 6;
-    tracking + RRL, sessions 7-8); a change to the preset or to the defaults below it would no longer train
+    """The preset reproduces the configs of the committed CPU runs that raised success (full system and
+    tracking + RRL, 2026-12-14); a change to the preset or to the defaults below it would no longer train
     what the README reports."""
-    from crane_mjx.ppo_config import cpu_tcp_1s
-    from crane_mjx.train import extend_run
-
     import dataclasses
 
-    from crane_mjx.config import replace
+    from crane_mjx.learn.ppo_config import cpu_tcp_1s
+    from crane_mjx.learn.train import extend_run
+    from crane_mjx.sim.config import replace
 
     for variant, run_name in (("tracking_antiswing_rrl", "cpu_tcp_hold50_gate_rs001"),
                               ("tracking_rrl", "cpu_trk_tcp_1s_rs0003")):
@@ -416,7 +417,7 @@ def test_cpu_tcp_1s_preset_is_the_committed_run():
 
 def test_config_names_the_packaged_model_relative_to_the_checkout(tmp_path):
     # a run directory copied to another clone or machine must name that clone's MJCF, not the trainer's path
-    from crane_mjx.config import DEFAULT_MODEL, replace  # noqa: PLC0415
+    from crane_mjx.sim.config import DEFAULT_MODEL, replace  # noqa: PLC0415
 
     cfg = TrainConfig()
     checkpoint.write_config(tmp_path / "run", cfg)

@@ -4,8 +4,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from crane_mjx.config import TaskConfig
-from crane_mjx import trajectory as tr
+from crane_mjx.sim import trajectory as tr
+from crane_mjx.sim.config import TaskConfig
 
 
 def test_tube_delta_sign():

@@ -1,0 +1,224 @@
+"""Orbax checkpoints of PPO runs and the config beside them.
+
+Layout of a run directory::
+
+    <logdir>/config.json                  the full TrainConfig (env + PPO), written at the start
+    <logdir>/checkpoints/<step>/params/   Orbax PyTree: normalizer, policy and value parameters
+    <logdir>/checkpoints/<step>/meta.json step, eval metrics, wall time -- written *after* Orbax has
+                                          finished, so its presence marks a complete checkpoint
+    <logdir>/checkpoints/best.json        the step with the best eval success so far (and its metrics)
+
+``latest_step`` / ``best_step`` only ever return complete checkpoints; ``restore`` raises
+``CheckpointError`` with one message for anything missing, partial or corrupt.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+from typing import Any
+
+import numpy as np
+
+CONFIG_FILE = "config.json"
+META_FILE = "meta.json"
+BEST_FILE = "best.json"
+INIT_FROM_FILE = "init_from.json"  # run and step a run started from (train --init-from)
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint is missing, incomplete or unreadable; the message says which and where."""
+
+
+def _to_jsonable(obj):
+    if dataclasses.is_dataclass(obj):
+        return {f.name: _to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (tuple, list)):
+        return [_to_jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    return obj
+
+
+def config_to_dict(cfg) -> dict:
+    return _to_jsonable(cfg)
+
+
+def config_from_dict(cls, data: dict):
+    """Rebuild a (nested, frozen) dataclass from ``config_to_dict`` output; lists become tuples."""
+    defaults = cls()
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in data:
+            continue
+        value, default = data[f.name], getattr(defaults, f.name)
+        if dataclasses.is_dataclass(default):
+            value = config_from_dict(type(default), value)
+        elif isinstance(value, list):
+            value = _tuplify(value)
+        kwargs[f.name] = value
+    return cls(**kwargs)
+
+
+def _tuplify(value):
+    return tuple(_tuplify(v) if isinstance(v, list) else v for v in value)
+
+
+def write_config(logdir: pathlib.Path, cfg) -> None:
+    """The MJCF is stored relative to the checkout when it is one of the checkout's files (normally
+    ``models/loader_crane.xml``), so a run directory copied to another machine or clone names that
+    clone's model, not the trainer's absolute path."""
+    from crane_mjx.sim.config import REPO_ROOT  # noqa: PLC0415
+
+    data = config_to_dict(cfg)
+    model = pathlib.Path(data["env"]["model_path"]).resolve()
+    if model.is_relative_to(REPO_ROOT):
+        data["env"]["model_path"] = model.relative_to(REPO_ROOT).as_posix()
+    logdir.mkdir(parents=True, exist_ok=True)
+    (logdir / CONFIG_FILE).write_text(json.dumps(data, indent=2))
+
+
+def read_config(logdir: pathlib.Path):
+    from crane_mjx.learn.ppo_config import TrainConfig  # noqa: PLC0415
+
+    path = logdir / CONFIG_FILE
+    if not path.is_file():
+        raise CheckpointError(f"no {CONFIG_FILE} in {logdir}: not a crane_mjx training run directory")
+    try:
+        cfg = config_from_dict(TrainConfig, json.loads(path.read_text()))
+    except (json.JSONDecodeError, TypeError, ValueError) as err:
+        raise CheckpointError(f"{path} is corrupt or from an incompatible version: {err}") from err
+    return _localise_model_path(cfg)
+
+
+def _localise_model_path(cfg):
+    """A relative MJCF path (what ``write_config`` stores) is relative to this checkout.  Runs written
+    before that, or elsewhere (the GPU machine), name the MJCF by the trainer's absolute path: when
+    that file is missing here and the run used the packaged model, point at this checkout's copy."""
+    from crane_mjx.sim.config import DEFAULT_MODEL, REPO_ROOT, replace  # noqa: PLC0415
+
+    stored = pathlib.Path(cfg.env.model_path)
+    if not stored.is_absolute():
+        return dataclasses.replace(cfg, env=replace(cfg.env, model_path=str(REPO_ROOT / stored)))
+    if not stored.is_file() and stored.name == DEFAULT_MODEL.name:
+        return dataclasses.replace(cfg, env=replace(cfg.env, model_path=str(DEFAULT_MODEL)))
+    return cfg
+
+
+def checkpoint_dir(logdir: pathlib.Path) -> pathlib.Path:
+    return logdir / "checkpoints"
+
+
+def complete_steps(logdir: pathlib.Path) -> list[int]:
+    root = checkpoint_dir(logdir)
+    if not root.is_dir():
+        return []
+    steps = []
+    for child in root.iterdir():
+        if child.is_dir() and child.name.isdigit() and (child / META_FILE).is_file() and (child / "params").is_dir():
+            steps.append(int(child.name))
+    return sorted(steps)
+
+
+def latest_step(logdir: pathlib.Path) -> int | None:
+    steps = complete_steps(logdir)
+    return steps[-1] if steps else None
+
+
+def best_step(logdir: pathlib.Path) -> int | None:
+    path = checkpoint_dir(logdir) / BEST_FILE
+    if not path.is_file():
+        return None
+    step = int(json.loads(path.read_text())["step"])
+    return step if step in complete_steps(logdir) else None
+
+
+def params_to_tree(params) -> dict:
+    """(normalizer, policy, value) -> plain nested dict of numpy arrays."""
+    import jax  # noqa: PLC0415
+    from flax import serialization  # noqa: PLC0415
+
+    normalizer, policy, value = params
+    tree = {"normalizer": serialization.to_state_dict(normalizer), "policy": policy, "value": value}
+    return jax.tree.map(np.asarray, serialization.to_state_dict(tree))
+
+
+def save(logdir: pathlib.Path, step: int, params, metrics: dict[str, float], wall_time: float,
+         selection_metric: str = "eval/episode_success_at_done") -> pathlib.Path:
+    """Write checkpoint ``step``; update best.json if ``selection_metric`` improved."""
+    import orbax.checkpoint as ocp  # noqa: PLC0415
+
+    target = checkpoint_dir(logdir) / str(step)
+    target.mkdir(parents=True, exist_ok=True)
+    ckptr = ocp.StandardCheckpointer()
+    ckptr.save((target / "params").absolute(), params_to_tree(params), force=True)
+    ckptr.wait_until_finished()
+    meta = {"step": int(step), "wall_time_s": float(wall_time),
+            "metrics": {k: float(v) for k, v in metrics.items()}}
+    (target / META_FILE).write_text(json.dumps(meta, indent=2))
+    best_path = checkpoint_dir(logdir) / BEST_FILE
+    score = meta["metrics"].get(selection_metric)
+    if score is not None:
+        previous = json.loads(best_path.read_text()) if best_path.is_file() else None
+        if previous is None or score > previous["score"]:
+            best_path.write_text(json.dumps({"step": int(step), "metric": selection_metric, "score": score,
+                                             "metrics": meta["metrics"]}, indent=2))
+    return target
+
+
+def resolve(path: str | pathlib.Path, which: str = "best") -> tuple[pathlib.Path, int]:
+    """(run directory, step) for a run directory, its checkpoints/ folder or one checkpoint folder.
+
+    ``which``: 'best' (falls back to the latest if no best is marked), 'latest', or a step number.
+    """
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise CheckpointError(f"checkpoint path does not exist: {path}")
+    if path.name.isdigit() and path.parent.name == "checkpoints":
+        logdir, step = path.parent.parent, int(path.name)
+        if step not in complete_steps(logdir):
+            raise CheckpointError(f"checkpoint {path} is incomplete (no {META_FILE} or params/): the run was "
+                                  "probably killed while saving; use an earlier step")
+        return logdir, step
+    logdir = path.parent if path.name == "checkpoints" else path
+    if not (logdir / CONFIG_FILE).is_file():
+        raise CheckpointError(f"no {CONFIG_FILE} in {logdir}: not a crane_mjx training run directory")
+    if which == "latest":
+        step = latest_step(logdir)
+    elif which == "best":
+        step = best_step(logdir) or latest_step(logdir)
+    else:
+        step = int(which)
+        if step not in complete_steps(logdir):
+            raise CheckpointError(f"no complete checkpoint for step {step} in {checkpoint_dir(logdir)}")
+    if step is None:
+        raise CheckpointError(f"no complete checkpoint in {checkpoint_dir(logdir)}")
+    return logdir, step
+
+
+def restore(logdir: pathlib.Path, step: int, template) -> tuple[Any, dict]:
+    """Restore (normalizer, policy, value) into the structure of ``template``; returns (params, meta)."""
+    import jax  # noqa: PLC0415
+    import orbax.checkpoint as ocp  # noqa: PLC0415
+    from flax import serialization  # noqa: PLC0415
+
+    target = checkpoint_dir(logdir) / str(step)
+    try:
+        meta = json.loads((target / META_FILE).read_text())
+        tree = ocp.StandardCheckpointer().restore((target / "params").absolute())
+    except Exception as err:  # orbax raises many types for damaged files
+        raise CheckpointError(f"checkpoint {target} could not be read ({type(err).__name__}: {err})") from err
+    normalizer_t, policy_t, value_t = template
+    try:
+        restored = serialization.from_state_dict(
+            {"normalizer": serialization.to_state_dict(normalizer_t), "policy": policy_t, "value": value_t}, tree)
+        normalizer = serialization.from_state_dict(normalizer_t, restored["normalizer"])
+        params = (normalizer, restored["policy"], restored["value"])
+        for got, want in zip(jax.tree.leaves(params), jax.tree.leaves(template), strict=True):
+            if np.shape(got) != np.shape(want):
+                raise ValueError(f"shape {np.shape(got)} != expected {np.shape(want)}")
+    except Exception as err:
+        raise CheckpointError(f"checkpoint {target} does not match the network of its config.json: {err}") from err
+    params = jax.tree.map(lambda x: jax.numpy.asarray(x), params)
+    return params, meta

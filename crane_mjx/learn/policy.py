@@ -1,0 +1,104 @@
+"""Load a trained residual policy as a jitted, deterministic function -- no training state needed.
+
+    from crane_mjx.learn import policy
+    pi = policy.load("experiments/policies/tracking_antiswing_rrl")   # run dir, checkpoints/ or <step>/
+    action = pi(obs)            # obs (78,) or (B, 78) -> residual action in [-1, 1]^7 (or ^3, residual.space tcp)
+    pi.env_config, pi.step, pi.metrics
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+from typing import Any
+
+from crane_mjx.learn import checkpoint
+
+
+@dataclasses.dataclass
+class Policy:
+    fn: Any  # jitted obs -> action
+    params: Any
+    step: int
+    metrics: dict
+    train_config: Any
+    path: pathlib.Path
+
+    @property
+    def env_config(self):
+        return self.train_config.env
+
+    def __call__(self, obs):
+        return self.fn(obs)
+
+
+def build_networks(train_cfg):
+    """Brax PPO networks of a training config (sizes, action space, privileged critic)."""
+    from brax.training.acme import running_statistics  # noqa: PLC0415
+
+    from crane_mjx.learn.ppo_config import network_factory  # noqa: PLC0415
+    from crane_mjx.learn.wrappers import observation_size  # noqa: PLC0415
+    from crane_mjx.sim.config import action_size  # noqa: PLC0415
+
+    factory = network_factory(train_cfg.ppo.network)
+    preprocess = running_statistics.normalize if train_cfg.ppo.normalize_observations else (lambda x, y: x)
+    # action: 7 joint velocities, or 3 TCP velocity components (residual.space)
+    return factory(observation_size(train_cfg.ppo.network), action_size(train_cfg.env.residual),
+                   preprocess_observations_fn=preprocess)
+
+
+def param_template(networks, network=None):
+    """(normaliser, policy, value) parameters shaped for ``networks``, built for NetworkConfig ``network``."""
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+    from brax.training.acme import running_statistics, specs  # noqa: PLC0415
+
+    from crane_mjx.learn.wrappers import observation_size  # noqa: PLC0415
+
+    size = observation_size(network)
+    spec = (specs.Array((size,), jnp.dtype("float32")) if isinstance(size, int)
+            else {k: specs.Array(v, jnp.dtype("float32")) for k, v in size.items()})
+    key = jax.random.PRNGKey(0)
+    normalizer = running_statistics.init_state(spec)
+    return normalizer, networks.policy_network.init(key), networks.value_network.init(key)
+
+
+def inference_fn(networks, params, network=None):
+    """Jitted deterministic obs (78,) or (B, 78) -> action from the paper's 78 observations alone.
+
+    A privileged critic's input is not needed; a gated policy (NetworkConfig.gate_policy) runs ungated:
+    outside the residual's segments the env ignores the action anyway."""
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+    from brax.training.agents.ppo import networks as ppo_networks  # noqa: PLC0415
+
+    from crane_mjx.learn.wrappers import observation_size  # noqa: PLC0415
+
+    make_policy = ppo_networks.make_inference_fn(networks)
+    policy = make_policy((params[0], params[1]), deterministic=True)
+    key = jax.random.PRNGKey(0)  # unused by the deterministic policy
+    size = observation_size(network)
+
+    @jax.jit
+    def act(obs):
+        if not isinstance(size, int):  # the policy reads 'state' only; the critic's input is a placeholder
+            obs_dict = {k: jnp.zeros(obs.shape[:-1] + v) for k, v in size.items()}
+            obs_dict["state"] = obs
+            if "residual_active" in obs_dict:
+                obs_dict["residual_active"] = jnp.ones(obs.shape[:-1] + (1,))
+            obs = obs_dict
+        action, _ = policy(obs, key)
+        return action
+
+    return act
+
+
+def load(path: str | pathlib.Path, which: str = "best") -> Policy:
+    """Deterministic policy of a run: ``which`` = 'best' (default), 'latest' or a step number."""
+    logdir, step = checkpoint.resolve(path, which)
+    train_cfg = checkpoint.read_config(logdir)
+    networks = build_networks(train_cfg)
+    net = train_cfg.ppo.network
+    params, meta = checkpoint.restore(logdir, step, param_template(networks, net))
+    return Policy(fn=inference_fn(networks, params, net), params=params, step=step,
+                  metrics=meta.get("metrics", {}), train_config=train_cfg, path=logdir)

@@ -1,0 +1,216 @@
+"""Typed PPO configuration and presets; ``ppo_kwargs`` maps it onto ``brax.training.agents.ppo.train``.
+
+Presets:
+  smoke  - minutes on 2 CPU cores: 32 envs, short episodes (TCP starts 0.6 m over the B start, 450-step
+           limit), enough updates that the eval return and the residual penalty move measurably.
+  paper  - GPU scale: 2048 envs, full 1300-step episodes, policy MLP [128, 64, 32] as in the paper.
+  cpu    - the paper's task and network unchanged (full 1300-step episodes, same evaluation conditions) at
+           a batch two CPU cores can carry (128 envs, ~15 s per PPO update): the fallback when no GPU is
+           available, run for hours with --time-budget-min and --resume.
+  cpu_tcp_1s - the cpu preset with the changes under which PPO raised success on 2 CPU cores (run
+           cpu_tcp_hold50_gate_rs001, 2026-12-14, docs/training.md; none of them is the paper's): the residual is a TCP velocity (residual.space
+           'tcp'), a new decision every 50 control steps = 1 s (residual.hold_steps), the policy gated to
+           segment B, discount 0.99 per decision, reward_scaling 0.01 (value targets of tens instead of
+           100s), learning rate 1e-3, 32k control steps per update.  For tracking_rrl (no anti-swing
+           controller, larger swing penalties per step) reward_scaling 0.003 and 8M steps: at 0.01 its
+           value loss stayed at 130-360 and the policy did not move in 2M steps; at 0.003 it
+           learned until ~6M and was flat from there to 10.75M (runs of 2026-12-14, docs/research_log.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+from crane_mjx.sim.config import PRESETS, ConfigError, EnvConfig, replace
+
+
+@dataclasses.dataclass(frozen=True)
+class NetworkConfig:
+    policy_hidden: tuple[int, ...] = (128, 64, 32)  # paper, section 3.2.2
+    value_hidden: tuple[int, ...] = (256, 256, 128)
+    init_noise_std: float = 0.3  # initial std of the residual's Gaussian exploration (action units)
+    zero_init_mean: bool = True  # mean layer starts at zero: u = u_nor at the first step
+    # Asymmetric actor-critic (ours, not the paper): the value network also sees the container state
+    # (env.PRIVILEGED_FEATURES); the policy keeps the paper's 78 observations, so a trained policy runs
+    # without them.  Why: with only the policy's observation, whether the hooks caught the rings becomes
+    # visible to the critic seconds after the insertion, too late for GAE (lambda 0.95: ~20 steps) to
+    # credit the insertion actions with the lift.
+    privileged_critic: bool = False
+    # Policy gated to the residual's segments (ours, not the paper): where the env ignores the residual
+    # (segments A and C by default, 2/3 of an episode) the policy's mean is 0 and its std a constant without
+    # gradient, so those steps add nothing to the policy gradient.  Why: their sampled actions have no
+    # effect, so their advantage-weighted log-probabilities are pure noise in the update, and the shared
+    # network carries that noise into segment B.  The env computes the gate (wrappers: obs['residual_active']).
+    gate_policy: bool = False
+
+    @property
+    def dict_observation(self) -> bool:
+        """Whether the networks read Brax's dict observation instead of the plain 78 values."""
+        return self.privileged_critic or self.gate_policy
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    num_timesteps: int = 50_000_000
+    num_envs: int = 2048
+    num_eval_envs: int = 256
+    num_evals: int = 26
+    learning_rate: float = 3e-4
+    entropy_cost: float = 1e-3
+    discounting: float = 0.999  # horizon ~1000 steps = 20 s: the lift follows the insertion by seconds (with 0.995,
+    # a 4 s horizon, a CPU run's eval success fell 75 -> 55 % in 1M steps, with 0.999 not; README "Training")
+    gae_lambda: float = 0.95
+    unroll_length: int = 20
+    batch_size: int = 256
+    num_minibatches: int = 16
+    num_updates_per_batch: int = 4
+    clipping_epsilon: float = 0.2
+    reward_scaling: float = 0.1
+    max_grad_norm: float = 1.0
+    normalize_observations: bool = True
+    seed: int = 0
+    # Every evaluation runs the same num_eval_envs episodes (seed eval_seed, the same for every run), so
+    # evaluations are paired with each other and with step 0 (= the nominal controller); False = Brax's
+    # default, fresh episodes at each evaluation.
+    fixed_eval_episodes: bool = True
+    eval_seed: int = 20_261_214
+    # Episode statistics of the *training* envs (stochastic policy), logged as train_episode/* every
+    # training_metrics_steps env steps: one host callback per PPO update, negligible next to an update.
+    log_training_metrics: bool = True
+    training_metrics_steps: int = 1_000_000
+    network: NetworkConfig = NetworkConfig()
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    variant: str = "tracking_antiswing_rrl"  # one of config.PRESETS with a residual
+    env: EnvConfig = dataclasses.field(default_factory=lambda: PRESETS["tracking_antiswing_rrl"]())
+    ppo: PPOConfig = PPOConfig()
+
+
+def smoke(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    env = replace(PRESETS[variant](), **{
+        "task.tcp_cube_height": 0.6, "task.tcp_cube_edge": 0.4, "task.points_per_segment": (20, 20, 20),
+        "task.lift_height": 0.8, "termination.episode_steps": 450,
+    })
+    ppo = PPOConfig(num_timesteps=300_000, num_envs=32, num_eval_envs=32, num_evals=4, unroll_length=10,
+                    batch_size=32, num_minibatches=4, num_updates_per_batch=4, learning_rate=1e-3,
+                    training_metrics_steps=50_000)
+    return TrainConfig(variant=variant, env=env, ppo=ppo)
+
+
+def paper(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    return TrainConfig(variant=variant, env=PRESETS[variant](), ppo=PPOConfig())
+
+
+def cpu(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    # 128 envs x 20 steps x 8 minibatches = 20480 env steps per update; an evaluation (64 envs, one full
+    # episode) costs about a minute on 2 cores, so one every ~500k steps.
+    ppo = PPOConfig(num_timesteps=20_000_000, num_envs=128, num_eval_envs=64, num_evals=41, unroll_length=20,
+                    batch_size=128, num_minibatches=8, num_updates_per_batch=4, training_metrics_steps=200_000)
+    return TrainConfig(variant=variant, env=PRESETS[variant](), ppo=ppo)
+
+
+def cpu_tcp_1s(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    base = cpu(variant)
+    env = replace(base.env, **{"residual.space": "tcp", "residual.hold_steps": 50})
+    # 128 envs x 5 decisions x 50 control steps x (64 x 2 / 128) = 32k control steps per update; an
+    # evaluation every 500k steps (~8 min on 2 cores)
+    no_antiswing = variant == "tracking_rrl"
+    ppo = dataclasses.replace(base.ppo, num_timesteps=8_000_000 if no_antiswing else 6_000_000,
+                              num_evals=17 if no_antiswing else 13, unroll_length=5, batch_size=64,
+                              num_minibatches=2, discounting=0.99, reward_scaling=0.003 if no_antiswing else 0.01,
+                              learning_rate=1e-3, network=dataclasses.replace(base.ppo.network, gate_policy=True))
+    return TrainConfig(variant=variant, env=env, ppo=ppo)
+
+
+TRAIN_PRESETS = {"smoke": smoke, "paper": paper, "cpu": cpu, "cpu_tcp_1s": cpu_tcp_1s}
+RRL_VARIANTS = ("tracking_rrl", "tracking_antiswing_rrl")
+
+
+def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
+    from crane_mjx.sim.config import validate  # noqa: PLC0415
+
+    validate(cfg.env)
+    p = cfg.ppo
+    if cfg.variant not in RRL_VARIANTS:
+        raise ConfigError(f"variant must be one of {RRL_VARIANTS} (a configuration with a residual), got {cfg.variant!r}")
+    if not cfg.env.residual.enabled:
+        raise ConfigError("training needs residual.enabled = True")
+    for name in ("num_timesteps", "num_envs", "num_eval_envs", "num_evals", "unroll_length", "batch_size",
+                 "num_minibatches", "num_updates_per_batch", "training_metrics_steps"):
+        if getattr(p, name) < 1:
+            raise ConfigError(f"ppo.{name} must be >= 1, got {getattr(p, name)}")
+    for name in ("learning_rate", "discounting", "gae_lambda", "clipping_epsilon", "reward_scaling"):
+        if not getattr(p, name) > 0:
+            raise ConfigError(f"ppo.{name} must be > 0, got {getattr(p, name)}")
+    if p.entropy_cost < 0:
+        raise ConfigError(f"ppo.entropy_cost must be >= 0, got {p.entropy_cost}")
+    if p.num_envs % device_count:
+        raise ConfigError(f"ppo.num_envs ({p.num_envs}) must be divisible by the device count ({device_count})")
+    if (p.batch_size * p.num_minibatches) % p.num_envs:
+        raise ConfigError(f"ppo.batch_size * ppo.num_minibatches ({p.batch_size * p.num_minibatches}) must be "
+                          f"divisible by ppo.num_envs ({p.num_envs})")
+    hold = cfg.env.residual.hold_steps
+    if cfg.env.termination.episode_steps % hold:
+        raise ConfigError(f"termination.episode_steps ({cfg.env.termination.episode_steps}) must be divisible by "
+                          f"residual.hold_steps ({hold}): Brax evaluates episode_steps // hold_steps decisions")
+    if p.num_evals < 2:
+        raise ConfigError("ppo.num_evals must be >= 2 (an initial and a final evaluation)")
+    if any(h < 1 for h in p.network.policy_hidden + p.network.value_hidden):
+        raise ConfigError("network layer sizes must be >= 1")
+    return cfg
+
+
+def network_factory(net: NetworkConfig):
+    """``network_factory`` for ppo.train: Brax PPO networks with the configured sizes."""
+    import jax  # noqa: PLC0415
+    from brax.training.agents.ppo import networks as ppo_networks  # noqa: PLC0415
+
+    # 'normal' (not Brax's default 'tanh_normal'): only that policy module honours init_noise_std and
+    # mean_kernel_init; Brax's tanh_normal MLP ignores both silently.  The env clips actions to [-1, 1].
+    kwargs = dict(policy_hidden_layer_sizes=net.policy_hidden, value_hidden_layer_sizes=net.value_hidden,
+                  distribution_type="normal", noise_std_type="scalar", init_noise_std=net.init_noise_std)
+    if net.zero_init_mean:
+        kwargs["mean_kernel_init_fn"] = lambda: jax.nn.initializers.zeros
+    if net.privileged_critic:
+        kwargs.update(policy_obs_key="state", value_obs_key="privileged_state")
+    make = functools.partial(ppo_networks.make_ppo_networks, **kwargs)
+    if not net.gate_policy:
+        return make
+    return lambda *args, **kw: gate_policy(make(*args, **kw))
+
+
+def gate_policy(networks):
+    """PPO networks whose policy outputs mean 0 and a gradient-free std where obs['residual_active'] is 0."""
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+    from brax.training import networks as brax_networks  # noqa: PLC0415
+
+    inner = networks.policy_network
+
+    def apply(processor_params, policy_params, obs):
+        loc, std = inner.apply(processor_params, policy_params, obs)
+        on = jnp.asarray(obs["residual_active"], loc.dtype)
+        return loc * on, on * std + (1.0 - on) * jax.lax.stop_gradient(std)
+
+    return networks.replace(policy_network=brax_networks.FeedForwardNetwork(init=inner.init, apply=apply))
+
+
+def ppo_kwargs(cfg: TrainConfig) -> dict:
+    """Keyword arguments of brax.training.agents.ppo.train (environment and callbacks excluded)."""
+    p = cfg.ppo
+    return dict(
+        num_timesteps=p.num_timesteps, num_envs=p.num_envs, num_eval_envs=p.num_eval_envs, num_evals=p.num_evals,
+        episode_length=cfg.env.termination.episode_steps, learning_rate=p.learning_rate,
+        entropy_cost=p.entropy_cost, discounting=p.discounting, gae_lambda=p.gae_lambda,
+        unroll_length=p.unroll_length, batch_size=p.batch_size, num_minibatches=p.num_minibatches,
+        num_updates_per_batch=p.num_updates_per_batch, clipping_epsilon=p.clipping_epsilon,
+        reward_scaling=p.reward_scaling, max_grad_norm=p.max_grad_norm,
+        normalize_observations=p.normalize_observations, seed=p.seed, deterministic_eval=True,
+        log_training_metrics=p.log_training_metrics,
+        # Brax's EpisodeMetricsLogger counts decisions (wrapper steps), not control steps
+        training_metrics_steps=max(1, p.training_metrics_steps // cfg.env.residual.hold_steps),
+        network_factory=network_factory(p.network), action_repeat=cfg.env.residual.hold_steps,
+    )

@@ -1,0 +1,401 @@
+"""Train the residual policy with Brax PPO (paper, section 3.2.2).
+
+    python -m crane_mjx.train                                   # smoke preset, full system, CPU minutes
+    python -m crane_mjx.train --preset paper --variant tracking_rrl --logdir runs/trk_rrl
+    python -m crane_mjx.train --logdir runs/trk_rrl --resume    # continue a killed run
+
+Every PPO hyper-parameter is a flag (``--learning-rate``, ``--num-envs``, ...); env config values can be
+overridden with ``--set task.side=left`` (dotted names of ``crane_mjx.sim.config.EnvConfig``).  Writes
+``<logdir>/config.json``, Orbax checkpoints at every evaluation in ``<logdir>/checkpoints/<step>``
+(best by eval success marked in ``checkpoints/best.json``), TensorBoard scalars and
+``train_summary.json`` + ``training_curve.png`` at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import json
+import pathlib
+import sys
+import time
+
+import crane_mjx  # noqa: F401  (XLA flags before JAX)
+from crane_mjx import _xla
+from crane_mjx.learn import checkpoint
+from crane_mjx.learn.curves import time_to_train
+from crane_mjx.learn.ppo_config import (
+    RRL_VARIANTS,
+    TRAIN_PRESETS,
+    PPOConfig,
+    TrainConfig,
+    ppo_kwargs,
+    validate_train,
+)
+from crane_mjx.provenance import command_line
+from crane_mjx.sim.config import ConfigError, replace
+
+SUCCESS_KEY = "eval/episode_success_at_done"
+RETURN_KEY = "eval/episode_reward"
+TRAIN_SUCCESS_KEY = "train_episode/success_at_done"
+TRAIN_RETURN_KEY = "train_episode/sum_reward"
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _parse_bool(text: str) -> bool:
+    return text.lower() in ("1", "true", "yes", "on")
+
+
+# NetworkConfig fields settable from the command line (the flag is the field name with dashes)
+NETWORK_FLAGS = ("policy_hidden", "value_hidden", "init_noise_std", "privileged_critic", "gate_policy")
+
+
+def _network_changes(args) -> dict:
+    return {k: getattr(args, k) for k in NETWORK_FLAGS if getattr(args, k) is not None}
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m crane_mjx.train", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--preset", choices=sorted(TRAIN_PRESETS), default="smoke", help="default: smoke")
+    p.add_argument("--variant", choices=RRL_VARIANTS, default="tracking_antiswing_rrl",
+                   help="tracking_rrl (no anti-swing) or tracking_antiswing_rrl (full system, default)")
+    p.add_argument("--logdir", type=pathlib.Path, default=None, help="default: runs/<preset>_<variant>")
+    p.add_argument("--resume", action="store_true", help="continue from the last complete checkpoint in --logdir")
+    p.add_argument("--init-from", type=pathlib.Path, default=None, metavar="RUN",
+                   help="start from another run's parameters (normaliser, policy, value; its best checkpoint, or "
+                        "RUN/checkpoints/<step>) instead of the zero residual; the networks must match (ours)")
+    p.add_argument("--scale-range", type=float, nargs=2, default=None, metavar=("LO", "HI"),
+                   help="domain-randomisation scale range (default: the preset's, 0.5 1.5)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override an env config value, e.g. --set termination.episode_steps=600 (JSON value)")
+    p.add_argument("--time-budget-min", type=float, default=None,
+                   help="stop cleanly at the first evaluation after this many minutes (resume later)")
+    p.add_argument("--no-progress", action="store_true")
+    g = p.add_argument_group("PPO hyper-parameters (default: the preset's)")
+    for f in dataclasses.fields(PPOConfig):
+        if f.name == "network":
+            continue
+        kind = _parse_bool if isinstance(f.default, bool) else type(f.default)
+        g.add_argument(_flag(f.name), type=kind, default=None, dest=f"ppo_{f.name}")
+    g.add_argument("--policy-hidden", type=int, nargs="+", default=None)
+    g.add_argument("--value-hidden", type=int, nargs="+", default=None)
+    g.add_argument("--init-noise-std", type=float, default=None)
+    g.add_argument("--privileged-critic", type=_parse_bool, default=None,
+                   help="value network also sees the container state (asymmetric actor-critic; ours)")
+    g.add_argument("--gate-policy", type=_parse_bool, default=None,
+                   help="policy mean 0 and no policy gradient where the residual does not act (ours)")
+    return p.parse_args(argv)
+
+
+def config_overrides(args) -> list[str]:
+    """The command-line flags that change the run's config (as opposed to how this process runs it)."""
+    names = [f.name for f in dataclasses.fields(PPOConfig) if f.name != "network"]
+    flags = [_flag(n) for n in names if getattr(args, f"ppo_{n}") is not None]
+    if args.scale_range is not None:
+        flags.append("--scale-range")
+    flags += [_flag(n) for n in _network_changes(args)]
+    if args.set:
+        flags.append("--set")
+    return flags
+
+
+def eval_interval(p: PPOConfig) -> float:
+    """Env steps between two evaluations as the run was configured (Brax rounds up to whole updates)."""
+    return p.num_timesteps / (p.num_evals - 1)
+
+
+def evals_for(p: PPOConfig, remaining: int) -> int:
+    """Brax num_evals for the ``remaining`` steps of a (resumed) run at the run's own evaluation interval;
+    a fresh run gets its configured num_evals.  Without this a resumed run would spread its num_evals
+    over the remaining steps and evaluate (and checkpoint) ever more often."""
+    return max(2, round(remaining / eval_interval(p)) + 1)
+
+
+def extend_run(cfg: TrainConfig, num_timesteps: int) -> TrainConfig:
+    """The run's config with a new total step count (``--resume --num-timesteps``), same eval interval."""
+    p = cfg.ppo
+    return dataclasses.replace(cfg, ppo=dataclasses.replace(p, num_timesteps=num_timesteps,
+                                                            num_evals=evals_for(p, num_timesteps)))
+
+
+def build_config(args) -> TrainConfig:
+    cfg = TRAIN_PRESETS[args.preset](args.variant)
+    env_changes = {}
+    if args.scale_range is not None:
+        env_changes["randomization.scale_range"] = tuple(args.scale_range)
+    for item in args.set:
+        key, sep, raw = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--set needs KEY=VALUE, got {item!r}")
+        try:
+            env_changes[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            env_changes[key] = raw
+    env = replace(cfg.env, **env_changes) if env_changes else cfg.env
+    ppo_changes = {f.name: getattr(args, f"ppo_{f.name}") for f in dataclasses.fields(PPOConfig)
+                   if f.name != "network" and getattr(args, f"ppo_{f.name}") is not None}
+    ppo = replace(cfg.ppo, **ppo_changes, **{f"network.{k}": v for k, v in _network_changes(args).items()})
+    return dataclasses.replace(cfg, env=env, ppo=ppo)
+
+
+class TimeBudgetReached(Exception):
+    """Raised from the progress callback (after the checkpoint is written) to stop a run on time."""
+
+
+class Logger:
+    """Progress line / bar, TensorBoard scalars and checkpoints at every evaluation."""
+
+    def __init__(self, logdir: pathlib.Path, cfg: TrainConfig, step_offset: int, progress: bool,
+                 time_budget_s: float | None = None, wall_offset_s: float = 0.0):
+        from tensorboardX import SummaryWriter  # noqa: PLC0415
+
+        self.logdir, self.cfg, self.offset = logdir, cfg, step_offset
+        self.time_budget_s = time_budget_s
+        self.writer = SummaryWriter(str(logdir / "tb"))
+        self.t0 = time.perf_counter()
+        self.wall_offset_s = wall_offset_s  # wall-clock of the earlier runs a resumed run continues
+        self.params = None
+        self.train_episodes: dict[str, float] = {}
+        self.history: list[dict] = []
+        self.on_evaluation = lambda: None  # main() sets it to rewrite train_summary.json
+        self.compilations = _xla.CompilationCounter()
+        self._lowerings_seen = 0
+        self.total = step_offset + cfg.ppo.num_timesteps
+        self.bar = None
+        if progress:
+            from tqdm.auto import tqdm  # noqa: PLC0415
+
+            self.bar = tqdm(total=self.total, initial=step_offset, unit="step", unit_scale=True, desc="train")
+
+    def policy_params_fn(self, step, make_policy, params):
+        self.params = params
+
+    def progress_fn(self, step, metrics):
+        if not any(k.startswith("eval/") for k in metrics):
+            return self._training_episodes(step, metrics)
+        step = int(step) + self.offset
+        if self.offset and step == self.offset and any(h["step"] == step for h in self.history):
+            return  # a resumed run's initial evaluation repeats its checkpoint's: keep the original row
+        elapsed = time.perf_counter() - self.t0
+        scalars = {k: float(v) for k, v in metrics.items() if _is_scalar(v)}
+        for k, v in scalars.items():
+            self.writer.add_scalar(k, v, step)
+        done_steps = step - self.offset
+        sps = done_steps / elapsed if elapsed > 0 and done_steps > 0 else 0.0
+        self.writer.add_scalar("train/sps_wallclock", sps, step)
+        self.writer.flush()
+        if self.params is not None:
+            checkpoint.save(self.logdir, step, self.params, scalars, elapsed)
+        # wall_time_s adds up across resumes (the training's total wall-clock); sps is this run's
+        row = {"step": step, "wall_time_s": self.wall_offset_s + elapsed, "sps": sps,
+               "success": scalars.get(SUCCESS_KEY), "return": scalars.get(RETURN_KEY),
+               "train_success": self.train_episodes.get(TRAIN_SUCCESS_KEY),
+               "train_return": self.train_episodes.get(TRAIN_RETURN_KEY),
+               # jit cache misses since the previous evaluation: 0 once the training epoch and the evaluator
+               # are compiled (a recompiling loop would pay minutes per evaluation on CPU)
+               "compilations": self.compilations.lowerings - self._lowerings_seen,
+               "compile_s_total": self.compilations.backend_compile_s}
+        self._lowerings_seen = self.compilations.lowerings
+        self.writer.add_scalar("train/compilations_since_last_eval", row["compilations"], step)
+        self.writer.add_scalar("train/xla_compile_s_total", row["compile_s_total"], step)
+        self.history.append(row)
+        self.on_evaluation()
+        eta = (self.total - step) / sps if sps > 0 else float("nan")
+        line = (f"step {step:>11,d}/{self.total:,d}  {sps:8.0f} steps/s  ETA {eta / 60:6.1f} min  "
+                f"eval success {100 * (row['success'] or 0):5.1f} %  return {row['return'] or 0:9.2f}")
+        if row["train_success"] is not None:
+            line += (f"  | training episodes: success {100 * row['train_success']:5.1f} %  "
+                     f"return {row['train_return']:9.2f}")
+        if self.bar is not None:
+            self.bar.n = min(step, self.total)
+            self.bar.set_postfix(success=f"{100 * (row['success'] or 0):.1f}%", ret=f"{row['return'] or 0:.1f}")
+            self.bar.refresh()
+            self.bar.write(line)
+        else:
+            print(line, flush=True)
+        if self.time_budget_s is not None and elapsed > self.time_budget_s and step < self.total:
+            raise TimeBudgetReached(f"time budget of {self.time_budget_s:.0f} s reached at step {step:,d}; "
+                                    "continue with --resume")
+
+    def _training_episodes(self, step, metrics):
+        """Brax's EpisodeMetricsLogger: means over the last 100 finished *training* episodes (stochastic
+        policy, exploration noise on), every ppo.training_metrics_steps; its step counts this run only."""
+        step = int(step) + self.offset
+        scalars = {"train_episode/" + k.removeprefix("episode/"): float(v) for k, v in metrics.items()
+                   if _is_scalar(v)}
+        for k, v in scalars.items():
+            self.writer.add_scalar(k, v, step)
+        self.train_episodes = scalars
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+        self.writer.close()
+
+
+def _is_scalar(v) -> bool:
+    import numpy as np  # noqa: PLC0415
+
+    return np.ndim(v) == 0
+
+
+def plot_curve(history: list[dict], path: pathlib.Path, title: str) -> None:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    steps = [h["step"] for h in history]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    ax[0].plot(steps, [100 * (h["success"] or 0) for h in history], "o-", label="evaluation (deterministic)")
+    train = [(h["step"], 100 * h["train_success"]) for h in history if h.get("train_success") is not None]
+    if train:
+        ax[0].plot(*zip(*train), "s--", color="C2", label="training episodes (exploring)")
+        ax[0].legend(fontsize=8)
+    ax[0].set_xlabel("env steps"), ax[0].set_ylabel("eval success (%)"), ax[0].grid(alpha=0.3)
+    ax[1].plot(steps, [h["return"] or 0 for h in history], "o-", color="C1")
+    ax[1].set_xlabel("env steps"), ax[1].set_ylabel("eval episode return"), ax[1].grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    logdir = args.logdir or pathlib.Path("runs") / f"{args.preset}_{args.variant}"
+    offset, restore_params, previous = 0, None, []
+    try:
+        if args.resume:
+            ignored = [f for f in config_overrides(args) if f != "--num-timesteps"]
+            if ignored:
+                raise ConfigError(f"--resume continues the run with its own config.json; these flags would be "
+                                  f"ignored: {', '.join(ignored)} (start a new --logdir to change them; "
+                                  "--num-timesteps may extend the run)")
+            if args.init_from is not None:
+                raise ConfigError("--init-from starts a new run; --resume continues one (give one of them)")
+            cfg = checkpoint.read_config(logdir)
+            if args.ppo_num_timesteps is not None:
+                cfg = extend_run(cfg, args.ppo_num_timesteps)
+            offset = checkpoint.latest_step(logdir) or 0
+            summary_path = logdir / "train_summary.json"
+            if summary_path.is_file():
+                previous = json.loads(summary_path.read_text()).get("history", [])
+            previous = [h for h in previous if h["step"] <= offset]
+        else:
+            cfg = build_config(args)
+            if checkpoint.latest_step(logdir) is not None:
+                raise ConfigError(f"{logdir} already holds checkpoints: pass --resume to continue it, "
+                                  "or choose another --logdir")
+            if args.init_from is not None:
+                init_dir, init_step = checkpoint.resolve(args.init_from, "best")
+                init_cfg = checkpoint.read_config(init_dir)
+                if (init_cfg.ppo.network, init_cfg.env.residual.space) != (cfg.ppo.network, cfg.env.residual.space):
+                    raise ConfigError(f"--init-from {args.init_from}: its network or residual space differs from "
+                                      "this run's (the parameters would not fit)")
+        import jax  # noqa: PLC0415
+
+        validate_train(cfg, device_count=jax.local_device_count())
+        remaining = cfg.ppo.num_timesteps - offset
+        if remaining <= 0:
+            print(f"{logdir}: already trained for {offset:,d} >= {cfg.ppo.num_timesteps:,d} steps; nothing to do")
+            return 0
+    except (ConfigError, checkpoint.CheckpointError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+    _xla.enable_compilation_cache()
+    from crane_mjx.learn._compat import patch_jax  # noqa: PLC0415
+
+    patch_jax()  # brax 0.14.2: initial training state placed as pmap places it (no second epoch compile)
+    from brax.training.agents.ppo import train as ppo  # noqa: PLC0415
+
+    from crane_mjx.learn.policy import build_networks, param_template  # noqa: PLC0415
+    from crane_mjx.learn.wrappers import FixedEpisodes, wrap_for_brax_training  # noqa: PLC0415
+    from crane_mjx.sim.env import CraneLiftEnv  # noqa: PLC0415
+
+    if args.time_budget_min is not None and args.time_budget_min <= 0:
+        print("error: --time-budget-min must be > 0", file=sys.stderr)
+        return 2
+    if args.resume or args.init_from is not None:
+        template = param_template(build_networks(cfg), cfg.ppo.network)
+    if args.resume:
+        restore_params, _ = checkpoint.restore(logdir, offset, template)
+        print(f"resuming {logdir} from step {offset:,d}")
+    elif args.init_from is not None:
+        restore_params, _ = checkpoint.restore(init_dir, init_step, template)
+        print(f"starting from the parameters of {init_dir} step {init_step:,d}")
+    checkpoint.write_config(logdir, cfg)  # creates logdir
+    if args.init_from is not None:
+        (logdir / checkpoint.INIT_FROM_FILE).write_text(json.dumps({"run": str(init_dir), "step": init_step}, indent=2))
+    env = CraneLiftEnv(cfg.env)
+    budget = None if args.time_budget_min is None else 60.0 * args.time_budget_min
+    logger = Logger(logdir, dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_timesteps=remaining)),
+                    offset, progress=not args.no_progress, time_budget_s=budget,
+                    wall_offset_s=previous[-1]["wall_time_s"] if previous else 0.0)
+    logger.history = list(previous)
+    t0 = time.perf_counter()
+    command = command_line("crane_mjx.train", argv)
+    logger.on_evaluation = lambda: write_summary(logdir, cfg, logger, offset, t0, command)
+    kwargs = ppo_kwargs(cfg)
+    kwargs["num_timesteps"] = remaining
+    kwargs["num_evals"] = evals_for(cfg.ppo, remaining)
+    kwargs["seed"] = cfg.ppo.seed + offset  # a resumed run continues with fresh randomness
+    stopped, interrupted = None, False
+    try:
+        wrap = functools.partial(wrap_for_brax_training, network=cfg.ppo.network)
+        eval_env = FixedEpisodes(CraneLiftEnv(cfg.env), cfg.ppo.eval_seed) if cfg.ppo.fixed_eval_episodes else None
+        ppo.train(environment=env, eval_env=eval_env, wrap_env_fn=wrap, progress_fn=logger.progress_fn,
+                  policy_params_fn=logger.policy_params_fn, restore_params=restore_params, **kwargs)
+    except TimeBudgetReached as err:
+        stopped = str(err)
+        print(stopped)
+    except KeyboardInterrupt:
+        # Ctrl-C lands once the jitted epoch or evaluation in flight returns; what the last evaluation saved
+        # (checkpoint, summary, curve) stays, and the summary says where the run stopped
+        last = logger.history[-1]["step"] if logger.history else offset
+        stopped = (f"interrupted (Ctrl-C) after the evaluation at step {last:,d}; continue with "
+                   f"--resume --logdir {logdir}")
+        print(f"\n{stopped}", file=sys.stderr)
+        interrupted = True
+    finally:
+        logger.close()
+    summary = write_summary(logdir, cfg, logger, offset, t0, command, stopped)
+    print(f"done: {summary['env_steps']:,d} env steps, {summary['wall_time_s_this_run']:.0f} s this run; "
+          f"best {summary['best'] and summary['best']['score']}")
+    return 130 if interrupted else 0
+
+
+def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset: int, t0: float, command: str,
+                  stopped: str | None = None) -> dict:
+    """train_summary.json and training_curve.png: written after every evaluation (so a killed run keeps its
+    history and curve up to its last checkpoint) and once more at the end."""
+    import jax  # noqa: PLC0415
+
+    wall = time.perf_counter() - t0
+    dev = jax.devices()[0]
+    final_step = logger.history[-1]["step"] if logger.history else offset
+    best_path = checkpoint.checkpoint_dir(logdir) / checkpoint.BEST_FILE
+    summary = {
+        "variant": cfg.variant, "logdir": str(logdir), "env_steps": final_step,
+        "wall_time_s_this_run": wall, "steps_this_run": final_step - offset,
+        "wall_time_s_total": logger.history[-1]["wall_time_s"] if logger.history else None,
+        "steps_per_s_this_run": (final_step - offset) / wall if wall > 0 else None,
+        "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax": jax.__version__,
+        "best": json.loads(best_path.read_text()) if best_path.is_file() else None,
+        "command": command, "stopped_early": stopped,
+        "time_to_train": time_to_train(logger.history) if len(logger.history) >= 2 else None,
+        "history": logger.history,
+    }
+    (logdir / "train_summary.json").write_text(json.dumps(summary, indent=2))
+    plot_curve(logger.history, logdir / "training_curve.png", f"{cfg.variant} ({summary['device']})")
+    return summary
+
+
+if __name__ == "__main__":
+    sys.exit(main())

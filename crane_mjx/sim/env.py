@@ -1,0 +1,379 @@
+"""Pure-functional MJX environment of the container-lifting task: ``reset(key)``, ``step(state, a)``.
+
+One control step (50 Hz by default):
+  1. proximity switching of the active control point (trajectory.advance)
+  2. nominal controller: admittance (+ anti-swing) -> desired TCP velocity -> DLS IK -> u_nor
+  3. residual: u = u_nor + u_res in the configured segments (default: B only)
+  4. ``physics_substeps`` MJX steps, each with the joint PIDs recomputing torques from the current state
+  5. new kinematics, reward terms, terminations, observation
+
+Everything per episode (container pose, reference, domain-randomised parameters, controller and filter
+states, histories) lives in ``State.task``; nothing is cached across resets.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from crane_mjx.sim import controller as ctl
+from crane_mjx.sim import observations, randomize, rewards, terminations, trajectory
+from crane_mjx.sim._mjx import mjx
+from crane_mjx.sim.config import EnvConfig, action_size, validate
+from crane_mjx.sim.context import StepContext
+from crane_mjx.sim.ik import solve_position_ik
+from crane_mjx.sim.model import (
+    CraneModel,
+    hanging_swing_qpos,
+    pendulum_natural_frequency,
+    swing_state,
+    tcp_jacobian,
+)
+
+SUCCESS_HEIGHT = 0.5  # m, z^c > 0.5 as in the paper
+SUCCESS_MAX_TILT = math.radians(10.0)  # and lifted level, i.e. on both rings
+
+
+@struct.dataclass
+class Kinematics:
+    """Quantities derived from the physics state at the end of a control step."""
+
+    tcp: jax.Array
+    tcp_vel: jax.Array
+    hook: jax.Array
+    theta: jax.Array  # (2,) swing tilt in world x and y
+    theta_dot: jax.Array  # (2,)
+    swing: jax.Array  # () angle to gravity
+
+
+@struct.dataclass
+class TaskState:
+    points: jax.Array  # (M + 1, 3) reference; points[0] = initial TCP
+    segment_ids: jax.Array  # (M + 1,)
+    reached: jax.Array  # () int
+    step: jax.Array  # () int
+    container_yaw: jax.Array  # ()
+    side: jax.Array  # () +1 left, -1 right
+    params: randomize.EpisodeParams
+    admittance: ctl.AdmittanceState
+    pid: ctl.JointPIDState
+    theta_f: jax.Array  # (2,) filtered swing estimate
+    theta_dot_f: jax.Array  # (2,)
+    rotator_target: jax.Array  # ()
+    latch_target: jax.Array  # ()
+    tube_violations: jax.Array  # () int
+    history: observations.ObsHistory
+    prev_u_nor: jax.Array  # (7,)
+    prev_action: jax.Array  # (7,) the residual policy's previous action, clipped to [-1, 1]
+    kin: Kinematics
+    success: jax.Array  # () bool, sticky
+    lift_step: jax.Array  # () int, first control step of segment C (-1 before)
+
+
+@struct.dataclass
+class State:
+    data: mjx.Data
+    obs: jax.Array
+    reward: jax.Array
+    done: jax.Array
+    metrics: dict
+    task: TaskState
+    info: dict = struct.field(default_factory=dict)
+
+
+PRIVILEGED_FEATURES = ("container_height", "container_tilt", "container_minus_hook_x", "container_minus_hook_y",
+                       "container_minus_hook_z", "container_velocity_z", "segment_a", "segment_b", "segment_c",
+                       "progress")
+METRIC_KEYS = (
+    [f"reward/{k}" for k in rewards.TERMS]
+    + [f"termination/{k}" for k in terminations.TERMS]
+    + ["tracking_error", "tube_delta", "swing_angle", "container_height", "container_tilt", "segment",
+       "progress", "success", "success_at_done", "residual_applied", "residual_tcp_vz"]
+)
+
+
+class CraneLiftEnv:
+    """The task of the paper, section 3, for one env; vmap ``reset``/``step`` for batches."""
+
+    observation_size = observations.OBS_SIZE
+
+    @property
+    def action_size(self) -> int:
+        return action_size(self.cfg.residual)
+
+    def __init__(self, cfg: EnvConfig | None = None):
+        self.cfg = validate(cfg or EnvConfig())
+        self.model = CraneModel(self.cfg)
+        self.mjx_model = self.model.mjx_model
+        kp, kd, ki = self.model.pid_gains(self.cfg)
+        self._kp, self._kd, self._ki = (jnp.asarray(g, jnp.float32) for g in (kp, kd, ki))
+        sw = self.cfg.antiswing
+        self.pendulum_length = sw.pendulum_length or self.model.pendulum_length
+        self.omega_n = sw.omega_n or pendulum_natural_frequency(self.pendulum_length)
+        self.k_theta, self.k_omega = ctl.antiswing_gains(self.pendulum_length, self.omega_n, sw.zeta)
+        self.num_points = self.cfg.num_control_points
+        m = self.model
+        self._rot_kp = m.rotator_inertia * self.cfg.pid.rotator_omega**2
+        self._rot_kd = 2.0 * m.rotator_inertia * self.cfg.pid.rotator_omega
+        self._latch_kp = m.latch_inertia * self.cfg.pid.latch_omega**2
+        self._latch_kd = 2.0 * m.latch_inertia * self.cfg.pid.latch_omega
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, key) -> State:
+        """New episode; the side follows ``cfg.task.side`` ('both': left or right at random)."""
+        k_side, k_rest = jax.random.split(key)
+        side = {"left": 1.0, "right": -1.0}.get(self.cfg.task.side)
+        if side is None:
+            side = jnp.where(jax.random.bernoulli(k_side), 1.0, -1.0)
+        return self.reset_side(k_rest, side)
+
+    def reset_side(self, key, side, scale_range=None) -> State:
+        """New episode with the container on a given side (+1 left of the truck, -1 right).
+
+        ``scale_range`` (a (2,) array, may be traced) overrides ``cfg.randomization.scale_range``: one
+        compiled reset then serves every scale group of an evaluation sweep."""
+        cfg, m = self.cfg, self.model
+        k_pose, k_tcp, k_par = jax.random.split(key, 3)
+        side = jnp.asarray(side, jnp.float32)
+        c_pos, c_yaw = trajectory.sample_container_pose(k_pose, cfg.task, side)
+        b0, b1, c1 = trajectory.segment_endpoints(c_pos, c_yaw, m.roof_height, m.hook_depth, cfg.task)
+        edge = cfg.task.tcp_cube_edge
+        p0_target = b0 + jnp.array([0.0, 0.0, cfg.task.tcp_cube_height]) + jax.random.uniform(
+            k_tcp, (3,), minval=-edge / 2, maxval=edge / 2)
+        q0, _ = solve_position_ik(m, p0_target, cfg.ik)
+        params = randomize.sample_params(k_par, m, cfg.randomization, scale_range)
+
+        qpos = jnp.zeros(m.nq)
+        qpos = qpos.at[m.crane_qpos].set(q0)
+        qpos = qpos.at[m.swing_qpos].set(hanging_swing_qpos(q0))
+        qpos = qpos.at[m.latch_qpos].set(cfg.task.latch_open)
+        half_yaw = 0.5 * c_yaw
+        qpos = qpos.at[m.container_qpos:m.container_qpos + 7].set(
+            jnp.concatenate([c_pos, jnp.array([jnp.cos(half_yaw), 0.0, 0.0, jnp.sin(half_yaw)])]))
+        model_ep = randomize.apply_to_model(self.mjx_model, m, params)
+        data = mjx.make_data(model_ep).replace(qpos=qpos)
+        data = mjx.forward(model_ep, data)
+
+        kin = self._kinematics(data)
+        points, seg_ids = trajectory.build_reference(kin.tcp, b0, b1, c1, cfg.task)
+        ki = self._ki * params.kp_scale
+        # Integrators start holding the crane's own weight, so the crane does not sag at t = 0.
+        gravity = data.qfrc_bias[m.crane_dof]
+        pid = ctl.JointPIDState(q_ref=q0, integral=gravity / ki)
+        active = trajectory.active_index(jnp.int32(0), self.num_points)
+        hist = observations.init_history(q0, jnp.zeros(7), qpos[m.swing_qpos], jnp.zeros(2),
+                                         points[active] - kin.tcp)
+        delta = trajectory.tube_delta(kin.tcp, points[active - 1], points[active], cfg.termination.tube_radius)
+        task = TaskState(
+            points=points, segment_ids=seg_ids, reached=jnp.int32(0), step=jnp.int32(0),
+            container_yaw=c_yaw, side=side, params=params,
+            admittance=ctl.admittance_init(kin.tcp), pid=pid,
+            theta_f=jnp.zeros(2), theta_dot_f=jnp.zeros(2),
+            rotator_target=jnp.float32(0.0), latch_target=jnp.float32(cfg.task.latch_open),
+            tube_violations=jnp.int32(0), history=hist,
+            prev_u_nor=jnp.zeros(7), prev_action=jnp.zeros(7), kin=kin,
+            success=jnp.bool_(False), lift_step=jnp.int32(-1),
+        )
+        obs = observations.build(hist, delta, task.prev_u_nor, task.prev_action)
+        metrics = {k: jnp.float32(0.0) for k in METRIC_KEYS}
+        return State(data=data, obs=obs, reward=jnp.float32(0.0), done=jnp.bool_(False), metrics=metrics, task=task)
+
+    # ------------------------------------------------------------------ step
+    def step(self, state: State, action) -> State:
+        cfg, m, task = self.cfg, self.model, state.task
+        params = task.params
+        model_ep = randomize.apply_to_model(self.mjx_model, m, params)
+        dt = cfg.control_dt
+        kin = task.kin
+        q = state.data.qpos[m.crane_qpos]
+
+        # 1. reference
+        reached, active = self._advance_reference(task)
+        x_ref = task.points[active]
+        v_ref = trajectory.reference_velocity(task.points, task.segment_ids, active, reached, cfg.task.segment_speed)
+        segment = task.segment_ids[active]
+
+        # 2. nominal controller
+        sw = cfg.antiswing
+        theta_f = ctl.low_pass(task.theta_f, kin.theta, sw.filter_alpha)
+        theta_dot_f = ctl.low_pass(task.theta_dot_f, kin.theta_dot, sw.filter_alpha)
+        a_xy = ctl.antiswing_accel(theta_f, theta_dot_f, self.k_theta, self.k_omega, sw.weight if sw.enabled else 0.0)
+        adm = cfg.admittance
+        adm_state = ctl.admittance_step(
+            task.admittance, kin.tcp, kin.tcp_vel, x_ref, v_ref, a_xy, (adm.kp, adm.kv, adm.ki),
+            (adm.mass, adm.damping, adm.stiffness, adm.v_max, adm.integral_limit), dt, params.gain_scale,
+            path_dir=trajectory.segment_direction(task.points, active))
+        jac = tcp_jacobian(m, q)
+        q_c = jnp.asarray(cfg.ik.posture).at[0].set(q[0])
+        u_nor = ctl.dls_ik(jac, adm_state.v_d, q, q_c, cfg.ik.damping, cfg.ik.nullspace_gain,
+                           jnp.asarray(cfg.ik.posture_weight))
+
+        # 3. residual (with residual.hold_steps = k > 1 a new action only every k control steps)
+        k = cfg.residual.hold_steps
+        if k > 1:
+            action = jnp.where(task.step % k == 0, action, task.prev_action[:self.action_size])
+        u, u_res, a = self._apply_residual(u_nor, action, segment, kin, x_ref, jac)
+        v_lim = jnp.asarray(cfg.pid.velocity_limit)
+        u = jnp.clip(u, -v_lim, v_lim)
+
+        # discharge-unit schedule: rotator follows the container yaw, latch closes during the lift
+        yaw_err = ctl.wrap_angle(task.container_yaw - q[0])
+        rotator_target = ctl.rate_limit(task.rotator_target, yaw_err, cfg.task.rotator_rate * dt)
+        latch_goal = jnp.where(segment == trajectory.SEGMENT_C, cfg.task.latch_closed, cfg.task.latch_open)
+        latch_target = ctl.rate_limit(task.latch_target, latch_goal, cfg.task.latch_rate * dt)
+
+        # 4. physics with the joint PIDs at the physics rate
+        kp = self._kp * params.kp_scale
+        kd = self._kd * params.kd_scale
+        ki = self._ki * params.kp_scale
+        torque_limit = jnp.asarray(m.torque_limit)
+        joint_range = jnp.asarray(m.joint_range)
+
+        def substep(carry, _):
+            data, pid = carry
+            qs = data.qpos[m.crane_qpos]
+            qds = data.qvel[m.crane_dof]
+            tau = ctl.joint_pid_torque(pid, qs, qds, u, kp, kd, ki, torque_limit)
+            tau_rot = ctl.pd_torque(data.qpos[m.rotator_qpos], data.qvel[m.rotator_dof], rotator_target,
+                                    self._rot_kp, self._rot_kd, m.rotator_torque_limit)
+            tau_latch = ctl.pd_torque(data.qpos[m.latch_qpos], data.qvel[m.latch_dof], latch_target,
+                                      self._latch_kp, self._latch_kd, m.latch_torque_limit)
+            ctrl = jnp.zeros(m.nu).at[m.actuator_crane].set(tau)
+            ctrl = ctrl.at[m.actuator_rotator].set(tau_rot).at[m.actuator_latch].set(tau_latch)
+            pid = ctl.joint_pid_advance(pid, qs, u, cfg.physics_dt, joint_range, ki, torque_limit,
+                                        cfg.pid.integral_limit)
+            data = mjx.step(model_ep, data.replace(ctrl=ctrl))
+            return (data, pid), None
+
+        (data, pid), _ = jax.lax.scan(substep, (state.data, task.pid), None, length=cfg.physics_substeps)
+
+        # 5. evaluation of the new state
+        unstable = jnp.logical_or(jnp.any(~jnp.isfinite(data.qpos)),
+                                  jnp.any(jnp.abs(data.qvel) > cfg.termination.max_joint_speed))
+        data = jax.tree.map(lambda new, old: jnp.where(unstable, old, new), data, state.data)
+        kin_new = self._kinematics(data)
+        p_prev = task.points[active - 1]
+        radius = cfg.termination.tube_radius
+        delta = trajectory.tube_delta(kin_new.tcp, p_prev, x_ref, radius)
+        tracking_error = trajectory.distance_to_line(kin_new.tcp, p_prev, x_ref)
+        height, tilt = self.container_height_tilt(data)
+        tube_violations = task.tube_violations + (delta < 0).astype(jnp.int32)
+        step_count = task.step + 1
+        ctx = StepContext(tcp=kin_new.tcp, hook=kin_new.hook, ref=x_ref, ref_prev=p_prev, reached=reached,
+                          num_points=self.num_points, tube_delta=delta, tracking_error=tracking_error,
+                          swing=kin_new.swing, container_height=height, residual=a,
+                          tube_violations=tube_violations, step=step_count, unstable=unstable)
+        reward, terms = rewards.compute(ctx, cfg.reward, cfg.termination)
+        flags, done = terminations.compute(ctx, cfg.termination)
+        reward = jnp.where(jnp.isfinite(reward), reward, 0.0)
+        success = jnp.logical_or(task.success, jnp.logical_and(height > SUCCESS_HEIGHT, tilt < SUCCESS_MAX_TILT))
+        lift_step = jnp.where((task.lift_step < 0) & (segment == trajectory.SEGMENT_C), task.step, task.lift_step)
+
+        hist = observations.push(task.history, data.qpos[m.crane_qpos], data.qvel[m.crane_dof],
+                                 data.qpos[m.swing_qpos], data.qvel[m.swing_dof], x_ref - kin_new.tcp)
+        obs = observations.build(hist, delta, u_nor, a)
+        obs = jnp.where(jnp.isfinite(obs), obs, 0.0)
+
+        metrics = {f"reward/{k}": v for k, v in terms.items()}
+        metrics.update({f"termination/{k}": v.astype(jnp.float32) for k, v in flags.items()})
+        metrics.update({
+            "tracking_error": tracking_error, "tube_delta": delta, "swing_angle": kin_new.swing,
+            "container_height": height, "container_tilt": tilt, "segment": segment.astype(jnp.float32),
+            "progress": terms["progress"], "success": success.astype(jnp.float32),
+            # 1 only on the step an episode ends successfully: its episode sum is the success flag
+            "success_at_done": jnp.logical_and(success, done).astype(jnp.float32),
+            "residual_applied": jnp.any(u_res != 0).astype(jnp.float32),
+            # vertical TCP velocity (m/s) the residual commands, J u_res: whether a policy learns the lift
+            # that the insertion needs (scripted.lift_bias adds +0.03 m/s in B); its episode sum divided by
+            # residual_applied's is the mean over the residual's steps
+            "residual_tcp_vz": (jac @ u_res)[2],
+        })
+        new_task = task.replace(
+            reached=reached, step=step_count, admittance=adm_state, pid=pid, theta_f=theta_f,
+            theta_dot_f=theta_dot_f, rotator_target=rotator_target, latch_target=latch_target,
+            tube_violations=tube_violations, history=hist, prev_u_nor=u_nor, prev_action=a, kin=kin_new,
+            success=success, lift_step=lift_step)
+        return State(data=data, obs=obs, reward=reward, done=done, metrics=metrics, task=new_task, info=state.info)
+
+    # ------------------------------------------------------------------ helpers
+    def _apply_residual(self, u_nor, action, segment, kin, x_ref, jac):
+        """(u, u_res applied, clipped raw action padded to 7 with zeros) per ResidualConfig."""
+        r = self.cfg.residual
+        a = jnp.clip(jnp.asarray(action, jnp.float32), -1.0, 1.0)
+        a7 = jnp.zeros(7).at[:a.shape[0]].set(a)  # the observation's and the smoothness term's fixed slot
+        if not r.enabled:
+            return u_nor, jnp.zeros(7), a7
+        active = jnp.any(jnp.asarray(r.segments) == segment)
+        if r.space == "tcp":
+            v_res = jnp.asarray(r.tcp_scale) * a
+            u_res = jnp.where(active, ctl.dls_pinv(jac, self.cfg.ik.damping) @ v_res, 0.0)
+            return u_nor + u_res, u_res, a7
+        a = a7
+        if r.mode == "add":
+            u_res = jnp.where(active, jnp.asarray(r.scale) * a, 0.0)
+            return u_nor + u_res, u_res, a
+        err = jnp.linalg.norm(x_ref - kin.tcp)
+        lam = jnp.where(active, r.blend_lambda_max * jnp.tanh(err / r.blend_error_ref), 0.0)
+        u = (1.0 - lam) * u_nor + lam * jnp.asarray(r.blend_scale) * a
+        return u, u - u_nor, a
+
+    def _advance_reference(self, task):
+        """(control points reached, index of the active one) at the start of a step from ``task``."""
+        reached = trajectory.advance(task.reached, task.kin.tcp, task.points, task.segment_ids,
+                                     self.cfg.task.switch_radius)
+        return reached, trajectory.active_index(reached, self.num_points)
+
+    def residual_active_next(self, task) -> jax.Array:
+        """Whether the next ``step`` from this task state applies the residual (its segment is one of
+        residual.segments): the same reference advance that ``step`` does first."""
+        _, active = self._advance_reference(task)
+        segment = task.segment_ids[active]
+        return jnp.logical_and(self.cfg.residual.enabled, jnp.any(jnp.asarray(self.cfg.residual.segments) == segment))
+
+    def privileged_observation(self, data, task) -> jax.Array:
+        """Critic-only features (asymmetric actor-critic, ``ppo.network.privileged_critic``), in the order
+        of PRIVILEGED_FEATURES.  The policy's observation (the paper's Table 1) has no container state,
+        so whether the hooks caught the rings shows only once the load reaches the crane, seconds into
+        the lift; a value function that sees the container can credit the insertion in B right away."""
+        m = self.model
+        height, tilt = self.container_height_tilt(data)
+        rel = data.qpos[m.container_qpos:m.container_qpos + 3] - task.kin.hook
+        vz = data.qvel[m.container_dof + 2]  # free joint: linear velocity first, world frame
+        active = trajectory.active_index(task.reached, self.num_points)
+        segment = jax.nn.one_hot(task.segment_ids[active], 3)
+        progress = task.reached.astype(jnp.float32) / self.num_points
+        return jnp.concatenate([jnp.stack([height, tilt]), rel, vz[None], segment, progress[None]])
+
+    def _kinematics(self, data) -> Kinematics:
+        theta, theta_dot, swing, tcp, tcp_vel, hook = swing_state(self.model, data.qpos, data.qvel)
+        return Kinematics(tcp=tcp, tcp_vel=tcp_vel, hook=hook, theta=theta, theta_dot=theta_dot, swing=swing)
+
+    def container_height_tilt(self, data):
+        """z^c = height of the container's lowest bottom corner above the ground; tilt to vertical."""
+        m = self.model
+        pos = data.qpos[m.container_qpos:m.container_qpos + 3]
+        quat = data.qpos[m.container_qpos + 3:m.container_qpos + 7]
+        rot = quat_to_mat(quat)
+        hx, hy = m.container_half[0], m.container_half[1]
+        corners = jnp.array([[sx * hx, sy * hy, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
+        z = pos[2] + corners @ rot[2]
+        tilt = jnp.arccos(jnp.clip(rot[2, 2], -1.0, 1.0))
+        return jnp.min(z), tilt
+
+
+def quat_to_mat(q):
+    w, x, y, z = q / (jnp.linalg.norm(q) + 1e-12)
+    return jnp.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def make(cfg: EnvConfig | None = None) -> CraneLiftEnv:
+    return CraneLiftEnv(cfg)
+
+

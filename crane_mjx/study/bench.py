@@ -1,0 +1,300 @@
+"""Throughput of the jitted env and of MJX physics, against native MuJoCo C on the same MJCF.
+
+    python -m crane_mjx.bench                                        # batch 1..256 here, native on all threads
+    python -m crane_mjx.bench --batch-sizes 1 256 2048 8192 --json experiments/bench/h100.json   # on a GPU
+
+For each batch size B it measures, after compiling (compile time reported on its own):
+
+* env: ``--steps`` control steps of ``vmap(env.step)`` under one ``lax.scan`` (nominal controller +
+  ``physics_substeps`` MJX steps + reward + termination): control steps/s and physics steps/s (x substeps);
+* train: the same, through the training wrapper (``wrappers.ResamplingAutoReset``: auto-reset with
+  fresh draws, episode sums) -- what Brax PPO steps; and ``reset``: one batched ``env.reset``;
+* physics: ``--steps * physics_substeps`` MJX steps of ``vmap(mjx.step)`` alone (same model, same start
+  state, actuators holding the gravity torques of that state): physics steps/s;
+* solver (``--solver-iterations``): the env row again, at the smallest batch size, with MJX's Newton solver
+  capped at each given iteration count instead of the model's 8; and with ``--solver-episodes N`` the
+  other side of that trade, N nominal episodes at each count: success rate and how many episodes end
+  otherwise (success, termination cause) than with 8;
+* memory: the GPU's peak bytes in use per env when JAX reports it, else the env state's bytes per env.
+
+The reference a user would otherwise pick: ``mujoco.rollout`` (MuJoCo C, ``--threads``, default all
+CPU threads) stepping the same MJCF from the same state with the same controls, ``--native-batch``
+rollouts at once. Everything is float32 on the device, as JAX runs it by default. Writes JSON with the
+device, CPU, versions and command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import sys
+import time
+
+import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
+from crane_mjx import _xla
+from crane_mjx.sim.config import ConfigError
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m crane_mjx.bench", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 16, 64, 256])
+    p.add_argument("--steps", type=int, default=100, help="control steps per timed run (default 100)")
+    p.add_argument("--repeats", type=int, default=2, help="timed runs per measurement, best kept (default 2)")
+    p.add_argument("--native-batch", type=int, default=256, help="rollouts of the native run (0 = skip)")
+    p.add_argument("--threads", type=int, default=None, help="native MuJoCo threads (default: all CPUs)")
+    p.add_argument("--no-physics-only", action="store_true", help="skip the physics-only MJX measurement")
+    p.add_argument("--no-train-step", action="store_true", help="skip the training-wrapper and reset measurement")
+    p.add_argument("--solver-iterations", type=int, nargs="*", default=[],
+                   help="also time the env step (first batch size) with the Newton solver capped at each of these "
+                        "iteration counts (the model's own: 8); a speed probe, the physics changes below it")
+    p.add_argument("--solver-episodes", type=int, default=0,
+                   help="with --solver-iterations: also run this many nominal episodes (seed 0, the study's "
+                        "randomisation) at each iteration count and at the model's own, and compare the outcomes "
+                        "episode by episode (default 0 = skip)")
+    p.add_argument("--json", type=pathlib.Path, default=None)
+    return p.parse_args(argv)
+
+
+def check_args(args) -> None:
+    if not args.batch_sizes or any(b < 1 for b in args.batch_sizes):
+        raise ConfigError(f"--batch-sizes must be positive, got {args.batch_sizes}")
+    for name in ("steps", "repeats"):
+        if getattr(args, name) < 1:
+            raise ConfigError(f"--{name} must be >= 1, got {getattr(args, name)}")
+    if args.native_batch < 0 or (args.threads is not None and args.threads < 1):
+        raise ConfigError("--native-batch must be >= 0 and --threads >= 1")
+    if any(n < 1 for n in args.solver_iterations):
+        raise ConfigError(f"--solver-iterations must be >= 1, got {args.solver_iterations}")
+    if args.solver_episodes < 0 or (args.solver_episodes and not args.solver_iterations):
+        raise ConfigError("--solver-episodes must be >= 0 and needs --solver-iterations")
+    if args.json is not None and not args.json.parent.exists():
+        raise ConfigError(f"output folder does not exist: {args.json.parent}")
+
+
+def _best_time(fn, repeats: int) -> float:
+    import jax  # noqa: PLC0415
+
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _compile_and_time(fn, arg, repeats: int) -> tuple[float, float]:
+    """(compile seconds, best wall seconds of ``repeats`` runs after one warm-up) of jit(fn)(arg)."""
+    import jax  # noqa: PLC0415
+
+    t0 = time.perf_counter()
+    compiled = jax.jit(fn).lower(arg).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(compiled(arg))  # warm-up
+    return compile_s, _best_time(lambda: compiled(arg), repeats)
+
+
+def _peak_bytes():
+    import jax  # noqa: PLC0415
+
+    stats = jax.devices()[0].memory_stats() or {}
+    return stats.get("peak_bytes_in_use")
+
+
+def holding_controls(env, data) -> "np.ndarray":  # noqa: F821
+    """Actuator controls equal to the gravity/bias torques of ``data`` (clipped to the ctrl ranges)."""
+    import mujoco  # noqa: PLC0415
+    import numpy as np  # noqa: PLC0415
+
+    mj = env.model.mj_model
+    d = mujoco.MjData(mj)
+    d.qpos[:], d.qvel[:] = np.asarray(data.qpos), np.asarray(data.qvel)
+    mujoco.mj_forward(mj, d)
+    dof = mj.jnt_dofadr[mj.actuator_trnid[:, 0]]
+    ctrl = d.qfrc_bias[dof] / mj.actuator_gear[:, 0]
+    return np.clip(ctrl, mj.actuator_ctrlrange[:, 0], mj.actuator_ctrlrange[:, 1])
+
+
+def bench_env(env, batch: int, steps: int, repeats: int) -> dict:
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+
+    keys = jax.random.split(jax.random.PRNGKey(0), batch)
+    state = jax.jit(jax.vmap(env.reset))(keys)
+    actions = jnp.zeros((batch, env.action_size))
+    v_step = jax.vmap(env.step)
+
+    def run(s):
+        return jax.lax.scan(lambda c, _: (v_step(c, actions), None), s, None, length=steps)[0]
+
+    compile_s, wall = _compile_and_time(run, state, repeats)
+    leaves = jax.tree.leaves(state)
+    state_bytes = sum(int(getattr(x, "nbytes", 0)) for x in leaves) / batch
+    cps = batch * steps / wall
+    return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "control_steps_per_s": cps,
+            "physics_steps_per_s": cps * env.cfg.physics_substeps, "state_bytes_per_env": state_bytes,
+            "peak_device_bytes": _peak_bytes()}
+
+
+def bench_train_step(env, batch: int, steps: int, repeats: int) -> dict:
+    """The training wrapper's step (auto-reset included) and one batched reset."""
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+
+    from crane_mjx.learn.wrappers import ResamplingAutoReset  # noqa: PLC0415
+
+    wrapped = ResamplingAutoReset(env)
+    keys = jax.random.split(jax.random.PRNGKey(0), batch)
+    state = jax.jit(wrapped.reset)(keys)
+    actions = jnp.zeros((batch, env.action_size))
+
+    def run(s):
+        return jax.lax.scan(lambda c, _: (wrapped.step(c, actions), None), s, None, length=steps)[0]
+
+    compile_s, wall = _compile_and_time(run, state, repeats)
+    _, reset_wall = _compile_and_time(jax.vmap(env.reset), keys, repeats)
+    return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "control_steps_per_s": batch * steps / wall,
+            "reset_s": reset_wall}
+
+
+def bench_physics(env, start, ctrl, batch: int, nstep: int, repeats: int) -> dict:
+    """``start``: one env's mjx.Data at reset; ``ctrl``: its holding controls (see ``holding_controls``)."""
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+    from mujoco import mjx  # noqa: PLC0415
+
+    held = start.replace(ctrl=jnp.asarray(ctrl, jnp.float32))
+    data = jax.tree.map(lambda x: jnp.broadcast_to(x, (batch,) + jnp.shape(x)), held)
+    model = env.mjx_model
+    v_step = jax.vmap(lambda d: mjx.step(model, d))
+
+    def run(d):
+        return jax.lax.scan(lambda c, _: (v_step(c), None), d, None, length=nstep)[0]
+
+    compile_s, wall = _compile_and_time(run, data, repeats)
+    return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "physics_steps_per_s": batch * nstep / wall}
+
+
+def with_solver_iterations(env, iterations: int):
+    """A fresh env of the same config whose MJX model caps the Newton solver at ``iterations``."""
+    from mujoco import mjx  # noqa: PLC0415
+
+    probe = type(env)(env.cfg)
+    probe.model.mj_model.opt.iterations = iterations
+    probe.mjx_model = probe.model.mjx_model = mjx.put_model(probe.model.mj_model)
+    return probe
+
+
+def solver_fidelity(env, iterations: list[int], episodes: int) -> list[dict]:
+    """Nominal episodes (seed 0) at the model's own iteration count and at each of ``iterations``: success
+    rate, and how many episodes end otherwise (success or termination cause) than with the model's own."""
+    import numpy as np  # noqa: PLC0415
+
+    from crane_mjx.study.runner import run_episodes  # noqa: PLC0415
+
+    own = int(env.model.mj_model.opt.iterations)
+    reference = run_episodes(env, 0, episodes, progress=False)
+    rows = []
+    for n in [own, *iterations]:
+        batch = reference if n == own else run_episodes(with_solver_iterations(env, n), 0, episodes, progress=False)
+        rows.append({"iterations": n, "episodes": episodes, "success_rate": float(batch.success.mean()),
+                     "success_differs": int(np.sum(batch.success != reference.success)),
+                     "cause_differs": int(np.sum(batch.cause != reference.cause)),
+                     "wall_s": batch.wall_time, "compile_s": batch.compile_time})
+    return rows
+
+
+def bench_native(env, start, ctrl, batch: int, nstep: int, threads: int, repeats: int) -> dict:
+    """The same start state and controls as ``bench_physics``, stepped by MuJoCo C."""
+    import mujoco  # noqa: PLC0415
+    import numpy as np  # noqa: PLC0415
+    from mujoco import rollout  # noqa: PLC0415
+
+    mj = env.model.mj_model
+    d = mujoco.MjData(mj)
+    d.qpos[:], d.qvel[:] = np.asarray(start.qpos), np.asarray(start.qvel)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    init = np.empty(mujoco.mj_stateSize(mj, spec))
+    mujoco.mj_getState(mj, d, init, spec)
+    init = np.tile(init, (batch, 1))
+    control = np.tile(ctrl, (batch, nstep, 1))
+    datas = [mujoco.MjData(mj) for _ in range(threads)]
+    best = float("inf")
+    with rollout.Rollout(nthread=threads) as runner:
+        runner.rollout(mj, datas, init, control, nstep=nstep)  # warm-up (thread pool start)
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            runner.rollout(mj, datas, init, control, nstep=nstep)
+            best = min(best, time.perf_counter() - t0)
+    return {"batch": batch, "threads": threads, "wall_s": best, "physics_steps_per_s": batch * nstep / best}
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        check_args(args)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    _xla.enable_compilation_cache()
+    import jax  # noqa: PLC0415
+
+    from crane_mjx.provenance import command_line, git_commit  # noqa: PLC0415
+    from crane_mjx.sim.env import CraneLiftEnv  # noqa: PLC0415
+    from crane_mjx.study.rollout import environment_info  # noqa: PLC0415
+
+    env = CraneLiftEnv()
+    substeps = env.cfg.physics_substeps
+    # one start state and its holding controls, shared by the MJX-physics and native measurements
+    start = ctrl = None
+    if not args.no_physics_only or args.native_batch:
+        start = jax.jit(env.reset)(jax.random.PRNGKey(0)).data
+        ctrl = holding_controls(env, start)
+    out = {"command": command_line("crane_mjx.bench", argv),
+           "git_commit": git_commit(), "environment": environment_info(), "steps": args.steps,
+           "physics_substeps": substeps, "dtype": "float32",
+           "solver_iterations": int(env.model.mj_model.opt.iterations),
+           "env": [], "train": [], "physics": [], "solver": [], "native": None}
+    for b in sorted(set(args.batch_sizes)):
+        row = bench_env(env, b, args.steps, args.repeats)
+        out["env"].append(row)
+        line = (f"batch {b:>6d}  env {row['control_steps_per_s']:>11,.0f} control steps/s = "
+                f"{row['physics_steps_per_s']:>11,.0f} physics steps/s  (compile {row['compile_s']:.1f} s)")
+        if not args.no_train_step:
+            tr = bench_train_step(env, b, args.steps, args.repeats)
+            out["train"].append(tr)
+            line += (f"  | training wrapper {tr['control_steps_per_s']:>11,.0f} control steps/s, "
+                     f"one reset {1e3 * tr['reset_s']:.1f} ms")
+        if not args.no_physics_only:
+            phys = bench_physics(env, start, ctrl, b, args.steps * substeps, args.repeats)
+            out["physics"].append(phys)
+            line += f"  | MJX physics only {phys['physics_steps_per_s']:>11,.0f} steps/s"
+        print(line, flush=True)
+    for n in args.solver_iterations:
+        b = min(args.batch_sizes)
+        row = {"iterations": n, **bench_env(with_solver_iterations(env, n), b, args.steps, args.repeats)}
+        out["solver"].append(row)
+        print(f"solver iterations {n:>2d}: batch {b}  env {row['control_steps_per_s']:>11,.0f} control steps/s",
+              flush=True)
+    if args.solver_episodes:
+        out["solver_fidelity"] = solver_fidelity(env, args.solver_iterations, args.solver_episodes)
+        for r in out["solver_fidelity"]:
+            print(f"solver iterations {r['iterations']:>2d}: {r['episodes']} nominal episodes, success "
+                  f"{100 * r['success_rate']:.1f} %, {r['success_differs']} end otherwise than with "
+                  f"{out['solver_iterations']} ({r['cause_differs']} by cause), {r['wall_s']:.0f} s", flush=True)
+    if args.native_batch:
+        threads = args.threads or os.cpu_count() or 1
+        nat = bench_native(env, start, ctrl, args.native_batch, args.steps * substeps, threads, args.repeats)
+        out["native"] = nat
+        print(f"native MuJoCo (mujoco.rollout, {threads} threads, {args.native_batch} rollouts): "
+              f"{nat['physics_steps_per_s']:,.0f} physics steps/s", flush=True)
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=2))
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,213 @@
+"""Evaluate one configuration the way the paper does (its Tables 3/4), write JSON and optional traces.
+
+    python -m crane_mjx.evaluate                                   # nominal tracking + anti-swing, 300 episodes
+    python -m crane_mjx.evaluate --antiswing off --episodes 60
+    python -m crane_mjx.evaluate --policy experiments/policies/tracking_antiswing_rrl --scale-range 0.1 0.49 \\
+        --json out.json --traces out.npz
+
+Every configuration runs on the *paper's* task (``EnvConfig`` defaults: full 1300-step episodes, the
+paper's workspace and tolerances) whatever task a policy was trained on, so that RRL and the nominal
+controller are compared on identical episodes: episode i of seed s has the same container pose, TCP start
+and randomised parameters (as uniform draws mapped into the scale range) in every configuration. With a
+policy, anti-swing and the residual settings (scale, blend mode) are the policy's own; ``--antiswing`` must
+agree with it. Metrics and their aggregation: ``crane_mjx.study.metrics``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
+from crane_mjx import _xla
+from crane_mjx.provenance import command_line, git_commit
+from crane_mjx.sim.config import PRESETS, ConfigError, EnvConfig, replace, validate
+
+# per-step traces kept in --traces files (the figures' inputs)
+TRACE_KEYS = ("tcp", "ref", "tracking_error", "tube_delta", "swing_angle", "container_height", "segment")
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m crane_mjx.evaluate", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--policy", type=pathlib.Path, default=None,
+                   help="trained run directory or checkpoint (default: none, the nominal controller alone)")
+    p.add_argument("--checkpoint", default="best", help="'best' (default), 'latest' or a step number")
+    p.add_argument("--antiswing", choices=("on", "off"), default=None,
+                   help="anti-swing term (default: on, or the policy's variant)")
+    p.add_argument("--scale-range", type=float, nargs=2, default=(0.5, 1.5), metavar=("LO", "HI"),
+                   help="domain-randomisation scale range (default 0.5 1.5, the training range)")
+    p.add_argument("--episodes", type=int, default=300, help="episodes, half left, half right (default 300)")
+    p.add_argument("--side", choices=("left", "right", "both"), default="both")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--batch-size", type=int, default=None, help="envs simulated at once (default: min(episodes, 150))")
+    p.add_argument("--episode-steps", type=int, default=None, help="time limit (default: the paper's 1300)")
+    p.add_argument("--json", type=pathlib.Path, default=None, help="write the result here")
+    p.add_argument("--traces", type=pathlib.Path, default=None,
+                   help="write per-step traces of the first 3 left and first 3 right episodes here (.npz)")
+    p.add_argument("--no-progress", action="store_true")
+    return p.parse_args(argv)
+
+
+def eval_env_config(policy=None, antiswing: bool | None = None, scale_range=(0.5, 1.5),
+                    episode_steps: int | None = None) -> EnvConfig:
+    """The paper's task with the controller of the configuration (nominal or the policy's variant)."""
+    if policy is None:
+        cfg = PRESETS["tracking_antiswing" if antiswing in (None, True) else "tracking"]()
+    else:
+        variant = policy.train_config.variant
+        cfg = PRESETS[variant]()
+        if antiswing is not None and antiswing != cfg.antiswing.enabled:
+            raise ConfigError(f"--antiswing {'on' if antiswing else 'off'} contradicts the policy's variant "
+                              f"{variant!r} (residual policies are trained for one nominal controller)")
+        cfg = replace(cfg, residual=policy.env_config.residual, model_path=policy.env_config.model_path)
+    changes = {"randomization.scale_range": tuple(scale_range)}
+    if episode_steps is not None:
+        changes["termination.episode_steps"] = episode_steps
+    return validate(replace(cfg, **changes))
+
+
+def configuration_name(cfg: EnvConfig) -> str:
+    return "tracking" + ("_antiswing" if cfg.antiswing.enabled else "") + ("_rrl" if cfg.residual.enabled else "")
+
+
+def check_episodes(episodes: int, batch_size: int | None) -> int:
+    if episodes < 1:
+        raise ConfigError(f"--episodes must be >= 1, got {episodes}")
+    batch = batch_size or min(episodes, 150)
+    if batch < 1 or episodes % batch:
+        raise ConfigError(f"--episodes ({episodes}) must be a positive multiple of the batch size ({batch})")
+    return batch
+
+
+def load_policy(path, which: str = "best"):
+    from crane_mjx.learn import policy as policy_lib  # noqa: PLC0415
+    from crane_mjx.learn.checkpoint import CheckpointError  # noqa: PLC0415
+
+    try:
+        return policy_lib.load(path, which if which in ("best", "latest") else int(which))
+    except (CheckpointError, ValueError) as err:
+        raise ConfigError(str(err)) from err
+
+
+def evaluate(cfg: EnvConfig, policy=None, episodes: int = 300, seed: int = 0, side: str = "both",
+             batch_size: int | None = None, progress: bool = True, desc: str | None = None,
+             command: str | None = None, env=None):
+    """Run the episodes and return (result dict, EpisodeBatch).
+
+    ``env`` (optional) is a ``CraneLiftEnv`` of the same configuration at any scale range: passing the
+    same one to several calls reuses its compiled functions (the scale range is a runtime input)."""
+    _xla.enable_compilation_cache()
+    from crane_mjx.sim.env import CraneLiftEnv  # noqa: PLC0415
+    from crane_mjx.study.metrics import batch_metrics  # noqa: PLC0415
+    from crane_mjx.study.rollout import environment_info  # noqa: PLC0415
+    from crane_mjx.study.runner import run_episodes, summarize  # noqa: PLC0415
+
+    batch_size = check_episodes(episodes, batch_size)
+    name = configuration_name(cfg)
+    t0 = time.perf_counter()
+    if env is None:
+        env = CraneLiftEnv(cfg)
+    elif configuration_name(env.cfg) != name or env.cfg.termination != cfg.termination:
+        raise ValueError(f"env of {configuration_name(env.cfg)} passed for a {name} evaluation")
+    batch = run_episodes(env, seed, episodes, side=side, batch_size=batch_size,
+                         policy=None if policy is None else policy.fn, progress=progress,
+                         desc=desc or f"{name} {cfg.randomization.scale_range}",
+                         scale_range=cfg.randomization.scale_range)
+    summary = summarize(batch)
+    result = {
+        "configuration": name,
+        "antiswing": cfg.antiswing.enabled, "residual": cfg.residual.enabled,
+        "policy": None if policy is None else {"path": str(policy.path), "step": policy.step,
+                                               "variant": policy.train_config.variant},
+        "scale_range": list(cfg.randomization.scale_range), "episodes": episodes, "side": side, "seed": seed,
+        "episode_steps": cfg.termination.episode_steps,
+        "metrics": batch_metrics(batch),
+        "termination_causes": summary["termination_causes"],
+        "reached_lift_share": summary["reached_lift_share"],
+        "success": [bool(s) for s in batch.success],  # per episode, for paired comparisons between configs
+        "timing": {"wall_time_s": time.perf_counter() - t0, "simulation_s": summary["wall_time_s"],
+                   "compile_s": summary["compile_time_s"], "batch_size": batch_size,
+                   "control_steps_per_s": summary["control_steps_per_s"]},
+        "command": command,
+        "git_commit": git_commit(),
+        "environment": environment_info(),
+    }
+    return result, batch
+
+
+def representative_episodes(batch, per_side: int = 3) -> list[int]:
+    """Indices of the first ``per_side`` left and first ``per_side`` right episodes."""
+    import numpy as np  # noqa: PLC0415
+
+    left = np.nonzero(batch.side > 0)[0][:per_side]
+    right = np.nonzero(batch.side < 0)[0][:per_side]
+    return [int(i) for i in np.concatenate([left, right])]
+
+
+def save_traces(batch, path: pathlib.Path, indices: list[int] | None = None) -> None:
+    """Per-step traces of the chosen episodes (default: representative_episodes) as compressed npz."""
+    import numpy as np  # noqa: PLC0415
+
+    idx = np.asarray(representative_episodes(batch) if indices is None else indices, int)
+    arrays = {k: np.asarray(batch.traces[k][:, idx], np.float32) for k in TRACE_KEYS}
+    arrays.update(alive=batch.alive[:, idx], success=batch.success[idx], side=batch.side[idx],
+                  lift_step=np.asarray(batch.lift_step)[idx], episode=idx)
+    np.savez_compressed(path, **arrays)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        check_episodes(args.episodes, args.batch_size)
+        for path in (args.json, args.traces):
+            if path is not None and not path.parent.exists():
+                raise ConfigError(f"output folder does not exist: {path.parent}")
+        _xla.enable_compilation_cache()  # before anything compiles (JAX decides once whether to use it)
+        policy = None if args.policy is None else load_policy(args.policy, args.checkpoint)
+        antiswing = None if args.antiswing is None else args.antiswing == "on"
+        cfg = eval_env_config(policy, antiswing, args.scale_range, args.episode_steps)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    result, batch = evaluate(cfg, policy, args.episodes, args.seed, args.side, args.batch_size,
+                             progress=not args.no_progress,
+                             command=command_line("crane_mjx.evaluate", argv))
+    print(format_result(result))
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2))
+        print(f"wrote {args.json}")
+    if args.traces:
+        save_traces(batch, args.traces)
+        print(f"wrote {args.traces}")
+    return 0
+
+
+def format_result(result: dict) -> str:
+    m = result["metrics"]
+    te, td, sw = m["tracking_error_m"], m["tube_delta_m"], m["swing_angle_deg"]
+    lo, hi = m["success_ci95"]
+
+    def f(x, nd=3):
+        return "n/a" if x is None else f"{x:.{nd}f}"
+
+    return "\n".join([
+        f"{result['configuration']}  scale {result['scale_range']}  {m['episodes']} episodes "
+        f"({m['episodes_left']} left / {m['episodes_right']} right), seed {result['seed']}",
+        f"  success         {100 * m['success_rate']:.1f} %  (95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)",
+        f"  tracking error  mean {f(te['mean'])}  std {f(te['std'])}  [700,1200) {f(te['mean_window'])} "
+        f"± {f(te['std_window'])} m",
+        f"  swing angle     @lift {f(sw['mean_at_lift'])} ± {f(sw['std_at_lift'])}  [700,1200) "
+        f"{f(sw['mean_window'])} ± {f(sw['std_window'])} deg",
+        f"  tube delta      mean {f(td['mean'])}  std {f(td['std'])}  [700,1200) {f(td['mean_window'])} "
+        f"± {f(td['std_window'])} m",
+        f"  terminations    {result['termination_causes']}",
+        f"  time            {result['timing']['wall_time_s']:.0f} s ({result['timing']['compile_s']:.0f} s compile)",
+    ])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,126 @@
+"""The paper's Figs. 4-6 and a robustness curve, drawn from saved results (no simulation here).
+
+Inputs are what ``crane_mjx.evaluate --traces`` / ``crane_mjx.sweep`` write: a traces ``.npz`` (per-step
+traces of 3 left + 3 right episodes) and the sweep's ``robustness_curve.json``. The notebooks call the
+same functions on the committed files.
+"""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+from crane_mjx.study.plotting import draw_tcp_path
+
+CONTROL_DT = 0.02  # s, the env's control period (EnvConfig.control_dt)
+
+
+def _plt():
+    import matplotlib  # noqa: PLC0415
+
+    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    return plt
+
+
+def load_traces(path: str | pathlib.Path) -> dict:
+    with np.load(path) as data:
+        return {k: data[k] for k in data.files}
+
+
+def _label(tr: dict, j: int) -> str:
+    side = "left" if tr["side"][j] > 0 else "right"
+    return f"ep {int(tr['episode'][j])} ({side}{', lifted' if tr['success'][j] else ', failed'})"
+
+
+def _finish(fig, path):
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=110)
+        _plt().close(fig)
+    return fig
+
+
+def trajectory_figure(tr: dict, j: int = 0, path=None):
+    """Fig. 4(a): reference vs executed TCP trajectory of one episode (3-D and top view)."""
+    plt = _plt()
+    n = int(tr["alive"][:, j].sum())
+    tcp, ref = tr["tcp"][:n, j], tr["ref"][:n, j]
+    fig = plt.figure(figsize=(11, 4.8))
+    draw_tcp_path(fig.add_subplot(1, 2, 1, projection="3d"), tcp, ref)
+    ax2 = fig.add_subplot(1, 2, 2)
+    t = np.arange(n) * CONTROL_DT
+    for k, name in enumerate("xyz"):
+        ax2.plot(t, ref[:, k], "--", color=f"C{k}", lw=1)
+        ax2.plot(t, tcp[:, k], color=f"C{k}", lw=1.3, label=f"{name} (solid: TCP, dashed: reference)")
+    ax2.set_xlabel("time (s)"), ax2.set_ylabel("position (m)"), ax2.legend(fontsize=7)
+    fig.suptitle(f"Reference vs executed TCP trajectory, {_label(tr, j)}")
+    return _finish(fig, path)
+
+
+def error_delta_figure(tr: dict, path=None):
+    """Fig. 5: TCP tracking error and tube delta over time, 3 episodes per side."""
+    plt = _plt()
+    sides = [("left", tr["side"] > 0), ("right", tr["side"] < 0)]
+    fig, axes = plt.subplots(2, 2, figsize=(12, 6.5), sharex=True)
+    for col, (side, mask) in enumerate(sides):
+        for j in np.nonzero(mask)[0]:
+            n = int(tr["alive"][:, j].sum())
+            t = np.arange(n) * CONTROL_DT
+            axes[0, col].plot(t, tr["tracking_error"][:n, j], lw=1.1, label=_label(tr, j))
+            axes[1, col].plot(t, tr["tube_delta"][:n, j], lw=1.1, label=_label(tr, j))
+        axes[0, col].set_title(f"container {side} of the truck")
+        axes[0, col].axhline(0.04, color="k", ls=":", lw=0.8)
+        axes[1, col].axhline(0.0, color="k", lw=0.6)
+        axes[1, col].set_xlabel("time (s)")
+        axes[0, col].legend(fontsize=7)
+    axes[0, 0].set_ylabel("TCP tracking error (m)")
+    axes[1, 0].set_ylabel("tube delta (m)")
+    return _finish(fig, path)
+
+
+def swing_figure(tr: dict, path=None):
+    """Fig. 6: swing angle of the discharge unit relative to gravity, same episodes; dots mark the lift."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 3.8), sharey=True)
+    for col, (side, mask) in enumerate([("left", tr["side"] > 0), ("right", tr["side"] < 0)]):
+        for j in np.nonzero(mask)[0]:
+            n = int(tr["alive"][:, j].sum())
+            t = np.arange(n) * CONTROL_DT
+            deg = np.degrees(tr["swing_angle"][:n, j])
+            line, = axes[col].plot(t, deg, lw=1.1, label=_label(tr, j))
+            k = int(tr["lift_step"][j])
+            if 0 <= k < n:
+                axes[col].plot(t[k], deg[k], "o", color=line.get_color(), ms=5)
+        axes[col].set_title(f"container {side} (dot: lifting instant)")
+        axes[col].set_xlabel("time (s)")
+        axes[col].legend(fontsize=7)
+    axes[0].set_ylabel("swing angle (deg)")
+    return _finish(fig, path)
+
+
+def robustness_figure(curve: list[dict], path=None):
+    """Success rate (Wilson 95 % band) and tracking error over the DR scale, one line per configuration."""
+    plt = _plt()
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
+    for k, name in enumerate(sorted({row["configuration"] for row in curve})):
+        rows = sorted((r for r in curve if r["configuration"] == name), key=lambda r: r["scale_range"][0])
+        x = np.array([np.mean(r["scale_range"]) for r in rows])
+        m = [r["metrics"] for r in rows]
+        rate = np.array([r["success_rate"] for r in m])
+        lo = np.array([r["success_ci95"][0] for r in m])
+        hi = np.array([r["success_ci95"][1] for r in m])
+        ax1.plot(x, 100 * rate, "o-", color=f"C{k}", label=name)
+        ax1.fill_between(x, 100 * lo, 100 * hi, color=f"C{k}", alpha=0.15, lw=0)
+        te = np.array([np.nan if r["tracking_error_m"]["mean"] is None else r["tracking_error_m"]["mean"] for r in m])
+        ax2.plot(x, te, "o-", color=f"C{k}", label=name)
+    for ax in (ax1, ax2):
+        ax.axvspan(0.5, 1.5, color="grey", alpha=0.1, lw=0, label="training range")
+        ax.set_xlabel("randomisation scale (bin centre)")
+        ax.legend(fontsize=8)
+    ax1.set_ylabel("success rate (%), band: Wilson 95 %")
+    ax2.set_ylabel("tracking error, mean of episode means (m)")
+    return _finish(fig, path)

@@ -1,0 +1,216 @@
+"""The paper's whole evaluation study (sections 4-5) in one command: robustness, ablations, figures, tables.
+
+    python -m crane_mjx.sweep                                  # the full study, 300 episodes each (CPU: ~1 h)
+    python -m crane_mjx.sweep --episodes 20 --curve-episodes 10 --out /tmp/quick   # a quick look
+
+Runs (each ``--episodes`` episodes, first half left, second half right, all from the same ``--seed``, so
+every configuration sees the same episodes and RRL-vs-nominal differences are paired):
+
+* robustness -- the full system (tracking + anti-swing + RRL) in scale_0.1_0.49, scale_0.5_1.5,
+  scale_1.51_2.0, and (beyond the paper, skip with ``--paper-only``) the nominal tracking + anti-swing
+  controller in the same three groups;
+* ablations in scale_0.5_1.5 -- tracking; tracking + RRL; tracking + anti-swing; tracking + anti-swing
+  + RRL (the last is the robustness run of that group, run once);
+* robustness curve (beyond the paper) -- full system and nominal tracking + anti-swing in ``--curve-bins``
+  equal scale bins from 0.1 to 2.0, ``--curve-episodes`` each.
+
+RRL runs use ``<policies>/<variant>`` (``tracking_rrl``, ``tracking_antiswing_rrl``), each the best
+checkpoint of its own training. Writes into ``--out``: one JSON per run (+ a traces ``.npz`` for the
+scale_0.5_1.5 runs), ``results.csv``, ``tables.md`` (the paper's Tables 3 and 4), ``fig4_trajectory.png``,
+``fig5_error_delta.png``, ``fig6_swing.png``, ``robustness_curve.{json,png}`` and ``sweep.json`` (command,
+commit, hardware, time). A run whose JSON already exists with the same settings is reused (``--force``
+reruns), so a stopped sweep continues where it was.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import pathlib
+import sys
+import time
+
+import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
+from crane_mjx import _xla
+from crane_mjx.provenance import command_line, git_commit
+from crane_mjx.sim.config import SCALE_GROUPS, ConfigError
+from crane_mjx.study.evaluate import check_episodes, eval_env_config, load_policy
+
+TRAINING_GROUP = "scale_0.5_1.5"
+ABLATIONS = ("tracking", "tracking_rrl", "tracking_antiswing", "tracking_antiswing_rrl")
+FULL = "tracking_antiswing_rrl"
+NOMINAL = "tracking_antiswing"
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    configuration: str  # one of ABLATIONS
+    scale_range: tuple[float, float]
+    group: str  # scale group name, or curve_<i>
+    episodes: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.configuration}__{self.group}"
+
+    @property
+    def uses_policy(self) -> bool:
+        return self.configuration.endswith("_rrl")
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m crane_mjx.sweep", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--policies", type=pathlib.Path, default=pathlib.Path("experiments/policies"),
+                   help="folder with one trained run per RRL variant (default experiments/policies)")
+    p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("experiments/results"))
+    p.add_argument("--episodes", type=int, default=300, help="episodes per run (default 300)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--batch-size", type=int, default=None, help="envs at once (default: min(episodes, 150))")
+    p.add_argument("--curve-bins", type=int, default=10, help="scale bins of the robustness curve (0 = none)")
+    p.add_argument("--curve-episodes", type=int, default=40, help="episodes per curve bin and configuration")
+    p.add_argument("--episode-steps", type=int, default=None,
+                   help="time limit in control steps (default: the paper's 1300; smaller only for quick checks)")
+    p.add_argument("--paper-only", action="store_true", help="only the paper's runs (no nominal robustness runs)")
+    p.add_argument("--skip-missing-policies", action="store_true",
+                   help="leave out RRL runs whose policy is missing instead of stopping")
+    p.add_argument("--force", action="store_true", help="rerun runs whose JSON already exists")
+    p.add_argument("--no-progress", action="store_true")
+    return p.parse_args(argv)
+
+
+def plan(episodes: int, curve_bins: int, curve_episodes: int, paper_only: bool) -> list[Run]:
+    runs = [Run(FULL, SCALE_GROUPS[g], g, episodes) for g in SCALE_GROUPS]
+    if not paper_only:
+        runs += [Run(NOMINAL, SCALE_GROUPS[g], g, episodes) for g in SCALE_GROUPS]
+    runs += [Run(c, SCALE_GROUPS[TRAINING_GROUP], TRAINING_GROUP, episodes) for c in ABLATIONS]
+    if curve_bins:
+        import numpy as np  # noqa: PLC0415
+
+        edges = np.linspace(0.1, 2.0, curve_bins + 1)
+        for i in range(curve_bins):
+            for c in (FULL, NOMINAL):
+                runs.append(Run(c, (round(float(edges[i]), 4), round(float(edges[i + 1]), 4)), f"curve{i:02d}",
+                                curve_episodes))
+    unique, seen = [], set()
+    for r in runs:
+        if r.name not in seen:
+            seen.add(r.name)
+            unique.append(r)
+    return unique
+
+
+def validate_args(args) -> None:
+    check_episodes(args.episodes, args.batch_size)
+    if args.curve_bins < 0:
+        raise ConfigError(f"--curve-bins must be >= 0, got {args.curve_bins}")
+    if args.curve_bins:
+        check_episodes(args.curve_episodes, None if args.batch_size is None else min(args.batch_size, args.curve_episodes))
+        if args.curve_episodes % 2:
+            raise ConfigError(f"--curve-episodes must be even (half left, half right), got {args.curve_episodes}")
+    if args.episode_steps is not None and args.episode_steps < 1:
+        raise ConfigError(f"--episode-steps must be >= 1, got {args.episode_steps}")
+    if args.episodes % 2:
+        raise ConfigError(f"--episodes must be even (half left, half right), got {args.episodes}")
+
+
+def _matches(path: pathlib.Path, run: Run, seed: int, policy, episode_steps: int) -> bool:
+    """The JSON at path is this run with these settings (the code version is not compared: --force)."""
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return False
+    old_policy = old.get("policy") or {}
+    same_policy = (not old_policy) if policy is None else (
+        old_policy.get("step") == policy.step and old_policy.get("path") == str(policy.path))
+    return (old.get("episodes") == run.episodes and old.get("seed") == seed and same_policy
+            and [round(x, 4) for x in old.get("scale_range", [])] == [round(x, 4) for x in run.scale_range]
+            and old.get("episode_steps") == episode_steps)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        validate_args(args)
+        _xla.enable_compilation_cache()  # before anything compiles (JAX decides once whether to use it)
+        runs = plan(args.episodes, args.curve_bins, args.curve_episodes, args.paper_only)
+        policies = {}
+        for variant in sorted({r.configuration for r in runs if r.uses_policy}):
+            path = args.policies / variant
+            if not path.exists():
+                if args.skip_missing_policies:
+                    print(f"note: no policy at {path}: its runs are left out")
+                    continue
+                raise ConfigError(f"no trained policy at {path} (train one: python -m crane_mjx.train --variant "
+                                  f"{variant}; or pass --skip-missing-policies)")
+            policies[variant] = load_policy(path)
+        runs = [r for r in runs if not r.uses_policy or r.configuration in policies]
+        args.out.mkdir(parents=True, exist_ok=True)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+    from crane_mjx.sim.env import CraneLiftEnv  # noqa: PLC0415
+    from crane_mjx.study.evaluate import evaluate, format_result, save_traces  # noqa: PLC0415
+
+    envs = {}  # one env per configuration: its compiled reset/step serve every scale range
+    t0 = time.perf_counter()
+    results = {}
+    command = command_line("crane_mjx.sweep", argv)
+    for k, run in enumerate(runs, 1):
+        policy = policies.get(run.configuration)
+        path = args.out / f"{run.name}.json"
+        cfg = eval_env_config(policy, antiswing=None if policy else run.configuration == NOMINAL,
+                              scale_range=run.scale_range, episode_steps=args.episode_steps)
+        if not args.force and path.is_file() and _matches(path, run, args.seed, policy,
+                                                          cfg.termination.episode_steps):
+            results[run.name] = json.loads(path.read_text())
+            print(f"[{k}/{len(runs)}] {run.name}: reusing {path}")
+            continue
+        batch_size = None if args.batch_size is None else min(args.batch_size, run.episodes)
+        if run.configuration not in envs:
+            envs[run.configuration] = CraneLiftEnv(cfg)
+        result, batch = evaluate(cfg, policy, run.episodes, args.seed, "both", batch_size,
+                                 progress=not args.no_progress, desc=f"[{k}/{len(runs)}] {run.name}",
+                                 command=command, env=envs[run.configuration])
+        result["group"] = run.group
+        path.write_text(json.dumps(result, indent=2))
+        if run.group == TRAINING_GROUP:
+            save_traces(batch, args.out / f"{run.name}_traces.npz")
+        results[run.name] = result
+        print(f"[{k}/{len(runs)}] " + format_result(result), flush=True)
+    wall = time.perf_counter() - t0
+    write_outputs(args, runs, results, command, wall)
+    return 0
+
+
+def write_outputs(args, runs: list[Run], results: dict, command: str, wall: float) -> None:
+    from crane_mjx.study import figures, tables  # noqa: PLC0415
+
+    main_runs = [results[r.name] for r in runs if not r.group.startswith("curve")]
+    curve = [results[r.name] for r in runs if r.group.startswith("curve")]
+    env = next(iter(results.values()))["environment"] if results else {}
+    header = {"command": command, "git_commit": git_commit(), "seed": args.seed, "episodes": args.episodes,
+              "environment": env, "sweep_wall_time_s": wall}
+    tables.write_csv(main_runs + curve, args.out / "results.csv")
+    (args.out / "tables.md").write_text(tables.markdown(main_runs, header))
+    if curve:
+        (args.out / "robustness_curve.json").write_text(json.dumps(
+            [{k: r[k] for k in ("configuration", "scale_range", "episodes", "seed", "metrics")} for r in curve],
+            indent=2))
+        figures.robustness_figure(curve, args.out / "robustness_curve.png")
+    traces = args.out / f"{FULL}__{TRAINING_GROUP}_traces.npz"
+    if not traces.is_file():
+        traces = args.out / f"{NOMINAL}__{TRAINING_GROUP}_traces.npz"
+    if traces.is_file():
+        tr = figures.load_traces(traces)
+        figures.trajectory_figure(tr, 0, args.out / "fig4_trajectory.png")
+        figures.error_delta_figure(tr, args.out / "fig5_error_delta.png")
+        figures.swing_figure(tr, args.out / "fig6_swing.png")
+    (args.out / "sweep.json").write_text(json.dumps(dict(header, runs=[r.name for r in runs]), indent=2))
+    print(f"wrote {args.out}/tables.md, results.csv, figures; sweep took {wall / 60:.1f} min")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

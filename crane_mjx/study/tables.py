@@ -1,0 +1,151 @@
+"""Results tables: a flat CSV of every run and Markdown tables laid out like the paper's Tables 3 and 4."""
+
+from __future__ import annotations
+
+import csv
+import pathlib
+
+from crane_mjx.study.metrics import mcnemar_exact
+
+GROUPS = ("scale_0.1_0.49", "scale_0.5_1.5", "scale_1.51_2.0")
+ABLATION_ROWS = (("tracking", False, False), ("tracking_rrl", False, True),
+                 ("tracking_antiswing", True, False), ("tracking_antiswing_rrl", True, True))
+CSV_COLUMNS = (
+    "configuration", "group", "scale_lo", "scale_hi", "episodes", "seed", "policy_step",
+    "te_mean", "te_std", "te_mean_700_1200", "te_std_700_1200",
+    "swing_mean_at_lift", "swing_std_at_lift", "swing_mean_700_1200", "swing_std_700_1200",
+    "td_mean", "td_std", "td_mean_700_1200", "td_std_700_1200",
+    "success_rate", "success_ci95_lo", "success_ci95_hi", "success_left", "success_right",
+    "n_lift", "n_window",
+)
+
+
+def csv_row(result: dict) -> dict:
+    m = result["metrics"]
+    te, td, sw = m["tracking_error_m"], m["tube_delta_m"], m["swing_angle_deg"]
+    return {
+        "configuration": result["configuration"], "group": result.get("group", ""),
+        "scale_lo": result["scale_range"][0], "scale_hi": result["scale_range"][1],
+        "episodes": result["episodes"], "seed": result["seed"],
+        "policy_step": (result.get("policy") or {}).get("step", ""),
+        "te_mean": te["mean"], "te_std": te["std"], "te_mean_700_1200": te["mean_window"],
+        "te_std_700_1200": te["std_window"],
+        "swing_mean_at_lift": sw["mean_at_lift"], "swing_std_at_lift": sw["std_at_lift"],
+        "swing_mean_700_1200": sw["mean_window"], "swing_std_700_1200": sw["std_window"],
+        "td_mean": td["mean"], "td_std": td["std"], "td_mean_700_1200": td["mean_window"],
+        "td_std_700_1200": td["std_window"],
+        "success_rate": m["success_rate"], "success_ci95_lo": m["success_ci95"][0],
+        "success_ci95_hi": m["success_ci95"][1], "success_left": m["success_left"],
+        "success_right": m["success_right"], "n_lift": sw["n_lift"], "n_window": te["n_window"],
+    }
+
+
+def write_csv(results: list[dict], path: str | pathlib.Path) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
+        writer.writeheader()
+        for r in results:
+            writer.writerow(csv_row(r))
+
+
+def _f(x, nd=3) -> str:
+    return "–" if x is None else f"{x:.{nd}f}"
+
+
+def _success(m: dict) -> str:
+    lo, hi = m["success_ci95"]
+    return f"{100 * m['success_rate']:.1f} % ({100 * lo:.1f}–{100 * hi:.1f})"
+
+
+def _error_swing(m: dict) -> list[str]:
+    te, sw = m["tracking_error_m"], m["swing_angle_deg"]
+    return [_f(te["mean"]), _f(te["std"]), _f(te["mean_window"]), _f(te["std_window"]),
+            _f(sw["mean_at_lift"]), _f(sw["std_at_lift"]), _f(sw["mean_window"]), _f(sw["std_window"])]
+
+
+def _delta_success(m: dict) -> list[str]:
+    td = m["tube_delta_m"]
+    return [_f(td["mean"]), _f(td["std"]), _f(td["mean_window"]), _f(td["std_window"]), _success(m)]
+
+
+def _row(cells: list[str]) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
+ERR_SWING_HEAD = ["TE mean (m)", "TE std", "TE mean [700,1200)", "TE std [700,1200)",
+                  "swing mean @lift (deg)", "swing std @lift", "swing mean [700,1200)", "swing std [700,1200)"]
+DELTA_SUCC_HEAD = ["tube δ mean (m)", "tube δ std", "tube δ mean [700,1200)", "tube δ std [700,1200)",
+                   "success z^c > 0.5 m (Wilson 95 % CI)"]
+
+
+def robustness_table(results: list[dict], configuration: str) -> str:
+    rows = {r["group"]: r for r in results if r["configuration"] == configuration and r.get("group") in GROUPS}
+    if not rows:
+        return f"_no {configuration} runs_\n"
+    lines = [_row(["Randomization"] + ERR_SWING_HEAD), _row(["---"] * 9)]
+    lines += [_row([g] + _error_swing(rows[g]["metrics"])) for g in GROUPS if g in rows]
+    lines += ["", _row(["Randomization"] + DELTA_SUCC_HEAD), _row(["---"] * 6)]
+    lines += [_row([g] + _delta_success(rows[g]["metrics"])) for g in GROUPS if g in rows]
+    return "\n".join(lines) + "\n"
+
+
+def ablation_table(results: list[dict]) -> str:
+    rows = {r["configuration"]: r for r in results if r.get("group") == "scale_0.5_1.5"}
+    marks = {True: "•", False: "–"}
+    lines = [_row(["Traj. tracking", "Anti-swing", "RRL"] + ERR_SWING_HEAD), _row(["---"] * 11)]
+    for name, antiswing, rrl in ABLATION_ROWS:
+        if name in rows:
+            lines.append(_row(["•", marks[antiswing], marks[rrl]] + _error_swing(rows[name]["metrics"])))
+    lines += ["", _row(["Traj. tracking", "Anti-swing", "RRL"] + DELTA_SUCC_HEAD), _row(["---"] * 8)]
+    for name, antiswing, rrl in ABLATION_ROWS:
+        if name in rows:
+            lines.append(_row(["•", marks[antiswing], marks[rrl]] + _delta_success(rows[name]["metrics"])))
+    return "\n".join(lines) + "\n"
+
+
+def paired_lines(results: list[dict]) -> list[str]:
+    """RRL vs the same nominal controller on the same episodes (exact McNemar test)."""
+    by = {(r["configuration"], r.get("group")): r for r in results}
+    pairs = [(f"{nom}_rrl", nom, g) for nom in ("tracking", "tracking_antiswing") for g in GROUPS]
+    lines = []
+    for rrl, nom, g in pairs:
+        a, b = by.get((nom, g)), by.get((rrl, g))
+        if a is None or b is None or len(a["success"]) != len(b["success"]):
+            continue
+        t = mcnemar_exact(a["success"], b["success"])
+        lines.append(f"| {rrl} vs {nom} | {g} | {100 * a['metrics']['success_rate']:.1f} % → "
+                     f"{100 * b['metrics']['success_rate']:.1f} % | {t['b_only']} | {t['a_only']} | {t['p_value']:.2g} |")
+    if not lines:
+        return []
+    return ["| comparison | group | success | only RRL lifted | only nominal lifted | McNemar exact p |",
+            "| --- | --- | --- | --- | --- | --- |"] + lines
+
+
+def markdown(results: list[dict], header: dict) -> str:
+    env = header.get("environment", {})
+    hw = f"{env.get('device', '?')} ({env.get('cpu', '?')}, {env.get('cpu_count', '?')} threads)"
+    policies = sorted({f"{r['policy']['variant']} step {r['policy']['step']:,d} ({r['policy']['path']})"
+                       for r in results if r.get("policy")})
+    out = [
+        "# Evaluation results (paper Tables 3 and 4)", "",
+        f"Produced by `{header['command']}` at commit `{header['git_commit']}`, seed {header['seed']}, "
+        f"{header['episodes']} episodes per run (half left, half right of the truck), on {hw}, "
+        f"jax {env.get('jax', '?')}, mujoco {env.get('mujoco', '?')}; the sweep took "
+        f"{header['sweep_wall_time_s'] / 60:.1f} min.",
+        "",
+        "Policies: " + ("; ".join(policies) if policies else "none"), "",
+        "TE = TCP tracking error (distance to the active reference segment), tube δ = r − TE (> 0 inside the "
+        "tube), swing = angle of the discharge unit to gravity. Mean/std: over episodes of per-episode means; "
+        "[700,1200): per-episode means over control steps 700–1199; @lift: at the first step of segment C. "
+        "Definitions: `crane_mjx/study/metrics.py` and the README.", "",
+        "## Table 3 — robustness, full system (tracking + anti-swing + RRL)", "",
+        robustness_table(results, "tracking_antiswing_rrl"),
+        "### Beyond the paper — nominal controller (tracking + anti-swing) in the same groups", "",
+        robustness_table(results, "tracking_antiswing"),
+        "## Table 4 — ablations, scale_0.5_1.5", "",
+        ablation_table(results),
+    ]
+    paired = paired_lines(results)
+    if paired:
+        out += ["## Paired comparisons (same episodes)", ""] + paired + [""]
+    return "\n".join(out)

@@ -1,0 +1,70 @@
+"""The manual builds strictly (a broken link, anchor or missing page fails), every module has its API page,
+the README's relative links resolve, and the package's layers depend on each other in one direction only."""
+
+import ast
+import pathlib
+import re
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "crane_mjx"
+LAYERS = ("sim", "learn", "study")  # each may import only the layers before it
+
+
+def modules(layer: str) -> list[str]:
+    return sorted(f"crane_mjx.{layer}.{p.stem}" for p in (PACKAGE / layer).glob("*.py") if p.stem != "__init__")
+
+
+def test_manual_builds_strictly(tmp_path):
+    proc = subprocess.run(["timeout", "300", sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir",
+                           str(tmp_path / "site")], cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert (tmp_path / "site" / "api" / "sim" / "index.html").is_file()
+    # the API pages are generated from the docstrings, not empty stubs
+    assert "reset_side" in (tmp_path / "site" / "api" / "sim" / "index.html").read_text()
+
+
+@pytest.mark.parametrize("layer", LAYERS)
+def test_every_module_is_in_the_api_reference(layer):
+    page = (ROOT / "docs" / "api" / f"{layer}.md").read_text()
+    documented = set(re.findall(r"^::: (crane_mjx\.[\w.]+)", page, re.M))
+    missing = [m for m in modules(layer) if m not in documented]
+    assert not missing, f"add these modules to docs/api/{layer}.md: {missing}"
+
+
+def test_readme_links_resolve():
+    text = (ROOT / "README.md").read_text()
+    targets = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
+    assert targets, "the README links nothing"
+    broken = [t for t in targets if "://" not in t and not (ROOT / t).exists()]
+    assert not broken, broken
+
+
+def _imported_layers(path: pathlib.Path) -> set[str]:
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        names = []
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        for name in names:
+            parts = name.split(".")
+            if len(parts) >= 2 and parts[0] == "crane_mjx" and parts[1] in LAYERS:
+                found.add(parts[1])
+    return found
+
+
+def test_layers_depend_in_one_direction():
+    """sim knows nothing of learning or studies; learn knows nothing of studies."""
+    wrong = []
+    for k, layer in enumerate(LAYERS):
+        allowed = set(LAYERS[:k + 1])
+        for path in sorted((PACKAGE / layer).glob("*.py")):
+            extra = _imported_layers(path) - allowed
+            if extra:
+                wrong.append(f"{path.relative_to(ROOT)} imports {sorted(extra)}")
+    assert not wrong, wrong

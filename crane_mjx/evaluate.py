@@ -1,0 +1,8 @@
+"""``python -m crane_mjx.evaluate``: command-line entry point; the code is :mod:`crane_mjx.study.evaluate`."""
+
+import sys
+
+from crane_mjx.study.evaluate import main
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,8 @@
+"""``python -m crane_mjx.sweep``: command-line entry point; the code is :mod:`crane_mjx.study.sweep`."""
+
+import sys
+
+from crane_mjx.study.sweep import main
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -3,7 +3,7 @@
 Why: with jax >= 0.7, XLA's CPU fusion emitters make the compile time of MuJoCo MJX's deep
 kinematic chains grow exponentially with depth (google-deepmind/mujoco#2957, jax-ml/jax#33761):
 one ``jit(mjx.kinematics)`` of this 13-body crane took 66-74 s instead of ~1 ms.  Turning the
-emitters off fixes it (measurements in ``../shared/notes/mjx_cpu.md`` and the README).
+emitters off fixes it (docs/performance.md).
 
 A user's own choice wins: if ``XLA_FLAGS`` already names ``xla_cpu_use_fusion_emitters`` we leave it
 alone; otherwise we append our flag to whatever the user set.
@@ -43,6 +43,11 @@ def fusion_flag_supported() -> bool:
 
 
 def configure() -> None:
+    # XLA's C++ warnings: every executable loaded from the persistent compilation cache logs "Assume version
+    # compatibility. PjRt-IFRT does not track XLA executable versions." (jaxlib 0.9), the only C++ warning
+    # the project's commands printed on CPU; errors still print.  A value of the user's own
+    # (TF_CPP_MIN_LOG_LEVEL=0 shows everything) wins.
+    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_cpu_use_fusion_emitters" not in flags and fusion_flag_supported():
         os.environ["XLA_FLAGS"] = (flags + " " + FUSION_FLAG).strip()

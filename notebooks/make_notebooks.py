@@ -1,6 +1,12 @@
-"""Writes the two notebooks from the cells below (edit here, rerun, commit both): python notebooks/make_notebooks.py"""
+"""Writes the two notebooks from the cells below and executes them, so that they are committed with their
+outputs and can be read without running them (edit here, rerun, commit both):
+
+    python notebooks/make_notebooks.py               # write and execute (live episodes: a few minutes on 2 cores)
+    python notebooks/make_notebooks.py --no-execute  # write only
+"""
 
 import pathlib
+import sys
 
 import nbformat
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
@@ -16,7 +22,7 @@ analysis = [
     new_code_cell(
         "import csv, json, os, pathlib\n"
         "from IPython.display import Markdown, display\n"
-        "from crane_mjx import figures\n\n"
+        "from crane_mjx.study import figures\n\n"
         "root = pathlib.Path(os.environ.get('CRANE_REPO', pathlib.Path.cwd()))\n"
         "if not (root / 'experiments').is_dir():\n"
         "    root = root.parent  # started from notebooks/\n"
@@ -40,10 +46,11 @@ analysis = [
         "traces = sorted(RESULTS.glob('*scale_0.5_1.5_traces.npz'))\n"
         "pick = [p for p in traces if p.name.startswith('tracking_antiswing_rrl__')] or traces\n"
         "tr = figures.load_traces(pick[0])\n"
-        "print(pick[0].name)\n"
-        "figures.trajectory_figure(tr, 0);\n"
-        "figures.error_delta_figure(tr);\n"
-        "figures.swing_figure(tr);"),
+        "shown = figures.controller_name(figures.configuration_of(pick[0]))\n"
+        "print(pick[0].name, '->', shown)\n"
+        "figures.trajectory_figure(tr, 0, controller=shown);\n"
+        "figures.error_delta_figure(tr, controller=shown);\n"
+        "figures.swing_figure(tr, controller=shown);"),
     new_markdown_cell("## Robustness over the randomisation scale (beyond the paper)"),
     new_code_cell(
         "curve_file = RESULTS / 'robustness_curve.json'\n"
@@ -93,5 +100,9 @@ live = [
 for name, cells in (("analysis.ipynb", analysis), ("live_episodes.ipynb", live)):
     nb = new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
                                                             "language": "python"}})
+    if "--no-execute" not in sys.argv:
+        from nbclient import NotebookClient
+
+        NotebookClient(nb, timeout=1800, kernel_name="python3", resources={"metadata": {"path": str(HERE)}}).execute()
     nbformat.write(nb, HERE / name)
     print("wrote", HERE / name)

@@ -43,7 +43,7 @@ def run_cli(*args, env=None):
 
 @pytest.mark.parametrize("args,fragment", [
     (["--episodes", "0"], "--episodes must be >= 1"),
-    (["--episodes", "10", "--batch-size", "3"], "multiple of --batch-size"),
+    (["--episodes", "10", "--batch-size", "0"], "--batch-size must be >= 1"),
     (["--scale-range", "2", "1"], "lower bound 2.0 is above upper bound 1.0"),
     (["--json", "/nonexistent/dir/out.json"], "output folder does not exist"),
 ])

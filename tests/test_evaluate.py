@@ -67,11 +67,25 @@ def test_rerun_with_same_seed_is_identical():
     np.testing.assert_array_equal(batch_a.traces["tcp"], batch_b.traces["tcp"])
     c, _ = evaluate.evaluate(cfg, None, 2, seed=4, batch_size=2, progress=False, env=env)
     assert c["metrics"]["tracking_error_m"] != a["metrics"]["tracking_error_m"]
+    # a batch size that does not divide the episodes: the last batch is filled up, and an episode's result
+    # does not depend on the batch it ran in (same compiled program: batch 2)
+    d, batch_d = evaluate.evaluate(cfg, None, 3, seed=3, batch_size=2, progress=False, env=env)
+    assert d["timing"]["compile_s"] == 0.0 and len(d["success"]) == 3
+    np.testing.assert_array_equal(batch_d.traces["tcp"][:, :2], batch_a.traces["tcp"])
+    assert batch_d.traces["tcp"].shape[1] == 3 and not np.array_equal(batch_d.traces["tcp"][:, 2], batch_d.traces["tcp"][:, 1])
+
+
+@pytest.mark.parametrize("episodes,batch", [(1, 1), (150, 150), (151, 76), (200, 100), (300, 150), (302, 101), (600, 150)])
+def test_default_batch_is_the_fewest_equal_batches_of_at_most_150(episodes, batch):
+    assert evaluate.default_batch(episodes) == batch
+    assert evaluate.check_episodes(episodes, None) == batch
 
 
 def test_bad_values_give_one_clear_error(tmp_path, capsys):
-    assert evaluate.main(["--episodes", "5", "--batch-size", "2"]) == 2
-    assert "multiple of the batch size" in capsys.readouterr().err
+    assert evaluate.main(["--episodes", "4", "--batch-size", "0"]) == 2
+    assert "--batch-size must be >= 1" in capsys.readouterr().err
+    assert sweep.main(["--curve-episodes", "-1"]) == 2
+    assert "--curve-episodes must be >= 1" in capsys.readouterr().err
     assert evaluate.main(["--policy", str(tmp_path / "missing")]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert sweep.main(["--policies", str(tmp_path), "--out", str(tmp_path / "o")]) == 2

@@ -430,3 +430,100 @@ def test_config_names_the_packaged_model_relative_to_the_checkout(tmp_path):
     cfg = dataclasses.replace(cfg, env=replace(cfg.env, model_path=str(own)))
     checkpoint.write_config(tmp_path / "run2", cfg)
     assert checkpoint.read_config(tmp_path / "run2").env.model_path == str(own)
+
+
+def test_progress_eta_leaves_out_compilation_and_status_lines_say_what_runs(tmp_path):
+    """The ETA of an evaluation line comes from the interval since the previous evaluation without its XLA
+    compile time (the first epoch compiles after the step-0 evaluation); status lines between evaluations
+    say what the process is doing."""
+    import io
+
+    from crane_mjx.learn import train
+
+    cfg = dataclasses.replace(smoke(), ppo=dataclasses.replace(smoke().ppo, num_timesteps=1000, num_evals=3))
+    logger = train.Logger(tmp_path, cfg, step_offset=0, progress=False)
+    try:
+        assert logger.eta_text(0, 10.0, 0.0) == "--"  # nothing measured yet
+        logger.previous_eval = (0, 10.0, 0.0)
+        # 500 steps in 110 s of which 100 s were XLA compiles: 10 s per 500 steps -> 500 more take 10 s
+        assert logger.eta_text(500, 120.0, 100.0) == f"{10 / 60:.1f} min"
+        assert logger.eta_text(1000, 130.0, 100.0) == "0.0 min"
+    finally:
+        logger.close()
+    out = io.StringIO()
+    status = train.StatusLine(logger.compilations, interval_s=3600, stream=out)
+    assert "compiling" in status.line() and "programs traced" in status.line()
+    status.evaluated(500)
+    assert "towards the evaluation at step 500" in status.line()
+    status.start()
+    status.stop()
+    assert "compiling the training and evaluation programs" in out.getvalue()
+
+
+class _CountingEnv:
+    """A stand-in for CraneLiftEnv with the same State, for the wrapper's bookkeeping alone (no physics, no
+    compile time): data counts control steps, task holds the episode's key-derived id, an episode ends
+    after ``length`` steps by the time limit."""
+
+    def __init__(self, length: int):
+        from crane_mjx.sim import terminations  # noqa: PLC0415
+
+        self.length = length
+        self.cfg = smoke().env
+        self.terms = list(terminations.TERMS)
+
+    def _metrics(self, t):
+        m = {f"termination/{k}": jnp.zeros(()) for k in self.terms}
+        m["termination/time_limit"] = (t >= self.length).astype(jnp.float32)
+        return m
+
+    def reset(self, key):
+        from crane_mjx.sim.env import State  # noqa: PLC0415
+
+        ident = jax.random.uniform(key)
+        return State(data=jnp.zeros(()), obs=jnp.full((78,), ident), reward=jnp.zeros(()), done=jnp.zeros(()),
+                     metrics=self._metrics(jnp.zeros(())), task=ident)
+
+    def step(self, state, action):
+        t = state.data + 1.0
+        return state.replace(data=t, reward=jnp.ones(()) + jnp.sum(action), done=(t >= self.length).astype(jnp.float32),
+                             metrics=self._metrics(t))
+
+    def privileged_observation(self, data, task):
+        return jnp.zeros(10)
+
+    def residual_active_next(self, task):
+        return jnp.ones((), bool)
+
+
+def test_training_envs_restart_and_evaluation_envs_stay_at_their_last_state():
+    """Training wrapper: a finished episode restarts from its pooled start (a new draw). Evaluation wrapper
+    (FixedEpisodes): the same episodes at every reset, no pool, and a finished episode stays at its last state
+    with zero reward and metrics, which Brax's evaluator ignores."""
+    from crane_mjx.learn.wrappers import FixedEpisodes, wrap_for_brax_training
+
+    env = _CountingEnv(length=3)
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    train_env, eval_env = ResamplingAutoReset(env), wrap_for_brax_training(FixedEpisodes(env, seed=5))
+    assert train_env.restarts and not eval_env.restarts
+    s = train_env.reset(keys)
+    pooled = np.asarray(s.info["next_start"]["task"])
+    first = np.asarray(s.task)
+    assert not np.array_equal(pooled, first)  # the pool is a second draw, not a copy
+    for _ in range(3):
+        s = train_env.step(s, jnp.zeros((2, 7)))
+    np.testing.assert_array_equal(np.asarray(s.done), 1.0)
+    np.testing.assert_array_equal(np.asarray(s.task), pooled)  # restarted from the pooled start
+    np.testing.assert_array_equal(np.asarray(s.data), 0.0)
+
+    e = eval_env.reset(keys)
+    assert "next_start" not in e.info
+    np.testing.assert_array_equal(np.asarray(e.task), np.asarray(eval_env.reset(keys[::-1]).task))  # keys ignored
+    rewards = []
+    for _ in range(5):
+        e = eval_env.step(e, jnp.zeros((2, 7)))
+        rewards.append(np.asarray(e.reward))
+    np.testing.assert_array_equal(np.asarray(e.data), 3.0)  # stopped at its last step, not restarted
+    np.testing.assert_array_equal(np.asarray(e.done), 1.0)
+    np.testing.assert_array_equal(np.stack(rewards)[:, 0], [1.0, 1.0, 1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(np.asarray(e.metrics["termination/time_limit"]), 0.0)

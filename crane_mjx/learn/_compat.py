@@ -16,6 +16,14 @@ leading axis, sharded over a mesh whose one axis has brax's pmap axis name -- so
 epoch (and the first evaluation) receives already looks like what every later one receives.
 ``train.py`` checks the effect: every evaluation row of train_summary.json counts the compilations since
 the previous one (0 from the second epoch on, ``tests/test_train.py``).
+
+``patch_brax_evaluator``: brax's ``Evaluator`` donates a buffer of eval-env states to its jitted unroll. At
+the first evaluation that buffer comes from a jitted reset of uncommitted keys, so it is *uncommitted*; at
+every later one it is the previous unroll's output, *committed* to the device of the (committed) policy
+parameters. jit keys its cache on that, so the evaluation program -- the scan of a whole episode of env
+steps -- was lowered and compiled a second time at the second evaluation of every training process:
+118 s and again 140 s of XLA compile on 2 CPU cores for the 8-env smoke test (``JAX_LOG_COMPILES=1``,
+2026-12-16). Committing the buffer once, where it is made, gives every evaluation the same signature.
 """
 
 from __future__ import annotations
@@ -48,3 +56,21 @@ def patch_jax() -> None:
     import jax  # noqa: PLC0415
 
     jax.device_put_replicated = _device_put_replicated
+
+
+def patch_brax_evaluator() -> None:
+    """Commit brax's evaluation-state buffer to the evaluating device when the Evaluator is made."""
+    import jax  # noqa: PLC0415
+    from brax.training import acting  # noqa: PLC0415
+
+    original = acting.Evaluator.__init__
+    if getattr(original, "_crane_mjx_commits_buffer", False):
+        return
+
+    def __init__(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        # brax evaluates on the first local device (its parameters are the pmap's first shard)
+        self._eval_state_to_donate = jax.device_put(self._eval_state_to_donate, jax.local_devices()[0])
+
+    __init__._crane_mjx_commits_buffer = True
+    acting.Evaluator.__init__ = __init__

@@ -8,13 +8,14 @@ Presets:
            a batch two CPU cores can carry (128 envs, ~15 s per PPO update): the fallback when no GPU is
            available, run for hours with --time-budget-min and --resume.
   cpu_tcp_1s - the cpu preset with the changes under which PPO raised success on 2 CPU cores (run
-           cpu_tcp_hold50_gate_rs001, 2026-12-14, docs/training.md; none of them is the paper's): the residual is a TCP velocity (residual.space
-           'tcp'), a new decision every 50 control steps = 1 s (residual.hold_steps), the policy gated to
-           segment B, discount 0.99 per decision, reward_scaling 0.01 (value targets of tens instead of
-           100s), learning rate 1e-3, 32k control steps per update.  For tracking_rrl (no anti-swing
-           controller, larger swing penalties per step) reward_scaling 0.003 and 8M steps: at 0.01 its
-           value loss stayed at 130-360 and the policy did not move in 2M steps; at 0.003 it
-           learned until ~6M and was flat from there to 10.75M (runs of 2026-12-14, docs/research_log.md).
+           cpu_tcp_hold50_gate_rs001, 2026-12-14, docs/training.md; none of them is the paper's): the
+           residual is a TCP velocity (residual.space 'tcp'), a new decision every 50 control steps = 1 s
+           (residual.hold_steps), the policy gated to segment B, discount 0.99 per decision,
+           reward_scaling 0.01 (value targets of tens instead of 100s), learning rate 1e-3, 32k control
+           steps per update.  For tracking_rrl (no anti-swing controller, larger swing penalties per
+           step) reward_scaling 0.003 and 8M steps: at 0.01 its value loss stayed at 130-360 and the
+           policy did not move in 2M steps; at 0.003 it learned until ~6M and was flat from there to
+           10.75M (runs of 2026-12-14, docs/research_log.md).
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ class PPOConfig:
     learning_rate: float = 3e-4
     entropy_cost: float = 1e-3
     discounting: float = 0.999  # horizon ~1000 steps = 20 s: the lift follows the insertion by seconds (with 0.995,
-    # a 4 s horizon, a CPU run's eval success fell 75 -> 55 % in 1M steps, with 0.999 not; README "Training")
+    # a 4 s horizon, a CPU run's eval success fell 75 -> 55 % in 1M steps, with 0.999 not; docs/research_log.md)
     gae_lambda: float = 0.95
     unroll_length: int = 20
     batch_size: int = 256

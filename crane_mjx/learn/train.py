@@ -28,6 +28,7 @@ from crane_mjx.learn.curves import time_to_train
 from crane_mjx.learn.ppo_config import (
     RRL_VARIANTS,
     TRAIN_PRESETS,
+    NetworkConfig,
     PPOConfig,
     TrainConfig,
     ppo_kwargs,
@@ -47,7 +48,49 @@ def _flag(name: str) -> str:
 
 
 def _parse_bool(text: str) -> bool:
-    return text.lower() in ("1", "true", "yes", "on")
+    value = text.lower()
+    if value in ("1", "true", "yes", "on"):
+        return True
+    if value in ("0", "false", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+
+
+# what each PPOConfig field means (brax.training.agents.ppo.train's keyword of the same name unless said)
+PPO_HELP = {
+    "num_timesteps": "env steps to train for (control steps, or decisions with residual.hold_steps > 1)",
+    "num_envs": "parallel training envs",
+    "num_eval_envs": "episodes per evaluation",
+    "num_evals": "evaluations (and checkpoints) over the run, the first at step 0",
+    "learning_rate": "Adam learning rate",
+    "entropy_cost": "weight of the entropy bonus",
+    "discounting": "discount gamma per env step (per decision with residual.hold_steps > 1)",
+    "gae_lambda": "GAE lambda",
+    "unroll_length": "env steps per env between PPO updates",
+    "batch_size": "envs per minibatch",
+    "num_minibatches": "minibatches per update",
+    "num_updates_per_batch": "passes over the collected data per update",
+    "clipping_epsilon": "PPO ratio clipping",
+    "reward_scaling": "factor on the reward before the losses (sets the value targets' scale)",
+    "max_grad_norm": "clip of the joint policy+value gradient norm",
+    "normalize_observations": "running observation normalisation",
+    "seed": "training seed",
+    "fixed_eval_episodes": "every evaluation runs the same episodes (ours; false = brax's fresh episodes)",
+    "eval_seed": "seed of the fixed evaluation episodes",
+    "log_training_metrics": "log the training envs' own episodes (train_episode/*; a host callback per update)",
+    "training_metrics_steps": "env steps between two train_episode/* logs",
+}
+
+
+def _preset_defaults(name: str, get) -> str:
+    """A field's value in every training preset ('default: cpu 128, paper 2048, ...'), or the one value all of
+    them share; the default of a flag is the chosen preset's value."""
+    def text(v):
+        return " ".join(map(str, v)) if isinstance(v, tuple) else str(v).lower() if isinstance(v, bool) else str(v)
+    values = {preset: text(get(factory())) for preset, factory in sorted(TRAIN_PRESETS.items())}
+    if len(set(values.values())) == 1:
+        return f"default: {next(iter(values.values()))} in every preset"
+    return "default: " + ", ".join(f"{preset} {v}" for preset, v in values.items())
 
 
 # NetworkConfig fields settable from the command line (the flag is the field name with dashes)
@@ -61,7 +104,8 @@ def _network_changes(args) -> dict:
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m crane_mjx.train", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--preset", choices=sorted(TRAIN_PRESETS), default="smoke", help="default: smoke")
+    p.add_argument("--preset", choices=sorted(TRAIN_PRESETS), default="smoke",
+                   help="smoke (minutes on 2 CPU cores, default), cpu, cpu_tcp_1s (learns on CPU), paper (GPU scale)")
     p.add_argument("--variant", choices=RRL_VARIANTS, default="tracking_antiswing_rrl",
                    help="tracking_rrl (no anti-swing) or tracking_antiswing_rrl (full system, default)")
     p.add_argument("--logdir", type=pathlib.Path, default=None, help="default: runs/<preset>_<variant>")
@@ -73,22 +117,37 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="domain-randomisation scale range (default: the preset's, 0.5 1.5)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override an env config value, e.g. --set termination.episode_steps=600 (JSON value)")
-    p.add_argument("--time-budget-min", type=float, default=None,
-                   help="stop cleanly at the first evaluation after this many minutes (resume later)")
-    p.add_argument("--no-progress", action="store_true")
-    g = p.add_argument_group("PPO hyper-parameters (default: the preset's)")
+    p.add_argument("--time-budget-min", type=float, default=None, metavar="MIN",
+                   help="stop cleanly at the first evaluation after this many minutes (resume later; default: none)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no status lines between evaluations (compiling, training); the line per evaluation stays")
+    g = p.add_argument_group("PPO hyper-parameters", "default: the chosen preset's value, listed per preset for "
+                             "--variant tracking_antiswing_rrl (cpu_tcp_1s with tracking_rrl: reward-scaling 0.003, "
+                             "8M steps, 17 evaluations); true/false flags take true or false")
     for f in dataclasses.fields(PPOConfig):
         if f.name == "network":
             continue
-        kind = _parse_bool if isinstance(f.default, bool) else type(f.default)
-        g.add_argument(_flag(f.name), type=kind, default=None, dest=f"ppo_{f.name}")
-    g.add_argument("--policy-hidden", type=int, nargs="+", default=None)
-    g.add_argument("--value-hidden", type=int, nargs="+", default=None)
-    g.add_argument("--init-noise-std", type=float, default=None)
-    g.add_argument("--privileged-critic", type=_parse_bool, default=None,
-                   help="value network also sees the container state (asymmetric actor-critic; ours)")
-    g.add_argument("--gate-policy", type=_parse_bool, default=None,
-                   help="policy mean 0 and no policy gradient where the residual does not act (ours)")
+        is_bool = isinstance(f.default, bool)
+        defaults = _preset_defaults(f.name, lambda c, n=f.name: getattr(c.ppo, n))
+        g.add_argument(_flag(f.name), type=_parse_bool if is_bool else type(f.default), default=None,
+                       dest=f"ppo_{f.name}", metavar="{true,false}" if is_bool else type(f.default).__name__.upper(),
+                       help=f"{PPO_HELP[f.name]} ({defaults})")
+    network_help = {"policy_hidden": "policy MLP layer widths", "value_hidden": "value MLP layer widths",
+                    "init_noise_std": "initial std of the residual's Gaussian exploration (action units)",
+                    "privileged_critic": "value network also sees the container state (asymmetric actor-critic; ours)",
+                    "gate_policy": "policy mean 0 and no policy gradient where the residual does not act (ours)"}
+    for name in NETWORK_FLAGS:
+        default = NetworkConfig.__dataclass_fields__[name].default
+        defaults = _preset_defaults(name, lambda c, n=name: getattr(c.ppo.network, n))
+        if isinstance(default, bool):
+            g.add_argument(_flag(name), type=_parse_bool, default=None, metavar="{true,false}",
+                           help=f"{network_help[name]} ({defaults})")
+        elif isinstance(default, tuple):
+            g.add_argument(_flag(name), type=int, nargs="+", default=None, metavar="WIDTH",
+                           help=f"{network_help[name]} ({defaults})")
+        else:
+            g.add_argument(_flag(name), type=type(default), default=None, metavar=type(default).__name__.upper(),
+                           help=f"{network_help[name]} ({defaults})")
     return p.parse_args(argv)
 
 
@@ -147,8 +206,50 @@ class TimeBudgetReached(Exception):
     """Raised from the progress callback (after the checkpoint is written) to stop a run on time."""
 
 
+class StatusLine:
+    """Status lines between evaluations, from a background thread: while the first programs compile (how long,
+    how many programs so far), then while an epoch trains (time since the last evaluation).  Brax's
+    ``ppo.train`` reports nothing between evaluations, which on 2 CPU cores are minutes apart."""
+
+    def __init__(self, counter: _xla.CompilationCounter, interval_s: float = 30.0, stream=None):
+        import threading  # noqa: PLC0415
+
+        self.counter, self.interval_s, self.stream = counter, interval_s, stream or sys.stdout
+        self.t0 = time.perf_counter()
+        self.last_eval_t = None  # perf_counter of the latest evaluation
+        self.next_step = None  # the step of the next evaluation
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="crane_mjx-status", daemon=True)
+
+    def start(self):
+        print("compiling the training and evaluation programs (on 2 CPU cores this takes minutes; the first "
+              "evaluation line follows)", file=self.stream, flush=True)
+        self._thread.start()
+        return self
+
+    def line(self) -> str:
+        now = time.perf_counter()
+        if self.last_eval_t is None:
+            return (f"  ... compiling and evaluating step 0: {now - self.t0:5.0f} s, {self.counter.lowerings} programs "
+                    f"traced, {self.counter.backend_compile_s:.0f} s in XLA compiles")
+        return (f"  ... training towards the evaluation at step {self.next_step:,d}: "
+                f"{now - self.last_eval_t:5.0f} s since the last one")
+
+    def evaluated(self, next_step: int | None):
+        self.last_eval_t, self.next_step = time.perf_counter(), next_step
+
+    def _run(self):
+        while not self._stop.wait(self.interval_s):
+            if self.next_step is None and self.last_eval_t is not None:
+                continue  # after the last evaluation: nothing to wait for
+            print(self.line(), file=self.stream, flush=True)
+
+    def stop(self):
+        self._stop.set()
+
+
 class Logger:
-    """Progress line / bar, TensorBoard scalars and checkpoints at every evaluation."""
+    """Progress line, TensorBoard scalars and checkpoints at every evaluation; status lines between them."""
 
     def __init__(self, logdir: pathlib.Path, cfg: TrainConfig, step_offset: int, progress: bool,
                  time_budget_s: float | None = None, wall_offset_s: float = 0.0):
@@ -166,11 +267,9 @@ class Logger:
         self.compilations = _xla.CompilationCounter()
         self._lowerings_seen = 0
         self.total = step_offset + cfg.ppo.num_timesteps
-        self.bar = None
-        if progress:
-            from tqdm.auto import tqdm  # noqa: PLC0415
-
-            self.bar = tqdm(total=self.total, initial=step_offset, unit="step", unit_scale=True, desc="train")
+        self.interval = eval_interval(cfg.ppo)
+        self.previous_eval = None  # (step, perf_counter, XLA compile s so far) at the latest evaluation: for the ETA
+        self.status = StatusLine(self.compilations).start() if progress else None
 
     def policy_params_fn(self, step, make_policy, params):
         self.params = params
@@ -205,22 +304,35 @@ class Logger:
         self.writer.add_scalar("train/xla_compile_s_total", row["compile_s_total"], step)
         self.history.append(row)
         self.on_evaluation()
-        eta = (self.total - step) / sps if sps > 0 else float("nan")
-        line = (f"step {step:>11,d}/{self.total:,d}  {sps:8.0f} steps/s  ETA {eta / 60:6.1f} min  "
+        now, compile_s = time.perf_counter(), self.compilations.backend_compile_s
+        eta = self.eta_text(step, now, compile_s)
+        self.previous_eval = (step, now, compile_s)
+        line = (f"step {step:>11,d}/{self.total:,d}  {sps:8.0f} steps/s  ETA {eta:>9}  "
                 f"eval success {100 * (row['success'] or 0):5.1f} %  return {row['return'] or 0:9.2f}")
         if row["train_success"] is not None:
             line += (f"  | training episodes: success {100 * row['train_success']:5.1f} %  "
                      f"return {row['train_return']:9.2f}")
-        if self.bar is not None:
-            self.bar.n = min(step, self.total)
-            self.bar.set_postfix(success=f"{100 * (row['success'] or 0):.1f}%", ret=f"{row['return'] or 0:.1f}")
-            self.bar.refresh()
-            self.bar.write(line)
-        else:
-            print(line, flush=True)
+        print(line, flush=True)
+        if self.status is not None:
+            nxt = step + self.interval
+            self.status.evaluated(int(min(nxt, self.total)) if step < self.total else None)
         if self.time_budget_s is not None and elapsed > self.time_budget_s and step < self.total:
             raise TimeBudgetReached(f"time budget of {self.time_budget_s:.0f} s reached at step {step:,d}; "
                                     "continue with --resume")
+
+    def eta_text(self, step: int, now: float, compile_s: float) -> str:
+        """Time left at the rate of the interval since the previous evaluation (training and one evaluation),
+        without the XLA compilation in it: the first training epoch compiles after the step-0 evaluation, and
+        counting those minutes as training made the first ETA several times too long."""
+        if step >= self.total:
+            return "0.0 min"
+        if self.previous_eval is None:
+            return "--"
+        prev_step, prev_t, prev_compile_s = self.previous_eval
+        busy = (now - prev_t) - (compile_s - prev_compile_s)
+        if step <= prev_step or busy <= 0:
+            return "--"
+        return f"{(self.total - step) * busy / (step - prev_step) / 60:.1f} min"
 
     def _training_episodes(self, step, metrics):
         """Brax's EpisodeMetricsLogger: means over the last 100 finished *training* episodes (stochastic
@@ -233,8 +345,8 @@ class Logger:
         self.train_episodes = scalars
 
     def close(self):
-        if self.bar is not None:
-            self.bar.close()
+        if self.status is not None:
+            self.status.stop()
         self.writer.close()
 
 
@@ -310,9 +422,10 @@ def main(argv=None) -> int:
         return 2
 
     _xla.enable_compilation_cache()
-    from crane_mjx.learn._compat import patch_jax  # noqa: PLC0415
+    from crane_mjx.learn._compat import patch_brax_evaluator, patch_jax  # noqa: PLC0415
 
     patch_jax()  # brax 0.14.2: initial training state placed as pmap places it (no second epoch compile)
+    patch_brax_evaluator()  # and its evaluation buffer committed like later ones (no second evaluator compile)
     from brax.training.agents.ppo import train as ppo  # noqa: PLC0415
 
     from crane_mjx.learn.policy import build_networks, param_template  # noqa: PLC0415

@@ -14,6 +14,10 @@ its pooled start, which is then spent; the pool is redrawn (all spent entries at
 length instead of at every step.  Every episode still gets its own fresh draw.  (Under an outer
 ``vmap`` the cond would become a select and the reset would run every step again: correct, not fast.)
 
+The evaluation env (``FixedEpisodes``) needs no restarts: Brax's evaluator counts each env's first
+episode only.  There an env whose episode has ended stays frozen at its last state, so the evaluation
+program holds neither the pool nor the reset inside its step, the largest part of its compile time.
+
 It also provides what Brax PPO reads from ``state.info``: ``truncation`` (time limit, for bootstrapping)
 and ``steps``.  Use ``wrap_for_brax_training`` as ``ppo.train(..., wrap_env_fn=wrap_for_brax_training)``.
 """
@@ -30,13 +34,16 @@ from crane_mjx.sim.terminations import FAILURES
 
 
 class ResamplingAutoReset:
-    """Vmapped env whose finished episodes restart from ``env.reset(new_key)``."""
+    """Vmapped env whose finished episodes restart from ``env.reset(new_key)``.
+
+    ``fixed_reset_seed`` (evaluation only, ``FixedEpisodes``): reset ignores its keys and starts the same
+    episodes every time, and a finished episode does not restart: the env stays at its last state."""
 
     def __init__(self, env: CraneLiftEnv, network: NetworkConfig | None = None, fixed_reset_seed: int | None = None):
         self.env = env
         self.network = network or NetworkConfig()
-        # evaluation only: reset ignores its keys and starts the same episodes every time (FixedEpisodes)
         self.fixed_reset_seed = fixed_reset_seed
+        self.restarts = fixed_reset_seed is None
         # one wrapper step = residual.hold_steps control steps with the same action (Brax's action_repeat)
         self.action_repeat = env.cfg.residual.hold_steps
         self._reset = jax.vmap(env.reset)
@@ -79,28 +86,45 @@ class ResamplingAutoReset:
         if self.fixed_reset_seed is not None:
             rng = jax.random.split(jax.random.PRNGKey(self.fixed_reset_seed), rng.shape[0])
         keys = jax.vmap(lambda k: jax.random.split(k, 3))(rng)
-        state = self._reset(keys[:, 0])
-        pool = self._reset(keys[:, 1])
         n = rng.shape[0]
+        if self.restarts:
+            # the episodes and the pool of next starts in one batched reset: one copy of the reset in the
+            # compiled program instead of two
+            both = self._reset(jnp.concatenate([keys[:, 0], keys[:, 1]]))
+            state, pool = (jax.tree.map(lambda x, s=s: x[s], both) for s in (slice(0, n), slice(n, 2 * n)))
+        else:
+            state = self._reset(keys[:, 0])
         episode_metrics = {"sum_reward": jnp.zeros(n), "length": jnp.zeros(n)}
         episode_metrics.update({k: jnp.zeros(n) for k in state.metrics})
         info = {"rng": keys[:, 2], "truncation": jnp.zeros(n), "steps": jnp.zeros(n), "episode_done": jnp.zeros(n),
-                "episode_metrics": episode_metrics, "next_start": _start(pool), "next_start_fresh": jnp.ones(n)}
+                "episode_metrics": episode_metrics}
+        if self.restarts:
+            info.update(next_start=_start(pool), next_start_fresh=jnp.ones(n))
         return self._observe(state.replace(info=info, done=state.done.astype(jnp.float32)))
 
     def step(self, state: State, action: jax.Array) -> State:
         info = state.info
         plain_obs = state.obs["state"] if self.network.dict_observation else state.obs
-        stepped, substeps = self._repeat_step(state.replace(info={}, obs=plain_obs), action)
+        plain = state.replace(info={}, obs=plain_obs)
+        stepped, substeps = self._repeat_step(plain, action)
         done = stepped.done.astype(bool)
         keys = jax.vmap(jax.random.split)(info["rng"])
-        # redraw the spent pool entries only when an env with a spent entry has just finished
-        spent = info["next_start_fresh"] < 0.5
-        refill = jnp.any(done & spent)
-        pool = jax.lax.cond(refill, lambda p: _where(spent, _start(self._reset(keys[:, 1])), p), lambda p: p,
-                            info["next_start"])
-        fresh = jnp.where(refill, 1.0, info["next_start_fresh"])
-        start = _where(done, pool, _start(stepped))
+        if self.restarts:
+            # redraw the spent pool entries only when an env with a spent entry has just finished
+            spent = info["next_start_fresh"] < 0.5
+            refill = jnp.any(done & spent)
+            pool = jax.lax.cond(refill, lambda p: _where(spent, _start(self._reset(keys[:, 1])), p), lambda p: p,
+                                info["next_start"])
+            fresh = jnp.where(refill, 1.0, info["next_start_fresh"])
+            start = _where(done, pool, _start(stepped))
+        else:
+            # an episode that ended on an earlier step stays at its last state, contributing zeros (Brax's
+            # evaluator multiplies them by 0; a further step of a failed state could give NaN, and NaN * 0 stays NaN)
+            ended = info["episode_done"] > 0
+            start = _where(ended, _start(plain), _start(stepped))
+            stepped = stepped.replace(reward=jnp.where(ended, 0.0, stepped.reward),
+                                      metrics={k: jnp.where(ended, 0.0, v) for k, v in stepped.metrics.items()})
+            done = done | ended
         # truncated = ended by the time limit alone (PPO bootstraps the value there)
         truncation = jnp.where(done, stepped.metrics["termination/time_limit"] * (1.0 - _any_failure(stepped)), 0.0)
         # steps of the current episode, kept at its length on the done step (Brax's EvalWrapper reads the
@@ -113,8 +137,9 @@ class ResamplingAutoReset:
                            "length": prev["length"] * keep + substeps}
         episode_metrics.update({k: prev[k] * keep + v for k, v in stepped.metrics.items()})
         new_info = {"rng": keys[:, 0], "truncation": truncation, "steps": steps,
-                    "episode_done": done.astype(jnp.float32), "episode_metrics": episode_metrics,
-                    "next_start": pool, "next_start_fresh": jnp.where(done, 0.0, fresh)}
+                    "episode_done": done.astype(jnp.float32), "episode_metrics": episode_metrics}
+        if self.restarts:
+            new_info.update(next_start=pool, next_start_fresh=jnp.where(done, 0.0, fresh))
         return self._observe(stepped.replace(data=start["data"], task=start["task"], obs=start["obs"],
                                              done=done.astype(jnp.float32), info=new_info))
 

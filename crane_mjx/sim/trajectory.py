@@ -13,7 +13,7 @@ Geometry (container frame: origin at the bottom-face centre, x = insertion direc
 Each segment is resampled uniformly by arc length into ``points_per_segment`` control points;
 ``points[0]`` is the initial TCP, ``points[1:]`` the M control points.
 
-Switching rule (documented in the README): the active control point is
+Switching rule (docs/task.md): the active control point is
 ``active = min(reached + 1, M)``; ``reached`` increases by one (at most one per control step) when the
 TCP comes within the switch radius of the active point, or passes the plane through it normal to the
 active segment (so a TCP that passes beside a point does not stall).  The reference therefore never runs

@@ -43,7 +43,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--episodes", type=int, default=300, help="episodes, half left, half right (default 300)")
     p.add_argument("--side", choices=("left", "right", "both"), default="both")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--batch-size", type=int, default=None, help="envs simulated at once (default: min(episodes, 150))")
+    p.add_argument("--batch-size", type=int, default=None,
+                   help="envs simulated at once (default: the episodes in the fewest batches of at most 150)")
     p.add_argument("--episode-steps", type=int, default=None, help="time limit (default: the paper's 1300)")
     p.add_argument("--json", type=pathlib.Path, default=None, help="write the result here")
     p.add_argument("--traces", type=pathlib.Path, default=None,
@@ -74,13 +75,23 @@ def configuration_name(cfg: EnvConfig) -> str:
     return "tracking" + ("_antiswing" if cfg.antiswing.enabled else "") + ("_rrl" if cfg.residual.enabled else "")
 
 
-def check_episodes(episodes: int, batch_size: int | None) -> int:
+MAX_DEFAULT_BATCH = 150  # envs at once on CPU: larger batches do not run faster there (docs/performance.md)
+
+
+def default_batch(episodes: int) -> int:
+    """The fewest batches of at most MAX_DEFAULT_BATCH envs, as equal as possible (300 -> 2 x 150, 200 -> 2 x 100,
+    302 -> 3 x 101 with one filler slot: the runner fills a short last batch)."""
+    batches = -(-episodes // MAX_DEFAULT_BATCH)
+    return -(-episodes // batches)
+
+
+def check_episodes(episodes: int, batch_size: int | None, flag: str = "--episodes") -> int:
+    """The batch size to run ``episodes`` with; ConfigError naming ``flag`` for a bad count."""
     if episodes < 1:
-        raise ConfigError(f"--episodes must be >= 1, got {episodes}")
-    batch = batch_size or min(episodes, 150)
-    if batch < 1 or episodes % batch:
-        raise ConfigError(f"--episodes ({episodes}) must be a positive multiple of the batch size ({batch})")
-    return batch
+        raise ConfigError(f"{flag} must be >= 1, got {episodes}")
+    if batch_size is not None and batch_size < 1:
+        raise ConfigError(f"--batch-size must be >= 1, got {batch_size}")
+    return min(batch_size, episodes) if batch_size is not None else default_batch(episodes)
 
 
 def load_policy(path, which: str = "best"):

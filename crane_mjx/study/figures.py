@@ -14,6 +14,23 @@ import numpy as np
 from crane_mjx.study.plotting import draw_tcp_path
 
 CONTROL_DT = 0.02  # s, the env's control period (EnvConfig.control_dt)
+# what a reader calls each configuration (the paper's Table 4 rows); figures never show the code identifiers
+CONTROLLER_NAMES = {
+    "tracking": "tracking",
+    "tracking_rrl": "tracking + RRL",
+    "tracking_antiswing": "tracking + anti-swing (nominal)",
+    "tracking_antiswing_rrl": "tracking + anti-swing + RRL (full system)",
+}
+
+
+def controller_name(configuration: str) -> str:
+    """The readable name of a configuration id ('tracking_antiswing_rrl' -> 'tracking + anti-swing + RRL ...')."""
+    return CONTROLLER_NAMES.get(configuration, configuration)
+
+
+def configuration_of(traces_path: str | pathlib.Path) -> str:
+    """The configuration id of a sweep's traces file (``<configuration>__<group>_traces.npz``)."""
+    return pathlib.Path(traces_path).name.split("__")[0]
 
 
 def _plt():
@@ -44,7 +61,11 @@ def _finish(fig, path):
     return fig
 
 
-def trajectory_figure(tr: dict, j: int = 0, path=None):
+def _controller_title(fig, text: str, controller: str | None):
+    fig.suptitle(text if controller is None else f"{text} — {controller}")
+
+
+def trajectory_figure(tr: dict, j: int = 0, path=None, controller: str | None = None):
     """Fig. 4(a): reference vs executed TCP trajectory of one episode (3-D and top view)."""
     plt = _plt()
     n = int(tr["alive"][:, j].sum())
@@ -57,11 +78,11 @@ def trajectory_figure(tr: dict, j: int = 0, path=None):
         ax2.plot(t, ref[:, k], "--", color=f"C{k}", lw=1)
         ax2.plot(t, tcp[:, k], color=f"C{k}", lw=1.3, label=f"{name} (solid: TCP, dashed: reference)")
     ax2.set_xlabel("time (s)"), ax2.set_ylabel("position (m)"), ax2.legend(fontsize=7)
-    fig.suptitle(f"Reference vs executed TCP trajectory, {_label(tr, j)}")
+    _controller_title(fig, f"Reference vs executed TCP trajectory, {_label(tr, j)}", controller)
     return _finish(fig, path)
 
 
-def error_delta_figure(tr: dict, path=None):
+def error_delta_figure(tr: dict, path=None, controller: str | None = None):
     """Fig. 5: TCP tracking error and tube delta over time, 3 episodes per side."""
     plt = _plt()
     sides = [("left", tr["side"] > 0), ("right", tr["side"] < 0)]
@@ -79,10 +100,11 @@ def error_delta_figure(tr: dict, path=None):
         axes[0, col].legend(fontsize=7)
     axes[0, 0].set_ylabel("TCP tracking error (m)")
     axes[1, 0].set_ylabel("tube delta (m)")
+    _controller_title(fig, "TCP tracking error and tube delta", controller)
     return _finish(fig, path)
 
 
-def swing_figure(tr: dict, path=None):
+def swing_figure(tr: dict, path=None, controller: str | None = None):
     """Fig. 6: swing angle of the discharge unit relative to gravity, same episodes; dots mark the lift."""
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(12, 3.8), sharey=True)
@@ -99,6 +121,7 @@ def swing_figure(tr: dict, path=None):
         axes[col].set_xlabel("time (s)")
         axes[col].legend(fontsize=7)
     axes[0].set_ylabel("swing angle (deg)")
+    _controller_title(fig, "Swing angle of the discharge unit", controller)
     return _finish(fig, path)
 
 
@@ -113,10 +136,10 @@ def robustness_figure(curve: list[dict], path=None):
         rate = np.array([r["success_rate"] for r in m])
         lo = np.array([r["success_ci95"][0] for r in m])
         hi = np.array([r["success_ci95"][1] for r in m])
-        ax1.plot(x, 100 * rate, "o-", color=f"C{k}", label=name)
+        ax1.plot(x, 100 * rate, "o-", color=f"C{k}", label=controller_name(name))
         ax1.fill_between(x, 100 * lo, 100 * hi, color=f"C{k}", alpha=0.15, lw=0)
         te = np.array([np.nan if r["tracking_error_m"]["mean"] is None else r["tracking_error_m"]["mean"] for r in m])
-        ax2.plot(x, te, "o-", color=f"C{k}", label=name)
+        ax2.plot(x, te, "o-", color=f"C{k}", label=controller_name(name))
     for ax in (ax1, ax2):
         ax.axvspan(0.5, 1.5, color="grey", alpha=0.1, lw=0, label="training range")
         ax.set_xlabel("randomisation scale (bin centre)")

@@ -61,8 +61,8 @@ def build_config(args, base: EnvConfig | None = None) -> EnvConfig:
 def check_args(args) -> None:
     if args.episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {args.episodes}")
-    if args.batch_size is not None and (args.batch_size < 1 or args.episodes % args.batch_size):
-        raise ConfigError(f"--episodes ({args.episodes}) must be a positive multiple of --batch-size ({args.batch_size})")
+    if args.batch_size is not None and args.batch_size < 1:
+        raise ConfigError(f"--batch-size must be >= 1, got {args.batch_size}")
     for path in (args.json, args.plot):
         if path is not None and not path.parent.exists():
             raise ConfigError(f"output folder does not exist: {path.parent}")

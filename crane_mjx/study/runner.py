@@ -113,24 +113,30 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
                  scale_range: tuple[float, float] | None = None) -> EpisodeBatch:
     """Run ``num_episodes`` episodes from ``seed``; episode i gets key fold_in(seed, i), whatever the batch.
 
+    ``batch_size`` need not divide ``num_episodes``: the last batch is filled up with repeats of its last
+    episode, which are simulated and dropped (every batch has the same shape, so one compiled program
+    serves them all, and an episode's result does not depend on the batch it ran in).
     ``scale_range`` overrides the env's randomisation range without recompiling (the same env and
     policy objects reuse their compiled functions across calls)."""
     sides = split_sides(num_episodes, side)
-    batch_size = batch_size or num_episodes
-    if num_episodes % batch_size:
-        raise ValueError(f"num_episodes ({num_episodes}) must be divisible by batch_size ({batch_size})")
+    batch_size = min(batch_size or num_episodes, num_episodes)
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    n_batches = -(-num_episodes // batch_size)
+    padded = np.minimum(np.arange(n_batches * batch_size), num_episodes - 1)  # episode index of every env slot
     steps = env.cfg.termination.episode_steps
     n_chunks = -(-steps // chunk)
     scale = jnp.asarray(env.cfg.randomization.scale_range if scale_range is None else scale_range, jnp.float32)
     base = jax.random.PRNGKey(seed)
-    keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.arange(num_episodes))
+    keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.asarray(padded))
+    slot_sides = jnp.asarray(sides[padded])
 
     bar = None
     if progress:
         from tqdm.auto import tqdm  # noqa: PLC0415
 
-        bar = tqdm(total=num_episodes * n_chunks * chunk, desc=desc, unit="step", unit_scale=True, smoothing=0.1,
-                   mininterval=5.0)
+        bar = tqdm(total=n_batches * batch_size * n_chunks * chunk, desc=desc, unit="step", unit_scale=True,
+                   smoothing=0.1, mininterval=5.0)
     out = []
     memo_key = (id(env), id(policy), batch_size, chunk)
     # the env and policy are kept in the value so that their ids cannot be reused while cached
@@ -139,12 +145,12 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
     if v_reset is None:  # ahead-of-time compile reset and chunk, so compile time stands on its own
         tc = time.perf_counter()
         v_reset = jax.jit(jax.vmap(env.reset_side, in_axes=(0, 0, None))).lower(
-            keys[:batch_size], jnp.asarray(sides[:batch_size]), scale).compile()
+            keys[:batch_size], slot_sides[:batch_size], scale).compile()
         compile_time = time.perf_counter() - tc
     t0 = time.perf_counter()
-    for b in range(num_episodes // batch_size):
+    for b in range(n_batches):
         sl = slice(b * batch_size, (b + 1) * batch_size)
-        state = v_reset(keys[sl], jnp.asarray(sides[sl]), scale)
+        state = v_reset(keys[sl], slot_sides[sl], scale)
         zeros_i = jnp.zeros(batch_size, jnp.int32)
         carry = (state, jnp.ones(batch_size, bool), jnp.zeros(batch_size, bool), zeros_i, zeros_i)
         if compiled is None:
@@ -160,7 +166,7 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
             if bar is not None:
                 succ = float(np.mean(jax.device_get(carry[2])))
                 bar.update(batch_size * chunk)
-                bar.set_postfix(batch=f"{b + 1}/{num_episodes // batch_size}", success=f"{succ:.2f}")
+                bar.set_postfix(batch=f"{b + 1}/{n_batches}", success=f"{succ:.2f}")
         state, alive, success, length, cause = jax.device_get(carry)
         time_limit = list(terminations.TERMS).index("time_limit")
         cause = np.where(alive, time_limit, cause)  # still alive after the last step: time limit
@@ -169,14 +175,15 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
     if bar is not None:
         bar.close()
     wall = time.perf_counter() - t0  # simulation only (compilation excluded)
-    traces = {k: np.concatenate([o[0][k] for o in out], axis=1) for k in out[0][0]}
+    n = num_episodes  # the filler slots of the last batch are dropped here
+    traces = {k: np.concatenate([o[0][k] for o in out], axis=1)[:, :n] for k in out[0][0]}
     alive = traces.pop("alive").astype(bool)
     return EpisodeBatch(
         traces=traces, alive=alive,
-        success=np.concatenate([o[1] for o in out]).astype(bool),
-        length=np.concatenate([o[2] for o in out]),
-        cause=np.concatenate([o[3] for o in out]),
-        side=sides, lift_step=np.concatenate([o[4] for o in out]),
+        success=np.concatenate([o[1] for o in out])[:n].astype(bool),
+        length=np.concatenate([o[2] for o in out])[:n],
+        cause=np.concatenate([o[3] for o in out])[:n],
+        side=sides, lift_step=np.concatenate([o[4] for o in out])[:n],
         wall_time=wall, compile_time=compile_time,
     )
 

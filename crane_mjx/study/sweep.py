@@ -1,7 +1,8 @@
 """The paper's whole evaluation study (sections 4-5) in one command: robustness, ablations, figures, tables.
 
-    python -m crane_mjx.sweep                                  # the full study, 300 episodes each (CPU: ~1 h)
-    python -m crane_mjx.sweep --episodes 20 --curve-episodes 10 --out /tmp/quick   # a quick look
+    python -m crane_mjx.sweep                                  # the full study into runs/study (2 CPU cores: ~46 min)
+    python -m crane_mjx.sweep --episodes 20 --curve-episodes 10 --out runs/quick   # a quick look
+    python -m crane_mjx.sweep --out experiments/results        # renew the committed study
 
 Runs (each ``--episodes`` episodes, first half left, second half right, all from the same ``--seed``, so
 every configuration sees the same episodes and RRL-vs-nominal differences are paired):
@@ -64,10 +65,12 @@ def parse_args(argv=None) -> argparse.Namespace:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policies", type=pathlib.Path, default=pathlib.Path("experiments/policies"),
                    help="folder with one trained run per RRL variant (default experiments/policies)")
-    p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("experiments/results"))
+    p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/study"),
+                   help="output folder (default runs/study; the committed study is experiments/results)")
     p.add_argument("--episodes", type=int, default=300, help="episodes per run (default 300)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--batch-size", type=int, default=None, help="envs at once (default: min(episodes, 150))")
+    p.add_argument("--batch-size", type=int, default=None,
+                   help="envs at once (default: the episodes in the fewest batches of at most 150)")
     p.add_argument("--curve-bins", type=int, default=10, help="scale bins of the robustness curve (0 = none)")
     p.add_argument("--curve-episodes", type=int, default=40, help="episodes per curve bin and configuration")
     p.add_argument("--episode-steps", type=int, default=None,
@@ -106,7 +109,7 @@ def validate_args(args) -> None:
     if args.curve_bins < 0:
         raise ConfigError(f"--curve-bins must be >= 0, got {args.curve_bins}")
     if args.curve_bins:
-        check_episodes(args.curve_episodes, None if args.batch_size is None else min(args.batch_size, args.curve_episodes))
+        check_episodes(args.curve_episodes, args.batch_size, flag="--curve-episodes")
         if args.curve_episodes % 2:
             raise ConfigError(f"--curve-episodes must be even (half left, half right), got {args.curve_episodes}")
     if args.episode_steps is not None and args.episode_steps < 1:
@@ -205,9 +208,10 @@ def write_outputs(args, runs: list[Run], results: dict, command: str, wall: floa
         traces = args.out / f"{NOMINAL}__{TRAINING_GROUP}_traces.npz"
     if traces.is_file():
         tr = figures.load_traces(traces)
-        figures.trajectory_figure(tr, 0, args.out / "fig4_trajectory.png")
-        figures.error_delta_figure(tr, args.out / "fig5_error_delta.png")
-        figures.swing_figure(tr, args.out / "fig6_swing.png")
+        shown = figures.controller_name(figures.configuration_of(traces))
+        figures.trajectory_figure(tr, 0, args.out / "fig4_trajectory.png", controller=shown)
+        figures.error_delta_figure(tr, args.out / "fig5_error_delta.png", controller=shown)
+        figures.swing_figure(tr, args.out / "fig6_swing.png", controller=shown)
     (args.out / "sweep.json").write_text(json.dumps(dict(header, runs=[r.name for r in runs]), indent=2))
     print(f"wrote {args.out}/tables.md, results.csv, figures; sweep took {wall / 60:.1f} min")
 

@@ -137,7 +137,7 @@ def markdown(results: list[dict], header: dict) -> str:
         "TE = TCP tracking error (distance to the active reference segment), tube δ = r − TE (> 0 inside the "
         "tube), swing = angle of the discharge unit to gravity. Mean/std: over episodes of per-episode means; "
         "[700,1200): per-episode means over control steps 700–1199; @lift: at the first step of segment C. "
-        "Definitions: `crane_mjx/study/metrics.py` and the README.", "",
+        "Definitions: `crane_mjx/study/metrics.py` and docs/evaluation.md.", "",
         "## Table 3 — robustness, full system (tracking + anti-swing + RRL)", "",
         robustness_table(results, "tracking_antiswing_rrl"),
         "### Beyond the paper — nominal controller (tracking + anti-swing) in the same groups", "",

@@ -16,6 +16,7 @@ import crane_mjx  # noqa: F401
 
 REFERENCE = pathlib.Path(__file__).resolve().parent / "data" / "regression_nominal.json"
 STEPS, EVERY, SEED = 300, 50, 7
+BATCH = 8  # the test suite's shared compiled batch (conftest.BATCH): the two episodes fill it, repeated
 
 
 def compute(env=None, batched=None) -> dict:
@@ -27,18 +28,22 @@ def compute(env=None, batched=None) -> dict:
 
     env = env or CraneLiftEnv()
     reset, step = batched or (jax.jit(jax.vmap(env.reset_side)), jax.jit(jax.vmap(env.step)))
-    state = reset(jax.random.split(jax.random.PRNGKey(SEED), 2), jnp.array([1.0, -1.0]))
+    # the reference's two episodes (left, right) in slots 0 and 1; the other slots repeat them, so the test
+    # runs the compiled programs every other test of the default env uses (one vmapped env does not see another)
+    keys = jnp.tile(jax.random.split(jax.random.PRNGKey(SEED), 2), (BATCH // 2, 1))
+    state = reset(keys, jnp.tile(jnp.array([1.0, -1.0]), BATCH // 2))
     rows = []
     for t in range(1, STEPS + 1):
-        state = step(state, jnp.zeros((2, 7)))
+        state = step(state, jnp.zeros((BATCH, 7)))
         if t % EVERY == 0:
+            c = env.model.container_qpos
             rows.append({
                 "step": t,
-                "tcp": np.asarray(state.task.kin.tcp).tolist(),
-                "hook": np.asarray(state.task.kin.hook).tolist(),
-                "container": np.asarray(state.data.qpos[:, env.model.container_qpos:env.model.container_qpos + 3]).tolist(),
-                "swing": np.asarray(state.task.kin.swing).tolist(),
-                "reached": np.asarray(state.task.reached).tolist(),
+                "tcp": np.asarray(state.task.kin.tcp[:2]).tolist(),
+                "hook": np.asarray(state.task.kin.hook[:2]).tolist(),
+                "container": np.asarray(state.data.qpos[:2, c:c + 3]).tolist(),
+                "swing": np.asarray(state.task.kin.swing[:2]).tolist(),
+                "reached": np.asarray(state.task.reached[:2]).tolist(),
             })
     return {"seed": SEED, "steps": STEPS, "rows": rows}
 

@@ -2,9 +2,12 @@
 
 import json
 
+import pytest
+
 from crane_mjx.study import bench
 
 
+@pytest.mark.slow
 def test_bench_writes_all_measurements(tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert bench.main(["--batch-sizes", "2", "--steps", "3", "--repeats", "1", "--native-batch", "4",

@@ -67,16 +67,18 @@ def test_xla_flag_set_unless_user_chose():
     assert out.strip() == "--xla_dump_to=/tmp/x --xla_cpu_use_fusion_emitters=false"
 
 
+@pytest.mark.slow
 def test_rollout_cli_end_to_end(tmp_path):
     out = tmp_path / "summary.json"
     png = tmp_path / "episode.png"
     env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
-    proc = run_cli("--episodes", "2", "--episode-steps", "120", "--json", str(out), "--plot", str(png),
+    # the configuration and batch of the sweep test's nominal runs: one compiled program (persistent cache)
+    proc = run_cli("--episodes", "2", "--episode-steps", "60", "--json", str(out), "--plot", str(png),
                    "--no-progress", env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads(out.read_text())
     assert summary["episodes"] == 2 and 0.0 <= summary["success_rate"] <= 1.0
-    assert summary["episode_steps"] == 120
+    assert summary["episode_steps"] == 60
     assert png.stat().st_size > 10_000
     assert "success rate" in proc.stdout
 

@@ -8,6 +8,7 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from crane_mjx.sim.env import METRIC_KEYS
 from crane_mjx.sim.model import tcp_jacobian
@@ -16,6 +17,7 @@ from crane_mjx.sim.observations import LAYOUT, OBS_SIZE
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.slow
 def test_short_batched_rollout_has_no_nan(env, batched):
     reset, step = batched
     n = 8
@@ -42,6 +44,7 @@ def test_short_batched_rollout_has_no_nan(env, batched):
     np.testing.assert_allclose(np.asarray(state.obs[:, lo + 1:hi]), 1.0)
 
 
+@pytest.mark.slow
 def test_residual_only_acts_in_segment_b():
     from crane_mjx.sim.config import tracking_antiswing_rrl
     from crane_mjx.sim.env import CraneLiftEnv
@@ -65,6 +68,7 @@ def test_residual_only_acts_in_segment_b():
     np.testing.assert_allclose(np.asarray(jac @ (jnp.asarray(env.cfg.residual.scale) * a)), [0, 0, 0.03], atol=1e-4)
 
 
+@pytest.mark.slow
 def test_tcp_space_residual_moves_the_tcp_by_the_commanded_velocity():
     """residual.space = 'tcp': a 3-d action is a TCP velocity; J u_res reproduces it (up to the IK's
     damping), it acts only in B like the joint-space residual, and the observation pads it to 7."""
@@ -89,6 +93,7 @@ def test_tcp_space_residual_moves_the_tcp_by_the_commanded_velocity():
     np.testing.assert_allclose(np.asarray(state.obs[lo:hi]), [1.0, -0.5, 0, 0, 0, 0, 0])
 
 
+@pytest.mark.slow
 def test_large_batch_multistep_rollout_does_not_hang():
     """Batch 256 x 20 control steps (80 physics steps) in a subprocess under `timeout`.
 

@@ -24,6 +24,7 @@ def untrained_policy_run(logdir):
     return logdir
 
 
+@pytest.mark.slow
 def test_sweep_end_to_end(tmp_path, capsys):
     policies = tmp_path / "policies"
     untrained_policy_run(policies / "tracking_antiswing_rrl")
@@ -55,6 +56,7 @@ def test_sweep_end_to_end(tmp_path, capsys):
     assert capsys.readouterr().out.count("reusing") == 11  # 3 full + 3 nominal + tracking + 4 curve
 
 
+@pytest.mark.slow
 def test_rerun_with_same_seed_is_identical():
     cfg = evaluate.eval_env_config(None, antiswing=False, episode_steps=STEPS)
     from crane_mjx.sim.env import CraneLiftEnv

@@ -91,11 +91,17 @@ def test_ik_converges_on_random_reachable_targets(model):
     assert np.all((np.asarray(q) >= lo - 1e-6) & (np.asarray(q) <= hi + 1e-6))
 
 
-def test_episode_start_targets_are_solved_exactly(env):
-    """Every reset's IK puts the TCP inside the start cube above the B start (IK converged)."""
-    keys = jax.random.split(jax.random.PRNGKey(3), 64)
-    sides = jnp.where(jnp.arange(64) < 32, 1.0, -1.0)
-    states = jax.jit(jax.vmap(env.reset_side))(keys, sides)
+@pytest.mark.slow
+def test_episode_start_targets_are_solved_exactly(env, batched):
+    """Every reset's IK puts the TCP inside the start cube above the B start (IK converged): 64 episode starts,
+    8 at a time through the suite's shared compiled reset."""
+    from conftest import BATCH
+
+    reset, _ = batched
+    keys = jax.random.split(jax.random.PRNGKey(3), 64).reshape(-1, BATCH, 2)
+    sides = jnp.where(jnp.arange(64) < 32, 1.0, -1.0).reshape(-1, BATCH)
+    parts = [reset(k, s) for k, s in zip(keys, sides)]
+    states = jax.tree.map(lambda *x: jnp.concatenate(x), *parts)
     tcp = np.asarray(states.task.kin.tcp)
     # start cube: within edge/2 horizontally of the B start and around tcp_cube_height above it
     b0 = np.asarray(states.task.points[:, env.cfg.task.points_per_segment[0]])  # last A point = B start

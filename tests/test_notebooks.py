@@ -45,6 +45,7 @@ def test_analysis_notebook_on_committed_results(tmp_path):
     assert len(images) >= 3  # Figs. 4-6 (and the robustness curve when present)
 
 
+@pytest.mark.slow
 def test_live_notebook_runs_episodes(tmp_path):
     nb = execute("live_episodes.ipynb", tmp_path, CRANE_NB_EPISODES="2", CRANE_NB_STEPS="60",
                  CRANE_NB_OUT=str(tmp_path))

@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from crane_mjx.sim import randomize
 from crane_mjx.sim.config import RandomizationConfig
@@ -28,6 +29,7 @@ def test_disabled_gives_nominal(env):
     assert float(p.container_mass) == env.model.container_nominal_mass
 
 
+@pytest.mark.slow
 def test_every_reset_resamples(env, batched):
     reset, _ = batched
     keys = jax.random.split(jax.random.PRNGKey(5), 8)

@@ -3,9 +3,11 @@
 import json
 
 import numpy as np
+import pytest
 from regression_reference import REFERENCE, compute
 
 
+@pytest.mark.slow
 def test_nominal_episode_matches_reference(env, batched):
     expected = json.loads(REFERENCE.read_text())
     got = compute(env, batched)

@@ -1,7 +1,7 @@
 """Training: tiny CPU PPO runs write checkpoints the loader restores bit-for-bit; resume continues;
 the networks have the stated sizes; consecutive episodes of one env differ (true auto-reset); evaluation
-episodes are fixed; held actions repeat exactly k control steps; the gated policy has no gradient where
-the residual does not act, and its gate matches where the env applies the residual."""
+episodes are fixed and end once; held actions repeat exactly k control steps; the gated policy has no
+gradient where the residual does not act, and its gate matches where the env applies the residual."""
 
 import dataclasses
 import json
@@ -25,21 +25,36 @@ TINY = ["--preset", "smoke", "--num-envs", "8", "--num-eval-envs", "8", "--batch
         "--set", "termination.episode_steps=40", "--training-metrics-steps", "80", "--no-progress"]
 
 
-def run_train(*args):
+def run_train(*args, log_compiles=False):
     env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
+    if log_compiles:  # jax logs every lowering to stderr: "Compiling jit(<name>) with global shapes ..."
+        env["JAX_LOG_COMPILES"] = "1"
     return subprocess.run(["timeout", "900", sys.executable, "-m", "crane_mjx.train", *args], capture_output=True,
                           text=True, cwd=ROOT, env=env)
 
 
-def test_consecutive_episodes_of_one_env_differ():
-    """Brax/Playground auto-reset would restore a cached first state; ours draws a new episode.
+def evaluator_lowerings(stderr: str) -> int:
+    """How often a training process lowered (and compiled, or loaded) brax's evaluation program."""
+    return stderr.count("Compiling jit(generate_eval_unroll)")
 
-    Run with the privileged critic's dict observation (one compilation serves both checks)."""
+
+@pytest.mark.slow
+def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
+    """One training wrapper (privileged critic and gated policy: dict observation; residual.hold_steps = 2;
+    5-step episodes) checked for three things, so that one compiled program serves them all:
+
+    * Brax/Playground auto-reset would restore a cached first state; ours draws a new episode: consecutive
+      episodes of one env differ in container pose and mass;
+    * the env holds an action between decisions, and one wrapper step is two control steps with the sums of
+      their rewards and metrics;
+    * an episode ending inside a wrapper step (control step 5) stops there."""
     from crane_mjx.sim.config import replace
     from crane_mjx.sim.env import PRIVILEGED_FEATURES, CraneLiftEnv
 
-    cfg = replace(smoke().env, **{"termination.episode_steps": 5})
-    wrapped = ResamplingAutoReset(CraneLiftEnv(cfg), network=NetworkConfig(privileged_critic=True, gate_policy=True))
+    cfg = replace(smoke().env, **{"termination.episode_steps": 5, "residual.hold_steps": 2})
+    env = CraneLiftEnv(cfg)
+    wrapped = ResamplingAutoReset(env, network=NetworkConfig(privileged_critic=True, gate_policy=True))
+    assert wrapped.action_repeat == 2
     state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
     step = jax.jit(wrapped.step)
     # the policy's part is the paper's 78 values; the critic's adds the container state
@@ -53,64 +68,14 @@ def test_consecutive_episodes_of_one_env_differ():
     np.testing.assert_array_equal(feat["progress"], 0.0)
     # smoke task: the TCP starts 0.6 m above the start of B, so the hook is well above the container
     assert np.all(feat["container_minus_hook_z"] < -0.3)
-    firsts = [np.asarray(state.data.qpos[:, 11:14])]
-    masses = [np.asarray(state.task.params.container_mass)]
-    for t in range(15):
-        pooled = np.asarray(state.info["next_start"]["data"].qpos[:, 11:14])
-        state = step(state, jnp.zeros((2, 7)))
-        if t % 5 == 4:  # every 5th step the time limit ended the episode: a new one began
-            assert np.all(np.asarray(state.done) == 1.0)
-            np.testing.assert_array_equal(np.asarray(state.info["truncation"]), [1.0, 1.0])
-            assert np.all(np.asarray(state.task.step) == 0)
-            firsts.append(np.asarray(state.data.qpos[:, 11:14]))
-            masses.append(np.asarray(state.task.params.container_mass))
-            # the first new episode is the env's pooled start as it was; later ones find their pool entry
-            # spent, so the pool is redrawn first
-            assert np.array_equal(pooled, firsts[-1]) == (t == 4)
-        else:
-            assert np.all(np.asarray(state.done) == 0.0) and np.all(np.asarray(state.info["truncation"]) == 0.0)
-    firsts, masses = np.stack(firsts), np.stack(masses)
-    for env_i in range(2):
-        for a in range(len(firsts)):
-            for b in range(a + 1, len(firsts)):
-                assert np.linalg.norm(firsts[a, env_i] - firsts[b, env_i]) > 1e-3, "container pose repeated"
-                assert masses[a, env_i] != masses[b, env_i], "container mass repeated"
 
-
-def test_fixed_evaluation_episodes_repeat_whatever_the_keys():
-    """The evaluation env of a training run (FixedEpisodes) starts the same episodes at every evaluation."""
-    from crane_mjx.learn.wrappers import FixedEpisodes, wrap_for_brax_training
-    from crane_mjx.sim.env import CraneLiftEnv
-
-    env = CraneLiftEnv(smoke().env)
-    reset = jax.jit(wrap_for_brax_training(FixedEpisodes(env, seed=7), episode_length=450).reset)
-    a, b = (reset(jax.random.split(jax.random.PRNGKey(k), 3)) for k in (0, 1))
-    np.testing.assert_array_equal(np.asarray(a.data.qpos), np.asarray(b.data.qpos))
-    np.testing.assert_array_equal(np.asarray(a.task.params.container_mass), np.asarray(b.task.params.container_mass))
-    # three different episodes, all the same every time (that unfixed resets follow their keys:
-    # test_consecutive_episodes_of_one_env_differ)
-    assert len(set(np.asarray(a.task.params.container_mass).tolist())) == 3
-
-
-def test_held_action_repeat_matches_control_steps():
-    """residual.hold_steps = 2: the env holds an action between decisions, and one wrapper step is two
-    control steps with sums of their rewards and metrics; an episode ending inside a step stops there."""
-    from crane_mjx.sim.config import replace
-    from crane_mjx.sim.env import CraneLiftEnv
-
-    cfg = replace(smoke().env, **{"termination.episode_steps": 3, "residual.hold_steps": 2})
-    env = CraneLiftEnv(cfg)
-    wrapped = ResamplingAutoReset(env)
-    assert wrapped.action_repeat == 2
-    state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(1), 2))
+    # held action: by hand, a decision at control step 0; control step 1 ignores its (different) action
     first, second = jnp.full((2, 7), 0.5), jnp.full((2, 7), -0.25)
-    # by hand: decision at control step 0, control step 1 ignores its (different) action
     env_step = jax.jit(jax.vmap(env.step))
-    plain = state.replace(info={}, done=state.done.astype(bool))
+    plain = state.replace(info={}, obs=state.obs["state"], done=state.done.astype(bool))
     s1 = env_step(plain, first)
     s2 = env_step(s1, second)
     np.testing.assert_array_equal(np.asarray(s2.task.prev_action), np.asarray(first))
-    step = jax.jit(wrapped.step)
     w1 = step(state, first)
     np.testing.assert_allclose(np.asarray(w1.reward), np.asarray(s1.reward + s2.reward), rtol=1e-5)
     np.testing.assert_allclose(np.asarray(w1.metrics["reward/tube"]),
@@ -118,12 +83,34 @@ def test_held_action_repeat_matches_control_steps():
     np.testing.assert_array_equal(np.asarray(w1.info["steps"]), [2.0, 2.0])
     np.testing.assert_array_equal(np.asarray(w1.task.step), [2, 2])
     assert np.all(np.asarray(w1.done) == 0.0)
-    # control step 3 is the time limit: the second wrapper step ends after one substep, then a new episode
-    w2 = step(w1, second)
-    np.testing.assert_array_equal(np.asarray(w2.done), [1.0, 1.0])
-    np.testing.assert_array_equal(np.asarray(w2.info["truncation"]), [1.0, 1.0])
-    np.testing.assert_array_equal(np.asarray(w2.info["episode_metrics"]["length"]), [3.0, 3.0])
-    np.testing.assert_array_equal(np.asarray(w2.task.step), [0, 0])
+
+    # consecutive episodes: control steps 1-2, 3-4, 5 (the time limit ends the episode inside the third
+    # wrapper step), then a new episode
+    firsts = [np.asarray(state.data.qpos[:, 11:14])]
+    masses = [np.asarray(state.task.params.container_mass)]
+    state = w1
+    for t in range(1, 12):
+        pooled = np.asarray(state.info["next_start"]["data"].qpos[:, 11:14])
+        state = step(state, second)
+        if t % 3 == 2:  # every 3rd wrapper step the time limit ended the episode: a new one began
+            np.testing.assert_array_equal(np.asarray(state.done), [1.0, 1.0])
+            np.testing.assert_array_equal(np.asarray(state.info["truncation"]), [1.0, 1.0])
+            np.testing.assert_array_equal(np.asarray(state.info["episode_metrics"]["length"]), [5.0, 5.0])
+            assert np.all(np.asarray(state.task.step) == 0)
+            firsts.append(np.asarray(state.data.qpos[:, 11:14]))
+            masses.append(np.asarray(state.task.params.container_mass))
+            # the first new episode is the env's pooled start as it was; later ones find their pool entry
+            # spent, so the pool is redrawn first
+            assert np.array_equal(pooled, firsts[-1]) == (t == 2)
+        else:
+            assert np.all(np.asarray(state.done) == 0.0) and np.all(np.asarray(state.info["truncation"]) == 0.0)
+    firsts, masses = np.stack(firsts), np.stack(masses)
+    assert len(firsts) == 5
+    for env_i in range(2):
+        for a in range(len(firsts)):
+            for b in range(a + 1, len(firsts)):
+                assert np.linalg.norm(firsts[a, env_i] - firsts[b, env_i]) > 1e-3, "container pose repeated"
+                assert masses[a, env_i] != masses[b, env_i], "container mass repeated"
 
 
 def kernel_shapes(params):
@@ -191,6 +178,7 @@ def test_gated_policy_has_no_gradient_where_the_residual_does_not_act():
     assert np.all(np.abs(np.asarray(act(obs["state"][1::2]))) > 0)
 
 
+@pytest.mark.slow
 def test_residual_gate_matches_where_the_env_applies_the_residual():
     """env.residual_active_next (the gate in the observation) says 1 exactly before the steps on which
     the env adds the residual: through segments A, B and C of a smoke episode."""
@@ -226,11 +214,14 @@ def test_zero_initialised_residual_mean():
 
 # three training/rollout processes, each compiling: 619 s on the 2-core CI machine, too close to the
 # suite's 900 s per-test limit
+@pytest.mark.slow
 @pytest.mark.timeout(1800)
 def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     logdir = tmp_path / "run"
-    proc = run_train(*TINY, "--num-timesteps", "800", "--num-evals", "3", "--logdir", str(logdir))
+    proc = run_train(*TINY, "--num-timesteps", "800", "--num-evals", "3", "--logdir", str(logdir), log_compiles=True)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    # three evaluations, one evaluation program: its second call used to compile it again (_compat)
+    assert evaluator_lowerings(proc.stderr) == 1
     steps = checkpoint.complete_steps(logdir)
     # Brax evaluates at step 0 before handing out parameters: checkpoints at every later evaluation
     assert len(steps) == 2 and steps[-1] >= 800
@@ -269,8 +260,10 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
 
     # resume continues the step count from the last complete checkpoint; --num-timesteps extends the run
     # at its own evaluation interval (800 steps, 3 evaluations: one every 400)
-    proc = run_train("--logdir", str(logdir), "--resume", "--num-timesteps", "1600", "--no-progress")
+    proc = run_train("--logdir", str(logdir), "--resume", "--num-timesteps", "1600", "--no-progress",
+                     log_compiles=True)
     assert proc.returncode == 0, proc.stderr[-4000:]
+    assert evaluator_lowerings(proc.stderr) == 1
     assert f"resuming {logdir} from step {steps[-1]:,d}" in proc.stdout
     new_steps = checkpoint.complete_steps(logdir)
     assert new_steps[-1] >= 1600 and min(s for s in new_steps if s not in steps) > steps[-1]
@@ -519,6 +512,7 @@ def test_training_envs_restart_and_evaluation_envs_stay_at_their_last_state():
     e = eval_env.reset(keys)
     assert "next_start" not in e.info
     np.testing.assert_array_equal(np.asarray(e.task), np.asarray(eval_env.reset(keys[::-1]).task))  # keys ignored
+    assert len(set(np.asarray(e.task).tolist())) == 2  # ... but every env has an episode of its own
     rewards = []
     for _ in range(5):
         e = eval_env.step(e, jnp.zeros((2, 7)))

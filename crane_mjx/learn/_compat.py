@@ -61,6 +61,9 @@ def patch_jax() -> None:
 def patch_brax_evaluator() -> None:
     """Commit brax's evaluation-state buffer to the evaluating device when the Evaluator is made."""
     import jax  # noqa: PLC0415
+
+    from crane_mjx.sim import _mjx  # noqa: F401, PLC0415  (quiet MJX before brax imports it)
+    # isort: split
     from brax.training import acting  # noqa: PLC0415
 
     original = acting.Evaluator.__init__

@@ -34,6 +34,8 @@ class Policy:
 
 def build_networks(train_cfg):
     """Brax PPO networks of a training config (sizes, action space, privileged critic)."""
+    from crane_mjx.sim import _mjx  # noqa: F401, PLC0415  (quiet MJX before brax imports it)
+    # isort: split
     from brax.training.acme import running_statistics  # noqa: PLC0415
 
     from crane_mjx.learn.ppo_config import network_factory  # noqa: PLC0415
@@ -51,6 +53,9 @@ def param_template(networks, network=None):
     """(normaliser, policy, value) parameters shaped for ``networks``, built for NetworkConfig ``network``."""
     import jax  # noqa: PLC0415
     import jax.numpy as jnp  # noqa: PLC0415
+
+    from crane_mjx.sim import _mjx  # noqa: F401, PLC0415  (quiet MJX before brax imports it)
+    # isort: split
     from brax.training.acme import running_statistics, specs  # noqa: PLC0415
 
     from crane_mjx.learn.wrappers import observation_size  # noqa: PLC0415
@@ -70,6 +75,9 @@ def inference_fn(networks, params, network=None):
     outside the residual's segments the env ignores the action anyway."""
     import jax  # noqa: PLC0415
     import jax.numpy as jnp  # noqa: PLC0415
+
+    from crane_mjx.sim import _mjx  # noqa: F401, PLC0415  (quiet MJX before brax imports it)
+    # isort: split
     from brax.training.agents.ppo import networks as ppo_networks  # noqa: PLC0415
 
     from crane_mjx.learn.wrappers import observation_size  # noqa: PLC0415

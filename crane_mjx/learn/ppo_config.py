@@ -167,6 +167,9 @@ def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
 def network_factory(net: NetworkConfig):
     """``network_factory`` for ppo.train: Brax PPO networks with the configured sizes."""
     import jax  # noqa: PLC0415
+
+    from crane_mjx.sim import _mjx  # noqa: F401, PLC0415  (quiet MJX before brax imports it)
+    # isort: split
     from brax.training.agents.ppo import networks as ppo_networks  # noqa: PLC0415
 
     # 'normal' (not Brax's default 'tanh_normal'): only that policy module honours init_noise_std and
@@ -187,6 +190,9 @@ def gate_policy(networks):
     """PPO networks whose policy outputs mean 0 and a gradient-free std where obs['residual_active'] is 0."""
     import jax  # noqa: PLC0415
     import jax.numpy as jnp  # noqa: PLC0415
+
+    from crane_mjx.sim import _mjx  # noqa: F401, PLC0415  (quiet MJX before brax imports it)
+    # isort: split
     from brax.training import networks as brax_networks  # noqa: PLC0415
 
     inner = networks.policy_network

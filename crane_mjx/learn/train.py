@@ -426,6 +426,8 @@ def main(argv=None) -> int:
 
     patch_jax()  # brax 0.14.2: initial training state placed as pmap places it (no second epoch compile)
     patch_brax_evaluator()  # and its evaluation buffer committed like later ones (no second evaluator compile)
+    from crane_mjx.sim import _mjx  # noqa: F401, PLC0415  (quiet MJX before brax imports it)
+    # isort: split
     from brax.training.agents.ppo import train as ppo  # noqa: PLC0415
 
     from crane_mjx.learn.policy import build_networks, param_template  # noqa: PLC0415

@@ -28,15 +28,41 @@ os.environ.setdefault("CRANE_MJX_CACHE", str(ROOT / ".jax_cache"))
 _xla.enable_compilation_cache(ROOT / ".jax_cache")
 
 
-# the longest tests first, so that neither worker is left alone with one of them at the end (seconds on
-# the 2-core AMD EPYC machine, 2026-12-16, before this suite was reorganised: 751, 230, 118, 71, 62)
-FIRST = ("test_smoke_training_checkpoint_restore_and_resume", "test_bench_writes_all_measurements",
-         "test_sweep_end_to_end", "test_large_batch_multistep_rollout_does_not_hang", "test_live_notebook_runs_episodes")
+# The slow tests, as two lanes of about equal time (seconds in a clean-clone CI run on the 2-core AMD EPYC
+# machine, 2026-12-16, two workers: smoke training 493, bench 289, training wrapper 153, sweep 92, large
+# batch 78, live notebook 69, rollout CLI 63, rerun 48, the default env's four tests 142 together). Lane 1
+# runs the sweep before the tests that reuse its compiled nominal programs from the persistent cache
+# (rollout CLI, rerun, the notebook's first half), and holds all tests of the shared default-env programs.
+LANES = (
+    ("test_smoke_training_checkpoint_restore_and_resume", "test_large_batch_multistep_rollout_does_not_hang",
+     "test_residual_gate_matches_where_the_env_applies_the_residual",
+     "test_tcp_space_residual_moves_the_tcp_by_the_commanded_velocity", "test_residual_only_acts_in_segment_b"),
+    ("test_bench_writes_all_measurements", "test_sweep_end_to_end", "test_rollout_cli_end_to_end",
+     "test_rerun_with_same_seed_is_identical", "test_live_notebook_runs_episodes",
+     "test_training_wrapper_restarts_with_new_draws_and_holds_actions", "test_short_batched_rollout_has_no_nan",
+     "test_nominal_episode_matches_reference", "test_episode_start_targets_are_solved_exactly",
+     "test_every_reset_resamples"),
+)
 
 
 def pytest_collection_modifyitems(config, items):
-    rank = {name: k for k, name in enumerate(FIRST)}
-    items.sort(key=lambda item: rank.get(item.originalname, len(FIRST)))  # stable: the rest keep their order
+    """Order the tests for pytest-xdist's work stealing, which hands each of n workers a contiguous 1/n of the
+    collection (the first ``len // n`` to the first worker): with two workers, lane 0 heads the first half and
+    lane 1 the second, the fast tests fill up; otherwise the lanes' tests simply come first, longest first.
+    Every worker computes the same order (xdist requires it)."""
+    workers = getattr(config, "workerinput", {}).get("workercount", 1)
+    lane_of = {name: k for k, lane in enumerate(LANES) for name in lane}
+    position = {name: i for lane in LANES for i, name in enumerate(lane)}
+    lanes = [[item for item in items if lane_of.get(item.originalname) == k] for k in range(len(LANES))]
+    for lane in lanes:
+        lane.sort(key=lambda item: position[item.originalname])
+    rest = [item for item in items if item.originalname not in lane_of]
+    if workers == 2 and len(lanes[0]) <= len(items) // 2:
+        fill = len(items) // 2 - len(lanes[0])
+        items[:] = lanes[0] + rest[:fill] + lanes[1] + rest[fill:]
+    else:
+        longest_first = [lanes[0][0], lanes[1][0]] + lanes[0][1:] + lanes[1][1:] if all(lanes) else lanes[0] + lanes[1]
+        items[:] = longest_first + rest
 
 
 @pytest.fixture(scope="session")

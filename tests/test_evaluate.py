@@ -2,6 +2,7 @@
 reuses finished runs, and a rerun from the same seed gives identical numbers."""
 
 import json
+import pathlib
 
 import numpy as np
 import pytest
@@ -116,3 +117,24 @@ def test_compiled_episode_functions_are_kept_for_the_most_recent_configurations_
     assert runner._recall(5) == (None,) * 4 and runner._recall("absent") is None  # a hit: 5 is now the newest
     runner._remember("new", (None,) * 4)
     assert 5 in runner._COMPILED and 6 not in runner._COMPILED
+
+
+def test_figures_cli_redraws_a_study_from_its_files(tmp_path, capsys):
+    """python -m crane_mjx.study.figures: Figs. 4-6 and the robustness curve from a study's committed files,
+    with the controller named (no simulation); one clear line for a folder without them."""
+    import shutil  # noqa: PLC0415
+
+    from crane_mjx.study import figures  # noqa: PLC0415
+
+    results = pathlib.Path(__file__).resolve().parent.parent / "experiments" / "results"
+    for name in ("tracking_antiswing_rrl__scale_0.5_1.5_traces.npz", "robustness_curve.json"):
+        shutil.copy(results / name, tmp_path / name)
+    assert figures.main([str(tmp_path)]) == 0
+    for name in ("fig4_trajectory.png", "fig5_error_delta.png", "fig6_swing.png", "robustness_curve.png"):
+        assert (tmp_path / name).stat().st_size > 10_000, name
+    assert figures.controller_name("tracking_antiswing_rrl") == "tracking + anti-swing + RRL (full system)"
+    assert figures.configuration_of(tmp_path / "tracking_antiswing__scale_0.5_1.5_traces.npz") == "tracking_antiswing"
+    (tmp_path / "empty").mkdir()
+    capsys.readouterr()
+    assert figures.main([str(tmp_path / "empty")]) == 2
+    assert "holds no traces or robustness curve" in capsys.readouterr().err

@@ -247,13 +247,12 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     action = pi(jnp.zeros(78))
     assert action.shape == (7,) and np.all(np.abs(np.asarray(action)) <= 1.0)
 
-    # the rollout CLI evaluates nominal + residual with the policy's own env config
-    env_vars = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
+    # the rollout CLI evaluates nominal + residual with the policy's own env config (in this process: the
+    # CLI as a subprocess is test_config_cli's)
+    from crane_mjx.study import rollout
+
     out = tmp_path / "eval.json"
-    proc = subprocess.run(["timeout", "900", sys.executable, "-m", "crane_mjx.rollout", "--policy", str(logdir),
-                           "--episodes", "2", "--json", str(out), "--no-progress"], capture_output=True, text=True,
-                          cwd=ROOT, env=env_vars)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert rollout.main(["--policy", str(logdir), "--episodes", "2", "--json", str(out), "--no-progress"]) == 0
     summary = json.loads(out.read_text())
     assert summary["residual"] is True and summary["policy"]["step"] == checkpoint.best_step(logdir)
     assert summary["episode_steps"] == 40

@@ -22,8 +22,8 @@ the first evaluation that buffer comes from a jitted reset of uncommitted keys, 
 every later one it is the previous unroll's output, *committed* to the device of the (committed) policy
 parameters. jit keys its cache on that, so the evaluation program -- the scan of a whole episode of env
 steps -- was lowered and compiled a second time at the second evaluation of every training process:
-118 s and again 140 s of XLA compile on 2 CPU cores for the 8-env smoke test (``JAX_LOG_COMPILES=1``,
-2026-12-16). Committing the buffer once, where it is made, gives every evaluation the same signature.
+88 s and again 93 s of XLA compile for the default smoke preset on 2 CPU cores (``JAX_LOG_COMPILES=1``,
+docs/performance.md). Committing the buffer once, where it is made, gives every evaluation the same signature.
 """
 
 from __future__ import annotations

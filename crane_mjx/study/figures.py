@@ -1,13 +1,18 @@
 """The paper's Figs. 4-6 and a robustness curve, drawn from saved results (no simulation here).
 
 Inputs are what ``crane_mjx.evaluate --traces`` / ``crane_mjx.sweep`` write: a traces ``.npz`` (per-step
-traces of 3 left + 3 right episodes) and the sweep's ``robustness_curve.json``. The notebooks call the
-same functions on the committed files.
+traces of 3 left + 3 right episodes) and the sweep's ``robustness_curve.json``. The sweep and the notebooks
+call the same functions; to redraw a finished study's figures from its files:
+
+    python -m crane_mjx.study.figures experiments/results
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import pathlib
+import sys
 
 import numpy as np
 
@@ -147,3 +152,48 @@ def robustness_figure(curve: list[dict], path=None):
     ax1.set_ylabel("success rate (%), band: Wilson 95 %")
     ax2.set_ylabel("tracking error, mean of episode means (m)")
     return _finish(fig, path)
+
+
+# the traces a study's Figs. 4-6 show: the full system's in the training group, else the nominal controller's
+STUDY_TRACES = ("tracking_antiswing_rrl__scale_0.5_1.5_traces.npz", "tracking_antiswing__scale_0.5_1.5_traces.npz")
+
+
+def draw_study_figures(out: pathlib.Path, curve: list[dict] | None = None) -> list[pathlib.Path]:
+    """Figs. 4-6 from the study's traces and the robustness curve (``curve``, or ``robustness_curve.json`` in
+    ``out``) into ``out``; returns the files written."""
+    written = []
+    if curve is None and (out / "robustness_curve.json").is_file():
+        curve = json.loads((out / "robustness_curve.json").read_text())
+    if curve:
+        robustness_figure(curve, out / "robustness_curve.png")
+        written.append(out / "robustness_curve.png")
+    traces = next((out / name for name in STUDY_TRACES if (out / name).is_file()), None)
+    if traces is not None:
+        tr = load_traces(traces)
+        shown = controller_name(configuration_of(traces))
+        for name, draw in (("fig4_trajectory.png", lambda p: trajectory_figure(tr, 0, p, controller=shown)),
+                           ("fig5_error_delta.png", lambda p: error_delta_figure(tr, p, controller=shown)),
+                           ("fig6_swing.png", lambda p: swing_figure(tr, p, controller=shown))):
+            draw(out / name)
+            written.append(out / name)
+    return written
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m crane_mjx.study.figures", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("results", type=pathlib.Path, help="a sweep's output folder (e.g. experiments/results)")
+    args = p.parse_args(argv)
+    if not args.results.is_dir():
+        print(f"error: no such folder: {args.results}", file=sys.stderr)
+        return 2
+    written = draw_study_figures(args.results)
+    if not written:
+        print(f"error: {args.results} holds no traces or robustness curve of a sweep", file=sys.stderr)
+        return 2
+    print("wrote " + ", ".join(str(w) for w in written))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -202,16 +202,7 @@ def write_outputs(args, runs: list[Run], results: dict, command: str, wall: floa
         (args.out / "robustness_curve.json").write_text(json.dumps(
             [{k: r[k] for k in ("configuration", "scale_range", "episodes", "seed", "metrics")} for r in curve],
             indent=2))
-        figures.robustness_figure(curve, args.out / "robustness_curve.png")
-    traces = args.out / f"{FULL}__{TRAINING_GROUP}_traces.npz"
-    if not traces.is_file():
-        traces = args.out / f"{NOMINAL}__{TRAINING_GROUP}_traces.npz"
-    if traces.is_file():
-        tr = figures.load_traces(traces)
-        shown = figures.controller_name(figures.configuration_of(traces))
-        figures.trajectory_figure(tr, 0, args.out / "fig4_trajectory.png", controller=shown)
-        figures.error_delta_figure(tr, args.out / "fig5_error_delta.png", controller=shown)
-        figures.swing_figure(tr, args.out / "fig6_swing.png", controller=shown)
+    figures.draw_study_figures(args.out, curve)
     (args.out / "sweep.json").write_text(json.dumps(dict(header, runs=[r.name for r in runs]), indent=2))
     print(f"wrote {args.out}/tables.md, results.csv, figures; sweep took {wall / 60:.1f} min")
 

@@ -117,12 +117,20 @@ def holding_controls(env, data) -> "np.ndarray":  # noqa: F821
     return np.clip(ctrl, mj.actuator_ctrlrange[:, 0], mj.actuator_ctrlrange[:, 1])
 
 
-def bench_env(env, batch: int, steps: int, repeats: int) -> dict:
+def start_states(env, batch: int):
+    """The batched reset of the env timings: ``batch`` episodes from PRNGKey(0)."""
+    import jax  # noqa: PLC0415
+
+    return jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), batch))
+
+
+def bench_env(env, batch: int, steps: int, repeats: int, state=None) -> dict:
+    """``steps`` env steps of ``batch`` envs from ``state`` (default: ``start_states``; the solver probe gets
+    the base env's, the same episodes, and compiles no reset of its own)."""
     import jax  # noqa: PLC0415
     import jax.numpy as jnp  # noqa: PLC0415
 
-    keys = jax.random.split(jax.random.PRNGKey(0), batch)
-    state = jax.jit(jax.vmap(env.reset))(keys)
+    state = start_states(env, batch) if state is None else state
     actions = jnp.zeros((batch, env.action_size))
     v_step = jax.vmap(env.step)
 
@@ -257,8 +265,10 @@ def main(argv=None) -> int:
            "physics_substeps": substeps, "dtype": "float32",
            "solver_iterations": int(env.model.mj_model.opt.iterations),
            "env": [], "train": [], "physics": [], "solver": [], "native": None}
+    starts = {}  # batch -> start states, shared by the env row and the solver probe's rows
     for b in sorted(set(args.batch_sizes)):
-        row = bench_env(env, b, args.steps, args.repeats)
+        starts[b] = start_states(env, b)
+        row = bench_env(env, b, args.steps, args.repeats, state=starts[b])
         out["env"].append(row)
         line = (f"batch {b:>6d}  env {row['control_steps_per_s']:>11,.0f} control steps/s = "
                 f"{row['physics_steps_per_s']:>11,.0f} physics steps/s  (compile {row['compile_s']:.1f} s)")
@@ -274,7 +284,8 @@ def main(argv=None) -> int:
         print(line, flush=True)
     for n in args.solver_iterations:
         b = min(args.batch_sizes)
-        row = {"iterations": n, **bench_env(with_solver_iterations(env, n), b, args.steps, args.repeats)}
+        row = {"iterations": n, **bench_env(with_solver_iterations(env, n), b, args.steps, args.repeats,
+                                            state=starts[b])}
         out["solver"].append(row)
         print(f"solver iterations {n:>2d}: batch {b}  env {row['control_steps_per_s']:>11,.0f} control steps/s",
               flush=True)

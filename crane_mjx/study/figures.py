@@ -154,20 +154,20 @@ def robustness_figure(curve: list[dict], path=None):
     return _finish(fig, path)
 
 
-# the traces a study's Figs. 4-6 show: the full system's in the training group, else the nominal controller's
-STUDY_TRACES = ("tracking_antiswing_rrl__scale_0.5_1.5_traces.npz", "tracking_antiswing__scale_0.5_1.5_traces.npz")
-
-
 def draw_study_figures(out: pathlib.Path, curve: list[dict] | None = None) -> list[pathlib.Path]:
-    """Figs. 4-6 from the study's traces and the robustness curve (``curve``, or ``robustness_curve.json`` in
-    ``out``) into ``out``; returns the files written."""
+    """Figs. 4-6 from the study's traces (the full system's in the training group, else the nominal
+    controller's, named as the sweep names its runs) and the robustness curve (``curve``, or
+    ``robustness_curve.json`` in ``out``) into ``out``; returns the files written."""
+    from crane_mjx.study.sweep import FULL, NOMINAL, TRAINING_GROUP  # noqa: PLC0415  (sweep imports this module)
+
+    study_traces = [f"{configuration}__{TRAINING_GROUP}_traces.npz" for configuration in (FULL, NOMINAL)]
     written = []
     if curve is None and (out / "robustness_curve.json").is_file():
         curve = json.loads((out / "robustness_curve.json").read_text())
     if curve:
         robustness_figure(curve, out / "robustness_curve.png")
         written.append(out / "robustness_curve.png")
-    traces = next((out / name for name in STUDY_TRACES if (out / name).is_file()), None)
+    traces = next((out / name for name in study_traces if (out / name).is_file()), None)
     if traces is not None:
         tr = load_traces(traces)
         shown = controller_name(configuration_of(traces))

@@ -35,7 +35,7 @@ from crane_mjx.learn.ppo_config import (
     validate_train,
 )
 from crane_mjx.provenance import command_line
-from crane_mjx.sim.config import ConfigError, replace
+from crane_mjx.sim.config import BACKENDS, ConfigError, replace
 
 SUCCESS_KEY = "eval/episode_success_at_done"
 RETURN_KEY = "eval/episode_reward"
@@ -108,7 +108,11 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="smoke (minutes on 2 CPU cores, default), cpu, cpu_tcp_1s (learns on CPU), paper (GPU scale)")
     p.add_argument("--variant", choices=RRL_VARIANTS, default="tracking_antiswing_rrl",
                    help="tracking_rrl (no anti-swing) or tracking_antiswing_rrl (full system, default)")
-    p.add_argument("--logdir", type=pathlib.Path, default=None, help="default: runs/<preset>_<variant>")
+    p.add_argument("--logdir", type=pathlib.Path, default=None,
+                   help="default: runs/<preset>_<variant>, with --backend native runs/<preset>_<variant>_native")
+    p.add_argument("--backend", choices=BACKENDS, default=None,
+                   help="physics engine: mjx (MuJoCo XLA, the default) or native (MuJoCo C on the host through a "
+                        "callback, several times faster on CPU; not on a GPU; docs/task.md)")
     p.add_argument("--resume", action="store_true", help="continue from the last complete checkpoint in --logdir")
     p.add_argument("--init-from", type=pathlib.Path, default=None, metavar="RUN",
                    help="start from another run's parameters (normaliser, policy, value; its best checkpoint, or "
@@ -157,6 +161,8 @@ def config_overrides(args) -> list[str]:
     flags = [_flag(n) for n in names if getattr(args, f"ppo_{n}") is not None]
     if args.scale_range is not None:
         flags.append("--scale-range")
+    if args.backend is not None:
+        flags.append("--backend")
     flags += [_flag(n) for n in _network_changes(args)]
     if args.set:
         flags.append("--set")
@@ -187,6 +193,8 @@ def build_config(args) -> TrainConfig:
     env_changes = {}
     if args.scale_range is not None:
         env_changes["randomization.scale_range"] = tuple(args.scale_range)
+    if args.backend is not None:
+        env_changes["backend"] = args.backend
     for item in args.set:
         key, sep, raw = item.partition("=")
         if not sep:
@@ -380,7 +388,8 @@ def plot_curve(history: list[dict], path: pathlib.Path, title: str) -> None:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    logdir = args.logdir or pathlib.Path("runs") / f"{args.preset}_{args.variant}"
+    suffix = "" if args.backend in (None, "mjx") else f"_{args.backend}"
+    logdir = args.logdir or pathlib.Path("runs") / f"{args.preset}_{args.variant}{suffix}"
     offset, restore_params, previous = 0, None, []
     try:
         if args.resume:

@@ -17,6 +17,8 @@ MODEL_DIR = REPO_ROOT / "models"
 DEFAULT_MODEL = MODEL_DIR / "loader_crane.xml"
 
 Side = Literal["left", "right", "both"]
+Backend = Literal["mjx", "native"]
+BACKENDS = ("mjx", "native")
 
 
 class ConfigError(ValueError):
@@ -205,6 +207,9 @@ class EnvConfig:
     fields from the command line (``--set``) and in :func:`replace`."""
 
     model_path: str = str(DEFAULT_MODEL)
+    # physics engine (crane_mjx.sim.physics): 'mjx' (MuJoCo XLA inside the jitted step; GPU and CPU) or
+    # 'native' (MuJoCo C on the host through a callback; CPU, several times faster there)
+    backend: Backend = "mjx"
     control_dt: float = 0.02  # 50 Hz
     physics_substeps: int = 4  # physics dt = control_dt / substeps (the MJCF timestep is overridden)
     pid: JointPIDConfig = JointPIDConfig()
@@ -256,6 +261,7 @@ def _range(name: str, lo_hi: tuple[float, float], lower: float | None = None) ->
 def validate(cfg: EnvConfig) -> EnvConfig:
     """Check every value that would otherwise fail deep inside JAX; returns cfg for chaining."""
     _require(pathlib.Path(cfg.model_path).is_file(), f"model file not found: {cfg.model_path}")
+    _require(cfg.backend in BACKENDS, f"backend must be one of {', '.join(BACKENDS)}, got {cfg.backend!r}")
     _require(cfg.control_dt > 0, f"control_dt must be > 0, got {cfg.control_dt}")
     _require(cfg.physics_substeps >= 1, f"physics_substeps must be >= 1, got {cfg.physics_substeps}")
     _require(cfg.physics_dt <= 0.01, f"physics dt {cfg.physics_dt:.4f} s is too coarse for stable contacts (<= 0.01)")

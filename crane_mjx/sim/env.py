@@ -20,8 +20,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from crane_mjx.sim import controller as ctl
-from crane_mjx.sim import observations, randomize, rewards, terminations, trajectory
-from crane_mjx.sim._mjx import mjx
+from crane_mjx.sim import observations, physics, randomize, rewards, terminations, trajectory
 from crane_mjx.sim.config import EnvConfig, action_size, validate
 from crane_mjx.sim.context import StepContext
 from crane_mjx.sim.ik import solve_position_ik
@@ -75,7 +74,7 @@ class TaskState:
 
 @struct.dataclass
 class State:
-    data: mjx.Data
+    data: object  # the physics back-end's state: mjx.Data ('mjx') or physics.NativeData ('native')
     obs: jax.Array
     reward: jax.Array
     done: jax.Array
@@ -108,6 +107,7 @@ class CraneLiftEnv:
         self.cfg = validate(cfg or EnvConfig())
         self.model = CraneModel(self.cfg)
         self.mjx_model = self.model.mjx_model
+        self.physics = physics.make(self.cfg.backend, self.model)
         kp, kd, ki = self.model.pid_gains(self.cfg)
         self._kp, self._kd, self._ki = (jnp.asarray(g, jnp.float32) for g in (kp, kd, ki))
         sw = self.cfg.antiswing
@@ -153,15 +153,13 @@ class CraneLiftEnv:
         half_yaw = 0.5 * c_yaw
         qpos = qpos.at[m.container_qpos:m.container_qpos + 7].set(
             jnp.concatenate([c_pos, jnp.array([jnp.cos(half_yaw), 0.0, 0.0, jnp.sin(half_yaw)])]))
-        model_ep = randomize.apply_to_model(self.mjx_model, m, params)
-        data = mjx.make_data(model_ep).replace(qpos=qpos)
-        data = mjx.forward(model_ep, data)
+        data, bias = self.physics.start(self.physics.episode_model(params), qpos)
 
         kin = self._kinematics(data)
         points, seg_ids = trajectory.build_reference(kin.tcp, b0, b1, c1, cfg.task)
         ki = self._ki * params.kp_scale
         # Integrators start holding the crane's own weight, so the crane does not sag at t = 0.
-        gravity = data.qfrc_bias[m.crane_dof]
+        gravity = bias[m.crane_dof]
         pid = ctl.JointPIDState(q_ref=q0, integral=gravity / ki)
         active = trajectory.active_index(jnp.int32(0), self.num_points)
         hist = observations.init_history(q0, jnp.zeros(7), qpos[m.swing_qpos], jnp.zeros(2),
@@ -185,7 +183,7 @@ class CraneLiftEnv:
     def step(self, state: State, action) -> State:
         cfg, m, task = self.cfg, self.model, state.task
         params = task.params
-        model_ep = randomize.apply_to_model(self.mjx_model, m, params)
+        model_ep = self.physics.episode_model(params)
         dt = cfg.control_dt
         kin = task.kin
         q = state.data.qpos[m.crane_qpos]
@@ -245,7 +243,7 @@ class CraneLiftEnv:
             ctrl = ctrl.at[m.actuator_rotator].set(tau_rot).at[m.actuator_latch].set(tau_latch)
             pid = ctl.joint_pid_advance(pid, qs, u, cfg.physics_dt, joint_range, ki, torque_limit,
                                         cfg.pid.integral_limit)
-            data = mjx.step(model_ep, data.replace(ctrl=ctrl))
+            data = self.physics.step(model_ep, data, ctrl)
             return (data, pid), None
 
         (data, pid), _ = jax.lax.scan(substep, (state.data, task.pid), None, length=cfg.physics_substeps)

@@ -55,18 +55,54 @@ def sample_params(key, model: CraneModel, cfg: RandomizationConfig, scale_range=
     )
 
 
-def apply_to_model(mjx_model, model: CraneModel, params: EpisodeParams):
-    """The episode's mjx.Model: container mass/COM (inertia scaled with mass), passive joint damping."""
-    b = model.container_body
+# the model fields an episode's parameters set: (field of MjModel / mjx.Model, CraneModel attribute naming the
+# row(s), values per env); the MJX back-end writes them into the mjx.Model leaves, the native one into each
+# env's MjModel copy (crane_mjx.sim.physics), both from the same ``model_values``
+MODEL_FIELDS = (("body_mass", "container_body", 1), ("body_ipos", "container_body", 3),
+                ("body_inertia", "container_body", 3), ("dof_damping", "swing_dof", 2),
+                ("dof_frictionloss", "swing_dof", 2))
+
+
+@struct.dataclass
+class ModelValues:
+    """The values an episode's parameters give the model fields of ``MODEL_FIELDS``, in their order."""
+
+    body_mass: jax.Array  # () container mass
+    body_ipos: jax.Array  # (3,) container COM
+    body_inertia: jax.Array  # (3,) container principal inertia, scaled with the mass
+    dof_damping: jax.Array  # (2,) cardan joints
+    dof_frictionloss: jax.Array  # (2,) cardan joints
+
+    def flat(self) -> jax.Array:
+        """One (11,) vector, fields in ``MODEL_FIELDS`` order (the native back-end's episode model)."""
+        return jnp.concatenate([jnp.reshape(getattr(self, name), (-1,)) for name, _, _ in MODEL_FIELDS])
+
+
+def model_values(model: CraneModel, params: EpisodeParams) -> ModelValues:
+    """Container mass/COM (inertia scaled with the mass), passive joint damping and friction of the episode."""
     ratio = params.container_mass / model.container_nominal_mass
-    inertia = jnp.asarray(model.container_nominal_inertia) * ratio
-    dofs = model.swing_dof
-    return mjx_model.replace(
-        body_mass=mjx_model.body_mass.at[b].set(params.container_mass),
-        body_ipos=mjx_model.body_ipos.at[b].set(params.container_com),
-        body_inertia=mjx_model.body_inertia.at[b].set(inertia),
-        dof_damping=mjx_model.dof_damping.at[dofs].set(
-            jnp.asarray(model.passive_damping) * params.passive_damping_scale),
-        dof_frictionloss=mjx_model.dof_frictionloss.at[dofs].set(
-            jnp.asarray(model.passive_frictionloss) * params.passive_friction_scale),
+    return ModelValues(
+        body_mass=params.container_mass,
+        body_ipos=params.container_com,
+        body_inertia=jnp.asarray(model.container_nominal_inertia) * ratio,
+        dof_damping=jnp.asarray(model.passive_damping) * params.passive_damping_scale,
+        dof_frictionloss=jnp.asarray(model.passive_frictionloss) * params.passive_friction_scale,
     )
+
+
+def model_value_fields(model: CraneModel) -> list[tuple[str, object, int, int]]:
+    """(field, row index, start, end in ``ModelValues.flat()``) per entry of ``MODEL_FIELDS``."""
+    out, start = [], 0
+    for name, rows, size in MODEL_FIELDS:
+        out.append((name, getattr(model, rows), start, start + size))
+        start += size
+    return out
+
+
+def apply_to_model(mjx_model, model: CraneModel, params: EpisodeParams):
+    """The episode's mjx.Model: ``model_values`` written into the fields of ``MODEL_FIELDS``."""
+    values = model_values(model, params)
+    changes = {}
+    for name, rows, _ in MODEL_FIELDS:
+        changes[name] = getattr(mjx_model, name).at[getattr(model, rows)].set(getattr(values, name))
+    return mjx_model.replace(**changes)

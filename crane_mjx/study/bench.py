@@ -6,7 +6,8 @@
 For each batch size B it measures, after compiling (compile time reported on its own):
 
 * env: ``--steps`` control steps of ``vmap(env.step)`` under one ``lax.scan`` (nominal controller +
-  ``physics_substeps`` MJX steps + reward + termination): control steps/s and physics steps/s (x substeps);
+  ``physics_substeps`` physics steps + reward + termination): control steps/s and physics steps/s (x substeps),
+  once per physics back-end of ``--backends`` (MJX, and MuJoCo C through the native back-end's callback);
 * train: the same, through the training wrapper (``wrappers.ResamplingAutoReset``: auto-reset with
   fresh draws, episode sums) -- what Brax PPO steps; and ``reset``: one batched ``env.reset``;
 * physics: ``--steps * physics_substeps`` MJX steps of ``vmap(mjx.step)`` alone (same model, same start
@@ -34,13 +35,15 @@ import time
 
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla
-from crane_mjx.sim.config import ConfigError
+from crane_mjx.sim.config import BACKENDS, ConfigError, replace
 
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m crane_mjx.bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 16, 64, 256])
+    p.add_argument("--backends", nargs="+", choices=BACKENDS, default=list(BACKENDS),
+                   help="physics back-ends of the env and training-wrapper rows (default: mjx native)")
     p.add_argument("--steps", type=int, default=100, help="control steps per timed run (default 100)")
     p.add_argument("--repeats", type=int, default=2, help="timed runs per measurement, best kept (default 2)")
     p.add_argument("--native-batch", type=int, default=256, help="rollouts of the native run (0 = skip)")
@@ -72,6 +75,8 @@ def check_args(args) -> None:
         raise ConfigError("--solver-episodes must be >= 0 and needs --solver-iterations")
     if args.json is not None and not args.json.parent.exists():
         raise ConfigError(f"output folder does not exist: {args.json.parent}")
+    if args.solver_iterations and "mjx" not in args.backends:
+        raise ConfigError("--solver-iterations probes MJX's solver: it needs mjx in --backends")
 
 
 def _best_time(fn, repeats: int) -> float:
@@ -253,7 +258,8 @@ def main(argv=None) -> int:
     from crane_mjx.sim.env import CraneLiftEnv  # noqa: PLC0415
     from crane_mjx.study.rollout import environment_info  # noqa: PLC0415
 
-    env = CraneLiftEnv()
+    env = CraneLiftEnv()  # MJX: the physics-only and native-reference rows start from its reset state
+    envs = {name: env if name == "mjx" else CraneLiftEnv(replace(env.cfg, backend=name)) for name in args.backends}
     substeps = env.cfg.physics_substeps
     # one start state and its holding controls, shared by the MJX-physics and native measurements
     start = ctrl = None
@@ -265,23 +271,24 @@ def main(argv=None) -> int:
            "physics_substeps": substeps, "dtype": "float32",
            "solver_iterations": int(env.model.mj_model.opt.iterations),
            "env": [], "train": [], "physics": [], "solver": [], "native": None}
-    starts = {}  # batch -> start states, shared by the env row and the solver probe's rows
+    starts = {}  # batch -> start states of the MJX env, shared by its env row and the solver probe's rows
     for b in sorted(set(args.batch_sizes)):
-        starts[b] = start_states(env, b)
-        row = bench_env(env, b, args.steps, args.repeats, state=starts[b])
-        out["env"].append(row)
-        line = (f"batch {b:>6d}  env {row['control_steps_per_s']:>11,.0f} control steps/s = "
-                f"{row['physics_steps_per_s']:>11,.0f} physics steps/s  (compile {row['compile_s']:.1f} s)")
-        if not args.no_train_step:
-            tr = bench_train_step(env, b, args.steps, args.repeats)
-            out["train"].append(tr)
-            line += (f"  | training wrapper {tr['control_steps_per_s']:>11,.0f} control steps/s, "
-                     f"one reset {1e3 * tr['reset_s']:.1f} ms")
+        for name, e in envs.items():
+            state = starts.setdefault(b, start_states(e, b)) if name == "mjx" else None
+            row = {"backend": name, **bench_env(e, b, args.steps, args.repeats, state=state)}
+            out["env"].append(row)
+            line = (f"batch {b:>6d}  {name:>6s} env {row['control_steps_per_s']:>11,.0f} control steps/s = "
+                    f"{row['physics_steps_per_s']:>11,.0f} physics steps/s  (compile {row['compile_s']:.1f} s)")
+            if not args.no_train_step:
+                tr = {"backend": name, **bench_train_step(e, b, args.steps, args.repeats)}
+                out["train"].append(tr)
+                line += (f"  | training wrapper {tr['control_steps_per_s']:>11,.0f} control steps/s, "
+                         f"one reset {1e3 * tr['reset_s']:.1f} ms")
+            print(line, flush=True)
         if not args.no_physics_only:
             phys = bench_physics(env, start, ctrl, b, args.steps * substeps, args.repeats)
             out["physics"].append(phys)
-            line += f"  | MJX physics only {phys['physics_steps_per_s']:>11,.0f} steps/s"
-        print(line, flush=True)
+            print(f"batch {b:>6d}  MJX physics only {phys['physics_steps_per_s']:>11,.0f} steps/s", flush=True)
     for n in args.solver_iterations:
         b = min(args.batch_sizes)
         row = {"iterations": n, **bench_env(with_solver_iterations(env, n), b, args.steps, args.repeats,

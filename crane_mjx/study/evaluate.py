@@ -24,7 +24,7 @@ import time
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla
 from crane_mjx.provenance import command_line, git_commit
-from crane_mjx.sim.config import PRESETS, ConfigError, EnvConfig, replace, validate
+from crane_mjx.sim.config import BACKENDS, PRESETS, ConfigError, EnvConfig, replace, validate
 
 # per-step traces kept in --traces files (the figures' inputs)
 TRACE_KEYS = ("tcp", "ref", "tracking_error", "tube_delta", "swing_angle", "container_height", "segment")
@@ -49,13 +49,17 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--json", type=pathlib.Path, default=None, help="write the result here")
     p.add_argument("--traces", type=pathlib.Path, default=None,
                    help="write per-step traces of the first 3 left and first 3 right episodes here (.npz)")
+    p.add_argument("--backend", choices=BACKENDS, default="mjx",
+                   help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, several times "
+                        "faster on CPU; docs/task.md)")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
 
 def eval_env_config(policy=None, antiswing: bool | None = None, scale_range=(0.5, 1.5),
-                    episode_steps: int | None = None) -> EnvConfig:
-    """The paper's task with the controller of the configuration (nominal or the policy's variant)."""
+                    episode_steps: int | None = None, backend: str = "mjx") -> EnvConfig:
+    """The paper's task with the controller of the configuration (nominal or the policy's variant), simulated by
+    ``backend`` (whatever back-end a policy was trained with)."""
     if policy is None:
         cfg = PRESETS["tracking_antiswing" if antiswing in (None, True) else "tracking"]()
     else:
@@ -65,7 +69,7 @@ def eval_env_config(policy=None, antiswing: bool | None = None, scale_range=(0.5
             raise ConfigError(f"--antiswing {'on' if antiswing else 'off'} contradicts the policy's variant "
                               f"{variant!r} (residual policies are trained for one nominal controller)")
         cfg = replace(cfg, residual=policy.env_config.residual, model_path=policy.env_config.model_path)
-    changes = {"randomization.scale_range": tuple(scale_range)}
+    changes = {"randomization.scale_range": tuple(scale_range), "backend": backend}
     if episode_steps is not None:
         changes["termination.episode_steps"] = episode_steps
     return validate(replace(cfg, **changes))
@@ -122,8 +126,10 @@ def evaluate(cfg: EnvConfig, policy=None, episodes: int = 300, seed: int = 0, si
     t0 = time.perf_counter()
     if env is None:
         env = CraneLiftEnv(cfg)
-    elif configuration_name(env.cfg) != name or env.cfg.termination != cfg.termination:
-        raise ValueError(f"env of {configuration_name(env.cfg)} passed for a {name} evaluation")
+    elif (configuration_name(env.cfg) != name or env.cfg.termination != cfg.termination
+          or env.cfg.backend != cfg.backend):
+        raise ValueError(f"env of {configuration_name(env.cfg)} ({env.cfg.backend}) passed for a {name} "
+                         f"({cfg.backend}) evaluation")
     batch = run_episodes(env, seed, episodes, side=side, batch_size=batch_size,
                          policy=None if policy is None else policy.fn, progress=progress,
                          desc=desc or f"{name} {cfg.randomization.scale_range}",
@@ -134,6 +140,7 @@ def evaluate(cfg: EnvConfig, policy=None, episodes: int = 300, seed: int = 0, si
         "antiswing": cfg.antiswing.enabled, "residual": cfg.residual.enabled,
         "policy": None if policy is None else {"path": str(policy.path), "step": policy.step,
                                                "variant": policy.train_config.variant},
+        "backend": cfg.backend,
         "scale_range": list(cfg.randomization.scale_range), "episodes": episodes, "side": side, "seed": seed,
         "episode_steps": cfg.termination.episode_steps,
         "metrics": batch_metrics(batch),
@@ -180,7 +187,7 @@ def main(argv=None) -> int:
         _xla.enable_compilation_cache()  # before anything compiles (JAX decides once whether to use it)
         policy = None if args.policy is None else load_policy(args.policy, args.checkpoint)
         antiswing = None if args.antiswing is None else args.antiswing == "on"
-        cfg = eval_env_config(policy, antiswing, args.scale_range, args.episode_steps)
+        cfg = eval_env_config(policy, antiswing, args.scale_range, args.episode_steps, args.backend)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -206,7 +213,8 @@ def format_result(result: dict) -> str:
         return "n/a" if x is None else f"{x:.{nd}f}"
 
     return "\n".join([
-        f"{result['configuration']}  scale {result['scale_range']}  {m['episodes']} episodes "
+        f"{result['configuration']}  scale {result['scale_range']}  {result.get('backend', 'mjx')} physics  "
+        f"{m['episodes']} episodes "
         f"({m['episodes_left']} left / {m['episodes_right']} right), seed {result['seed']}",
         f"  success         {100 * m['success_rate']:.1f} %  (95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)",
         f"  tracking error  mean {f(te['mean'])}  std {f(te['std'])}  [700,1200) {f(te['mean_window'])} "

@@ -20,7 +20,7 @@ import sys
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla
 from crane_mjx.provenance import command_line
-from crane_mjx.sim.config import ConfigError, EnvConfig, replace, validate
+from crane_mjx.sim.config import BACKENDS, ConfigError, EnvConfig, replace, validate
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -41,6 +41,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=pathlib.Path, default=None, help="write the summary here")
     p.add_argument("--plot", type=pathlib.Path, default=None, help="plot the first episode to this PNG")
+    p.add_argument("--backend", choices=BACKENDS, default="mjx",
+                   help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, several times "
+                        "faster on CPU; docs/task.md)")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
@@ -49,6 +52,7 @@ def build_config(args, base: EnvConfig | None = None) -> EnvConfig:
     changes = {
         "randomization.scale_range": tuple(args.scale_range),
         "randomization.enabled": not args.no_randomization,
+        "backend": args.backend,
     }
     if base is None:  # nominal controller: anti-swing from the flag, no residual
         base = EnvConfig()
@@ -117,7 +121,7 @@ def main(argv=None) -> int:
     batch_size = args.batch_size or args.episodes
     summary["batch_size"] = batch_size
     summary["physics_steps_per_s"] = summary["control_steps_per_s"] * cfg.physics_substeps
-    summary.update({"antiswing": cfg.antiswing.enabled, "residual": cfg.residual.enabled,
+    summary.update({"backend": cfg.backend, "antiswing": cfg.antiswing.enabled, "residual": cfg.residual.enabled,
                     "policy": None if policy is None else {"path": str(policy.path), "step": policy.step},
                     "side": args.side, "seed": args.seed,
                     "scale_range": list(cfg.randomization.scale_range), "randomization": cfg.randomization.enabled,

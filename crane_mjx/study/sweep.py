@@ -3,6 +3,7 @@
     python -m crane_mjx.sweep                                  # the full study into runs/study (2 CPU cores: ~46 min)
     python -m crane_mjx.sweep --episodes 20 --curve-episodes 10 --out runs/quick   # a quick look
     python -m crane_mjx.sweep --out experiments/results        # renew the committed study
+    python -m crane_mjx.sweep --backend native                 # under MuJoCo C physics, into runs/study_native
 
 Runs (each ``--episodes`` episodes, first half left, second half right, all from the same ``--seed``, so
 every configuration sees the same episodes and RRL-vs-nominal differences are paired):
@@ -35,7 +36,7 @@ import time
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla
 from crane_mjx.provenance import command_line, git_commit
-from crane_mjx.sim.config import SCALE_GROUPS, ConfigError
+from crane_mjx.sim.config import BACKENDS, SCALE_GROUPS, ConfigError
 from crane_mjx.study.evaluate import check_episodes, eval_env_config, load_policy
 
 TRAINING_GROUP = "scale_0.5_1.5"
@@ -65,8 +66,12 @@ def parse_args(argv=None) -> argparse.Namespace:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policies", type=pathlib.Path, default=pathlib.Path("experiments/policies"),
                    help="folder with one trained run per RRL variant (default experiments/policies)")
-    p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/study"),
-                   help="output folder (default runs/study; the committed study is experiments/results)")
+    p.add_argument("--out", type=pathlib.Path, default=None,
+                   help="output folder (default runs/study, with --backend native runs/study_native; the "
+                        "committed studies are experiments/results and experiments/results_native)")
+    p.add_argument("--backend", choices=BACKENDS, default="mjx",
+                   help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, several times "
+                        "faster on CPU; docs/task.md)")
     p.add_argument("--episodes", type=int, default=300, help="episodes per run (default 300)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch-size", type=int, default=None,
@@ -118,7 +123,12 @@ def validate_args(args) -> None:
         raise ConfigError(f"--episodes must be even (half left, half right), got {args.episodes}")
 
 
-def _matches(path: pathlib.Path, run: Run, seed: int, policy, episode_steps: int) -> bool:
+def default_out(backend: str) -> pathlib.Path:
+    """runs/study, or runs/study_native: the two back-ends' studies never write over each other."""
+    return pathlib.Path("runs/study" if backend == "mjx" else f"runs/study_{backend}")
+
+
+def _matches(path: pathlib.Path, run: Run, seed: int, policy, episode_steps: int, backend: str) -> bool:
     """The JSON at path is this run with these settings (the code version is not compared: --force)."""
     try:
         old = json.loads(path.read_text())
@@ -129,11 +139,13 @@ def _matches(path: pathlib.Path, run: Run, seed: int, policy, episode_steps: int
         old_policy.get("step") == policy.step and old_policy.get("path") == str(policy.path))
     return (old.get("episodes") == run.episodes and old.get("seed") == seed and same_policy
             and [round(x, 4) for x in old.get("scale_range", [])] == [round(x, 4) for x in run.scale_range]
-            and old.get("episode_steps") == episode_steps)
+            and old.get("episode_steps") == episode_steps and old.get("backend", "mjx") == backend)
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.out is None:
+        args.out = default_out(args.backend)
     try:
         validate_args(args)
         _xla.enable_compilation_cache()  # before anything compiles (JAX decides once whether to use it)
@@ -165,9 +177,9 @@ def main(argv=None) -> int:
         policy = policies.get(run.configuration)
         path = args.out / f"{run.name}.json"
         cfg = eval_env_config(policy, antiswing=None if policy else run.configuration == NOMINAL,
-                              scale_range=run.scale_range, episode_steps=args.episode_steps)
+                              scale_range=run.scale_range, episode_steps=args.episode_steps, backend=args.backend)
         if not args.force and path.is_file() and _matches(path, run, args.seed, policy,
-                                                          cfg.termination.episode_steps):
+                                                          cfg.termination.episode_steps, args.backend):
             results[run.name] = json.loads(path.read_text())
             print(f"[{k}/{len(runs)}] {run.name}: reusing {path}")
             continue
@@ -194,7 +206,8 @@ def write_outputs(args, runs: list[Run], results: dict, command: str, wall: floa
     main_runs = [results[r.name] for r in runs if not r.group.startswith("curve")]
     curve = [results[r.name] for r in runs if r.group.startswith("curve")]
     env = next(iter(results.values()))["environment"] if results else {}
-    header = {"command": command, "git_commit": git_commit(), "seed": args.seed, "episodes": args.episodes,
+    header = {"command": command, "git_commit": git_commit(), "backend": args.backend, "seed": args.seed,
+              "episodes": args.episodes,
               "environment": env, "sweep_wall_time_s": wall}
     tables.write_csv(main_runs + curve, args.out / "results.csv")
     (args.out / "tables.md").write_text(tables.markdown(main_runs, header))

@@ -130,8 +130,8 @@ def markdown(results: list[dict], header: dict) -> str:
         "# Evaluation results (paper Tables 3 and 4)", "",
         f"Produced by `{header['command']}` at commit `{header['git_commit']}`, seed {header['seed']}, "
         f"{header['episodes']} episodes per run (half left, half right of the truck), on {hw}, "
-        f"jax {env.get('jax', '?')}, mujoco {env.get('mujoco', '?')}; the sweep took "
-        f"{header['sweep_wall_time_s'] / 60:.1f} min.",
+        f"jax {env.get('jax', '?')}, mujoco {env.get('mujoco', '?')}, {header.get('backend', 'mjx')} physics; "
+        f"the sweep took {header['sweep_wall_time_s'] / 60:.1f} min.",
         "",
         "Policies: " + ("; ".join(policies) if policies else "none"), "",
         "TE = TCP tracking error (distance to the active reference segment), tube δ = r − TE (> 0 inside the "

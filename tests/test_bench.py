@@ -14,6 +14,9 @@ def test_bench_writes_all_measurements(tmp_path, capsys):
                        "--threads", "1", "--solver-iterations", "2", "--json", str(out)]) == 0
     d = json.loads(out.read_text())
     env, phys, nat = d["env"][0], d["physics"][0], d["native"]
+    assert [(r["backend"], r["batch"]) for r in d["env"]] == [("mjx", 2), ("native", 2)]
+    assert [(r["backend"], r["batch"]) for r in d["train"]] == [("mjx", 2), ("native", 2)]
+    assert all(r["control_steps_per_s"] > 0 for r in d["env"] + d["train"])
     assert env["batch"] == 2 and env["control_steps_per_s"] > 0
     assert env["physics_steps_per_s"] == env["control_steps_per_s"] * d["physics_substeps"]
     assert phys["physics_steps_per_s"] > 0 and nat["physics_steps_per_s"] > 0 and nat["threads"] == 1
@@ -43,3 +46,5 @@ def test_bench_rejects_bad_values(capsys):
     assert "--solver-iterations must be >= 1" in capsys.readouterr().err
     assert bench.main(["--solver-episodes", "3"]) == 2
     assert "needs --solver-iterations" in capsys.readouterr().err
+    assert bench.main(["--backends", "native", "--solver-iterations", "2"]) == 2
+    assert "needs mjx in --backends" in capsys.readouterr().err

@@ -133,3 +133,46 @@ def test_summary_of_the_residual_covers_only_its_alive_steps():
     assert s["residual_steps_share"] == pytest.approx(5 / 10)
     traces["residual_applied"] = zeros
     assert summarize(batch)["residual_tcp_vz_mean_mps"] is None  # no residual: no number
+
+
+def _study(folder, runs):
+    """A minimal sweep output: sweep.json and one JSON per run (configuration, group, successes)."""
+    import json
+
+    folder.mkdir()
+    names = []
+    for configuration, group, success in runs:
+        n = len(success)
+        k = sum(success)
+        metric = {"mean": 0.05, "mean_at_lift": 3.0, "mean_window": 2.0}
+        result = {"configuration": configuration, "group": group, "seed": 0, "episodes": n,
+                  "scale_range": [0.5, 1.5], "success": success,
+                  "metrics": {"success_rate": k / n, "success_ci95": list(metrics.wilson_interval(k, n)),
+                              "tracking_error_m": metric, "tube_delta_m": metric, "swing_angle_deg": metric}}
+        names.append(f"{configuration}__{group}")
+        (folder / f"{names[-1]}.json").write_text(json.dumps(result))
+    (folder / "sweep.json").write_text(json.dumps({"runs": names, "seed": 0, "episodes": 4, "command": "x",
+                                                   "git_commit": "abc", "sweep_wall_time_s": 60.0}))
+
+
+def test_backend_comparison_counts_paired_outcomes(tmp_path, capsys):
+    from crane_mjx.study import compare
+
+    g = "scale_0.5_1.5"
+    _study(tmp_path / "a", [("tracking_antiswing", g, [True, True, False, False]),
+                            ("tracking_antiswing_rrl", g, [True, True, True, False])])
+    _study(tmp_path / "b", [("tracking_antiswing", g, [True, False, True, False]),
+                            ("tracking_antiswing_rrl", g, [True, True, True, True])])
+    report = compare.compare(tmp_path / "a", tmp_path / "b")
+    nominal, rrl = report["agreement"]
+    assert (nominal["same_outcome"], nominal["only_a"], nominal["only_b"]) == (2, 1, 1)
+    assert (rrl["same_outcome"], rrl["only_a"], rrl["only_b"]) == (3, 0, 1)
+    (transfer,) = report["transfer"]
+    assert transfer["a"]["gain"] == pytest.approx(0.25) and transfer["b"]["gain"] == pytest.approx(0.5)
+    assert (transfer["b"]["only_rrl"], transfer["b"]["only_nominal"]) == (2, 0)
+    assert "| tracking_antiswing_rrl | scale_0.5_1.5 |" in compare.markdown(report)
+    line = compare.paired_runs(tmp_path / "a" / f"tracking_antiswing__{g}.json",
+                               tmp_path / "b" / f"tracking_antiswing_rrl__{g}.json")
+    assert "only by the first: 0, only by the second: 2" in line
+    assert compare.main([str(tmp_path / "a"), str(tmp_path / "missing")]) == 2
+    assert "holds no sweep.json" in capsys.readouterr().err

@@ -22,6 +22,7 @@ comes back as NaN so that the env's ``unstable`` termination sees it as it sees 
 
 from __future__ import annotations
 
+import copy
 import os
 import threading
 
@@ -34,7 +35,7 @@ from mujoco import rollout as mj_rollout
 
 from crane_mjx.sim import randomize
 from crane_mjx.sim._mjx import mjx
-from crane_mjx.sim.config import BACKENDS
+from crane_mjx.sim.config import BACKENDS, ConfigError
 from crane_mjx.sim.model import CraneModel
 
 
@@ -103,7 +104,12 @@ class NativePhysics:
 
 def native_threads() -> int:
     """Threads of the native back-end's pool: ``CRANE_MJX_NATIVE_THREADS``, else every core."""
-    return int(os.environ.get("CRANE_MJX_NATIVE_THREADS", 0)) or os.cpu_count() or 1
+    raw = os.environ.get("CRANE_MJX_NATIVE_THREADS", "").strip()
+    if not raw:
+        return os.cpu_count() or 1
+    if not raw.isdigit() or int(raw) < 1:
+        raise ConfigError(f"CRANE_MJX_NATIVE_THREADS must be a positive integer, got {raw!r}")
+    return int(raw)
 
 
 class NativeHost:
@@ -119,10 +125,7 @@ class NativeHost:
         # XLA gives no ordering between callbacks: one call at a time uses the pools and the rollout pool
         self._lock = threading.RLock()
         self._rollout = None
-        mj = model.mj_model
-        self.state_size = mujoco.mj_stateSize(mj, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        assert mujoco.mj_stateSize(mj, mujoco.mjtState.mjSTATE_TIME) == 1
-        self.dt = float(mj.opt.timestep)
+        self.dt = float(model.mj_model.opt.timestep)
 
     def _pool(self, batch: int) -> _ModelPool:
         with self._lock:
@@ -192,9 +195,11 @@ class _ModelPool:
     def __init__(self, model: CraneModel, batch: int, nthread: int):
         mj = model.mj_model
         self.fields = randomize.model_value_fields(model)
-        self.models = [_copy(mj) for _ in range(batch)]
+        self.models = [copy.copy(mj) for _ in range(batch)]  # MjModel's copy is a deep copy (mj_copyModel)
         self.data = [mujoco.MjData(mj) for _ in range(max(nthread, 1))]
         self.values = None
+        # the full-physics state vector starts with time (1), qpos (nq), qvel (nv): the slices NativeHost uses
+        assert mujoco.mj_stateSize(mj, mujoco.mjtState.mjSTATE_TIME) == 1
         nstate = mujoco.mj_stateSize(mj, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         template = np.empty(nstate)
         mujoco.mj_getState(mj, mujoco.MjData(mj), template, mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -214,12 +219,6 @@ class _ModelPool:
             for name, index, lo, hi in self.fields:
                 getattr(mj, name)[index] = values[i, lo:hi].reshape(getattr(mj, name)[index].shape)
         self.values = values.copy()
-
-
-def _copy(mj: mujoco.MjModel) -> mujoco.MjModel:
-    import copy  # noqa: PLC0415
-
-    return copy.copy(mj)
 
 
 def make(name: str, model: CraneModel):

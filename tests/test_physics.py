@@ -89,17 +89,18 @@ def test_each_native_model_gets_the_values_mjx_applies(native_env):
 
 def test_backend_bad_values_give_one_clear_line(capsys):
     from crane_mjx.learn import train
-    from crane_mjx.study import evaluate, sweep
+    from crane_mjx.study import bench, evaluate, rollout, sweep
 
     with pytest.raises(ConfigError, match="backend must be one of mjx, native, got 'gpu'"):
         validate(replace(EnvConfig(), backend="gpu"))
     assert train.main(["--set", "backend=gpu", "--logdir", "/nonexistent/x"]) == 2
     assert "error: backend must be one of mjx, native, got 'gpu'" in capsys.readouterr().err
-    for main in (evaluate.main, sweep.main, train.main):
+    for main, flag in ((evaluate.main, "--backend"), (sweep.main, "--backend"), (train.main, "--backend"),
+                       (rollout.main, "--backend"), (bench.main, "--backends")):
         with pytest.raises(SystemExit) as exit_info:
-            main(["--backend", "gpu"])
+            main([flag, "gpu"])
         assert exit_info.value.code == 2
-        assert "--backend: invalid choice: 'gpu'" in capsys.readouterr().err
+        assert f"{flag}: invalid choice: 'gpu'" in capsys.readouterr().err
     assert str(sweep.default_out("native")) == "runs/study_native" and str(sweep.default_out("mjx")) == "runs/study"
 
 

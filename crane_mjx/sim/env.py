@@ -1,10 +1,11 @@
-"""Pure-functional MJX environment of the container-lifting task: ``reset(key)``, ``step(state, a)``.
+"""Pure-functional environment of the container-lifting task: ``reset(key)``, ``step(state, a)``.
 
 One control step (50 Hz by default):
   1. proximity switching of the active control point (trajectory.advance)
   2. nominal controller: admittance (+ anti-swing) -> desired TCP velocity -> DLS IK -> u_nor
   3. residual: u = u_nor + u_res in the configured segments (default: B only)
-  4. ``physics_substeps`` MJX steps, each with the joint PIDs recomputing torques from the current state
+  4. ``physics_substeps`` physics steps, each with the joint PIDs recomputing torques from the current state
+     (the engine behind ``crane_mjx.sim.physics``: MJX, or MuJoCo C through a host callback)
   5. new kinematics, reward terms, terminations, observation
 
 Everything per episode (container pose, reference, domain-randomised parameters, controller and filter

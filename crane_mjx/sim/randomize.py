@@ -1,8 +1,9 @@
 """Domain randomisation, sampled per episode at every reset and applied inside the jitted step.
 
 The sampled ``EpisodeParams`` live in the env state, so resampling is just part of ``reset(key)``;
-``apply_to_model`` writes the container mass/COM/inertia and the passive-joint damping/friction into
-the mjx.Model leaves.  Under ``vmap`` those leaves become batched: each env simulates its own model.
+``model_values`` turns them into the container mass/COM/inertia and the passive-joint damping/friction of
+the episode's model, which ``apply_to_model`` writes into the mjx.Model leaves (under ``vmap`` those leaves
+become batched: each env simulates its own model) and the native back-end into each env's MjModel copy.
 """
 
 from __future__ import annotations

@@ -15,11 +15,11 @@ from crane_mjx.study import evaluate, sweep
 STEPS = 60  # short episodes: this tests the machinery, not the controller
 
 
-def untrained_policy_run(logdir):
+def untrained_policy_run(logdir, variant="tracking_antiswing_rrl"):
     """A run directory with the zero-initialised residual (what training starts from): acts as 0."""
     from crane_mjx.learn.policy import build_networks, param_template
 
-    cfg: TrainConfig = paper("tracking_antiswing_rrl")
+    cfg: TrainConfig = paper(variant)
     checkpoint.write_config(logdir, cfg)
     checkpoint.save(logdir, 0, param_template(build_networks(cfg)), {"eval/episode_success_at_done": 0.0}, 0.0)
     return logdir
@@ -82,6 +82,14 @@ def test_rerun_with_same_seed_is_identical():
 def test_default_batch_is_the_fewest_equal_batches_of_at_most_150(episodes, batch):
     assert evaluate.default_batch(episodes) == batch
     assert evaluate.check_episodes(episodes, None) == batch
+
+
+def test_sweep_refuses_a_further_policy_of_another_variant(tmp_path, capsys):
+    untrained_policy_run(tmp_path / "tracking_antiswing_rrl")
+    untrained_policy_run(tmp_path / "tracking_antiswing_rrl__seed1", variant="tracking_rrl")
+    assert sweep.main(["--policies", str(tmp_path), "--out", str(tmp_path / "o"), "--skip-missing-policies"]) == 2
+    assert "tracking_antiswing_rrl__seed1 holds a tracking_rrl policy, not tracking_antiswing_rrl" in (
+        capsys.readouterr().err)
 
 
 def test_bad_values_give_one_clear_error(tmp_path, capsys):

@@ -176,3 +176,42 @@ def test_backend_comparison_counts_paired_outcomes(tmp_path, capsys):
     assert "only by the first: 0, only by the second: 2" in line
     assert compare.main([str(tmp_path / "a"), str(tmp_path / "missing")]) == 2
     assert "holds no sweep.json" in capsys.readouterr().err
+
+
+def test_tables_list_every_policy_of_a_configuration_apart_from_the_main_tables():
+    g = "scale_0.5_1.5"
+
+    def run(configuration, success, tag=""):
+        n, k = len(success), sum(success)
+        m = {"success_rate": k / n, "success_ci95": list(metrics.wilson_interval(k, n))}
+        policy = {"path": f"p/{configuration}{'__' + tag if tag else ''}", "step": 10, "variant": configuration}
+        return {"configuration": configuration, "group": g, "policy_tag": tag, "success": success,
+                "metrics": m, "policy": policy if configuration.endswith("_rrl") else None}
+
+    nominal = run("tracking_antiswing", [True, False, False, False])
+    results = [nominal, run("tracking_antiswing_rrl", [True, True, False, False]),
+               run("tracking_antiswing_rrl", [True, True, True, True], "seed1"),
+               run("tracking_antiswing_rrl", [True, True, True, False], "seed2")]
+    lines = tables.policy_spread_lines(results)
+    body = "\n".join(lines)
+    assert "| tracking_antiswing_rrl | scale_0.5_1.5 | seed1 | p/tracking_antiswing_rrl__seed1 step 10 |" in body
+    assert "+75.0 (3 / 0, p 0.25)" in body  # seed1 against the nominal: 4 of 4 vs 1 of 4
+    assert "mean 75.0 %, s.d. 25.0, 50.0–100.0" in body
+    assert tables.policy_spread_lines(results[:2]) == []  # one policy: nothing to spread
+    # the main tables ignore the tagged runs
+    assert tables.paired_lines(results) == tables.paired_lines(results[:2])
+
+
+def test_sweep_plans_the_rrl_runs_of_further_policies(tmp_path):
+    from crane_mjx.study import sweep
+
+    for name in ("tracking_antiswing_rrl", "tracking_antiswing_rrl__seed1", "tracking_antiswing_rrl__seed2",
+                 "tracking_rrl__seed7", "unrelated"):
+        (tmp_path / name).mkdir()
+    tags = {v: sweep.policy_tags(tmp_path, v) for v in ("tracking_rrl", "tracking_antiswing_rrl")}
+    assert tags == {"tracking_rrl": ["seed7"], "tracking_antiswing_rrl": ["seed1", "seed2"]}
+    base = {r.name for r in sweep.plan(300, 0, 40, False)}
+    extra = [r for r in sweep.plan(300, 0, 40, False, tags) if r.name not in base]
+    assert sorted(r.name for r in extra) == sorted(
+        [f"tracking_antiswing_rrl__{g}__seed{k}" for k in (1, 2) for g in tables.GROUPS]
+        + ["tracking_rrl__scale_0.5_1.5__seed7"])

@@ -67,7 +67,8 @@ def agreement(a: dict, b: dict) -> dict:
                       ("swing_at_lift_deg", ("swing_angle_deg", "mean_at_lift")),
                       ("swing_window_deg", ("swing_angle_deg", "mean_window"))):
         side[key] = [ma[path[0]][path[1]], mb[path[0]][path[1]]]
-    return {"configuration": a["configuration"], "group": a.get("group"), "episodes": len(sa),
+    return {"configuration": a["configuration"], "group": a.get("group"), "policy_tag": a.get("policy_tag", ""),
+            "episodes": len(sa),
             "success": [ma["success_rate"], mb["success_rate"]], "success_ci95": [ma["success_ci95"], mb["success_ci95"]],
             "same_outcome": same, "only_a": test["a_only"], "only_b": test["b_only"], "p_value": test["p_value"],
             **side}
@@ -133,7 +134,7 @@ def markdown(report: dict) -> str:
     for r in report["agreement"]:
         (ca, cb) = r["success_ci95"]
         out.append(
-            f"| {r['configuration']} {r['group']} | {r['episodes']} | {_pct(r['success'][0])} ({_pct(ca[0])}–"
+            f"| {r['configuration']} {r['group']}{' ' + r['policy_tag'] if r['policy_tag'] else ''} | {r['episodes']} | {_pct(r['success'][0])} ({_pct(ca[0])}–"
             f"{_pct(ca[1])}) | {_pct(r['success'][1])} ({_pct(cb[0])}–{_pct(cb[1])}) | {r['same_outcome']} | "
             f"{r['only_a']} | {r['only_b']} | {r['p_value']:.2g} | {_num(r['tracking_error_mean_m'][0])} / "
             f"{_num(r['tracking_error_mean_m'][1])} | {_num(r['swing_at_lift_deg'][0], 2)} / "

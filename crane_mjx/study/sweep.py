@@ -17,7 +17,11 @@ every configuration sees the same episodes and RRL-vs-nominal differences are pa
   equal scale bins from 0.1 to 2.0, ``--curve-episodes`` each.
 
 RRL runs use ``<policies>/<variant>`` (``tracking_rrl``, ``tracking_antiswing_rrl``), each the best
-checkpoint of its own training. Writes into ``--out``: one JSON per run (+ a traces ``.npz`` for the
+checkpoint of its own training. Further trained runs of a variant beside it, ``<policies>/<variant>__<tag>``
+(other training seeds, say ``tracking_antiswing_rrl__seed1``), each get that variant's RRL runs in the three
+scale groups (``tracking_rrl``: the training group), named ``<variant>__<group>__<tag>``; ``tables.md`` then
+lists every policy of a configuration and the mean and spread of their success. The main tables and
+figures stay those of ``<policies>/<variant>``. Writes into ``--out``: one JSON per run (+ a traces ``.npz`` for the
 scale_0.5_1.5 runs), ``results.csv``, ``tables.md`` (the paper's Tables 3 and 4), ``fig4_trajectory.png``,
 ``fig5_error_delta.png``, ``fig6_swing.png``, ``robustness_curve.{json,png}`` and ``sweep.json`` (command,
 commit, hardware, time). A run whose JSON already exists with the same settings is reused (``--force``
@@ -51,10 +55,12 @@ class Run:
     scale_range: tuple[float, float]
     group: str  # scale group name, or curve_<i>
     episodes: int
+    policy_tag: str = ""  # "" = <policies>/<configuration>; else <policies>/<configuration>__<policy_tag>
 
     @property
     def name(self) -> str:
-        return f"{self.configuration}__{self.group}"
+        base = f"{self.configuration}__{self.group}"
+        return f"{base}__{self.policy_tag}" if self.policy_tag else base
 
     @property
     def uses_policy(self) -> bool:
@@ -88,7 +94,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def plan(episodes: int, curve_bins: int, curve_episodes: int, paper_only: bool) -> list[Run]:
+def plan(episodes: int, curve_bins: int, curve_episodes: int, paper_only: bool,
+         extra_policies: dict[str, list[str]] | None = None) -> list[Run]:
+    """The study's runs; ``extra_policies`` (variant -> tags of its further policies) adds their RRL runs."""
     runs = [Run(FULL, SCALE_GROUPS[g], g, episodes) for g in SCALE_GROUPS]
     if not paper_only:
         runs += [Run(NOMINAL, SCALE_GROUPS[g], g, episodes) for g in SCALE_GROUPS]
@@ -101,6 +109,9 @@ def plan(episodes: int, curve_bins: int, curve_episodes: int, paper_only: bool) 
             for c in (FULL, NOMINAL):
                 runs.append(Run(c, (round(float(edges[i]), 4), round(float(edges[i + 1]), 4)), f"curve{i:02d}",
                                 curve_episodes))
+    for variant, tags in sorted((extra_policies or {}).items()):
+        groups = list(SCALE_GROUPS) if variant == FULL else [TRAINING_GROUP]
+        runs += [Run(variant, SCALE_GROUPS[g], g, episodes, tag) for tag in tags for g in groups]
     unique, seen = [], set()
     for r in runs:
         if r.name not in seen:
@@ -121,6 +132,12 @@ def validate_args(args) -> None:
         raise ConfigError(f"--episode-steps must be >= 1, got {args.episode_steps}")
     if args.episodes % 2:
         raise ConfigError(f"--episodes must be even (half left, half right), got {args.episodes}")
+
+
+def policy_tags(folder: pathlib.Path, variant: str) -> list[str]:
+    """Tags of the further trained runs of ``variant`` in ``folder`` (``<variant>__<tag>`` directories)."""
+    prefix = f"{variant}__"
+    return sorted(p.name[len(prefix):] for p in folder.glob(f"{prefix}*") if p.is_dir())
 
 
 def default_out(backend: str) -> pathlib.Path:
@@ -149,18 +166,23 @@ def main(argv=None) -> int:
     try:
         validate_args(args)
         _xla.enable_compilation_cache()  # before anything compiles (JAX decides once whether to use it)
-        runs = plan(args.episodes, args.curve_bins, args.curve_episodes, args.paper_only)
+        variants = [c for c in ABLATIONS if c.endswith("_rrl")]
+        tags = {v: policy_tags(args.policies, v) for v in variants} if args.policies.is_dir() else {}
+        runs = plan(args.episodes, args.curve_bins, args.curve_episodes, args.paper_only, tags)
         policies = {}
-        for variant in sorted({r.configuration for r in runs if r.uses_policy}):
-            path = args.policies / variant
+        for variant, tag in sorted({(r.configuration, r.policy_tag) for r in runs if r.uses_policy}):
+            path = args.policies / (f"{variant}__{tag}" if tag else variant)
             if not path.exists():
                 if args.skip_missing_policies:
                     print(f"note: no policy at {path}: its runs are left out")
                     continue
                 raise ConfigError(f"no trained policy at {path} (train one: python -m crane_mjx.train --variant "
                                   f"{variant}; or pass --skip-missing-policies)")
-            policies[variant] = load_policy(path)
-        runs = [r for r in runs if not r.uses_policy or r.configuration in policies]
+            policies[(variant, tag)] = load_policy(path)
+            if policies[(variant, tag)].train_config.variant != variant:
+                raise ConfigError(f"{path} holds a {policies[(variant, tag)].train_config.variant} policy, not "
+                                  f"{variant}")
+        runs = [r for r in runs if not r.uses_policy or (r.configuration, r.policy_tag) in policies]
         args.out.mkdir(parents=True, exist_ok=True)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
@@ -169,12 +191,12 @@ def main(argv=None) -> int:
     from crane_mjx.sim.env import CraneLiftEnv  # noqa: PLC0415
     from crane_mjx.study.evaluate import evaluate, format_result, save_traces  # noqa: PLC0415
 
-    envs = {}  # one env per configuration: its compiled reset/step serve every scale range
+    envs = {}  # one env per configuration and residual: its compiled reset/step serve every scale range
     t0 = time.perf_counter()
     results = {}
     command = command_line("crane_mjx.sweep", argv)
     for k, run in enumerate(runs, 1):
-        policy = policies.get(run.configuration)
+        policy = policies.get((run.configuration, run.policy_tag))
         path = args.out / f"{run.name}.json"
         cfg = eval_env_config(policy, antiswing=None if policy else run.configuration == NOMINAL,
                               scale_range=run.scale_range, episode_steps=args.episode_steps, backend=args.backend)
@@ -184,14 +206,16 @@ def main(argv=None) -> int:
             print(f"[{k}/{len(runs)}] {run.name}: reusing {path}")
             continue
         batch_size = None if args.batch_size is None else min(args.batch_size, run.episodes)
-        if run.configuration not in envs:
-            envs[run.configuration] = CraneLiftEnv(cfg)
+        env_key = (run.configuration, cfg.residual)
+        if env_key not in envs:
+            envs[env_key] = CraneLiftEnv(cfg)
         result, batch = evaluate(cfg, policy, run.episodes, args.seed, "both", batch_size,
                                  progress=not args.no_progress, desc=f"[{k}/{len(runs)}] {run.name}",
-                                 command=command, env=envs[run.configuration])
+                                 command=command, env=envs[env_key])
         result["group"] = run.group
+        result["policy_tag"] = run.policy_tag
         path.write_text(json.dumps(result, indent=2))
-        if run.group == TRAINING_GROUP:
+        if run.group == TRAINING_GROUP and not run.policy_tag:
             save_traces(batch, args.out / f"{run.name}_traces.npz")
         results[run.name] = result
         print(f"[{k}/{len(runs)}] " + format_result(result), flush=True)

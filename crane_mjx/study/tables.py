@@ -11,7 +11,7 @@ GROUPS = ("scale_0.1_0.49", "scale_0.5_1.5", "scale_1.51_2.0")
 ABLATION_ROWS = (("tracking", False, False), ("tracking_rrl", False, True),
                  ("tracking_antiswing", True, False), ("tracking_antiswing_rrl", True, True))
 CSV_COLUMNS = (
-    "configuration", "group", "scale_lo", "scale_hi", "episodes", "seed", "policy_step",
+    "configuration", "group", "policy_tag", "scale_lo", "scale_hi", "episodes", "seed", "policy_step",
     "te_mean", "te_std", "te_mean_700_1200", "te_std_700_1200",
     "swing_mean_at_lift", "swing_std_at_lift", "swing_mean_700_1200", "swing_std_700_1200",
     "td_mean", "td_std", "td_mean_700_1200", "td_std_700_1200",
@@ -25,6 +25,7 @@ def csv_row(result: dict) -> dict:
     te, td, sw = m["tracking_error_m"], m["tube_delta_m"], m["swing_angle_deg"]
     return {
         "configuration": result["configuration"], "group": result.get("group", ""),
+        "policy_tag": result.get("policy_tag", ""),
         "scale_lo": result["scale_range"][0], "scale_hi": result["scale_range"][1],
         "episodes": result["episodes"], "seed": result["seed"],
         "policy_step": (result.get("policy") or {}).get("step", ""),
@@ -78,8 +79,13 @@ DELTA_SUCC_HEAD = ["tube δ mean (m)", "tube δ std", "tube δ mean [700,1200)",
                    "success z^c > 0.5 m (Wilson 95 % CI)"]
 
 
+def _main(results: list[dict]) -> list[dict]:
+    """The runs of the study's main policies (a tagged run is a further policy's: policy_spread_lines)."""
+    return [r for r in results if not r.get("policy_tag")]
+
+
 def robustness_table(results: list[dict], configuration: str) -> str:
-    rows = {r["group"]: r for r in results if r["configuration"] == configuration and r.get("group") in GROUPS}
+    rows = {r["group"]: r for r in _main(results) if r["configuration"] == configuration and r.get("group") in GROUPS}
     if not rows:
         return f"_no {configuration} runs_\n"
     lines = [_row(["Randomization"] + ERR_SWING_HEAD), _row(["---"] * 9)]
@@ -90,7 +96,7 @@ def robustness_table(results: list[dict], configuration: str) -> str:
 
 
 def ablation_table(results: list[dict]) -> str:
-    rows = {r["configuration"]: r for r in results if r.get("group") == "scale_0.5_1.5"}
+    rows = {r["configuration"]: r for r in _main(results) if r.get("group") == "scale_0.5_1.5"}
     marks = {True: "•", False: "–"}
     lines = [_row(["Traj. tracking", "Anti-swing", "RRL"] + ERR_SWING_HEAD), _row(["---"] * 11)]
     for name, antiswing, rrl in ABLATION_ROWS:
@@ -105,7 +111,7 @@ def ablation_table(results: list[dict]) -> str:
 
 def paired_lines(results: list[dict]) -> list[str]:
     """RRL vs the same nominal controller on the same episodes (exact McNemar test)."""
-    by = {(r["configuration"], r.get("group")): r for r in results}
+    by = {(r["configuration"], r.get("group")): r for r in _main(results)}
     pairs = [(f"{nom}_rrl", nom, g) for nom in ("tracking", "tracking_antiswing") for g in GROUPS]
     lines = []
     for rrl, nom, g in pairs:
@@ -121,7 +127,50 @@ def paired_lines(results: list[dict]) -> list[str]:
             "| --- | --- | --- | --- | --- | --- |"] + lines
 
 
+def _nominal_of(configuration: str) -> str:
+    return configuration.removesuffix("_rrl")
+
+
+def policy_spread_lines(results: list[dict]) -> list[str]:
+    """Every policy of an RRL configuration (the main one and the tagged ones, e.g. other training seeds) per
+    scale group: success, its paired gain over the nominal controller, and the mean and spread across them."""
+    import numpy as np  # noqa: PLC0415
+
+    nominal = {(r["configuration"], r.get("group")): r for r in _main(results)}
+    lines = []
+    for configuration in ("tracking_rrl", "tracking_antiswing_rrl"):
+        for g in GROUPS:
+            runs = [r for r in results if r["configuration"] == configuration and r.get("group") == g]
+            if len(runs) < 2:
+                continue
+            runs.sort(key=lambda r: r.get("policy_tag", ""))
+            nom = nominal.get((_nominal_of(configuration), g))
+            for r in runs:
+                m = r["metrics"]
+                label = r.get("policy_tag") or "(main)"
+                where = f"{r['policy']['path']} step {r['policy']['step']:,d}" if r.get("policy") else ""
+                if nom is not None and len(nom["success"]) == len(r["success"]):
+                    t = mcnemar_exact(nom["success"], r["success"])
+                    vs = (f"{100 * (m['success_rate'] - nom['metrics']['success_rate']):+.1f} "
+                          f"({t['b_only']} / {t['a_only']}, p {t['p_value']:.2g})")
+                else:
+                    vs = "–"
+                lines.append(_row([configuration, g, label, where, _success(m), vs]))
+            rates = np.array([100 * r["metrics"]["success_rate"] for r in runs])
+            lines.append(_row([configuration, g, f"**{len(runs)} policies**", "",
+                               f"mean {rates.mean():.1f} %, s.d. {rates.std(ddof=1):.1f}, "
+                               f"{rates.min():.1f}–{rates.max():.1f}", ""]))
+    if not lines:
+        return []
+    return [_row(["configuration", "group", "policy", "run", "success (Wilson 95 % CI)",
+                  "vs nominal: points (gained / lost, McNemar p)"]), _row(["---"] * 6)] + lines
+
+
 def markdown(results: list[dict], header: dict) -> str:
+    """The study's tables; the main ones from the untagged runs, then every policy of each RRL configuration
+    if the study has further (tagged) policies."""
+    spread = policy_spread_lines(results)
+    results = _main(results)
     env = header.get("environment", {})
     hw = f"{env.get('device', '?')} ({env.get('cpu', '?')}, {env.get('cpu_count', '?')} threads)"
     policies = sorted({f"{r['policy']['variant']} step {r['policy']['step']:,d} ({r['policy']['path']})"
@@ -148,4 +197,8 @@ def markdown(results: list[dict], header: dict) -> str:
     paired = paired_lines(results)
     if paired:
         out += ["## Paired comparisons (same episodes)", ""] + paired + [""]
+    if spread:
+        out += ["## Every policy of each RRL configuration (e.g. training seeds)", "",
+                "The mean and the sample standard deviation of the success rate across the policies say how "
+                "much of a policy's result is its training run's luck.", ""] + spread + [""]
     return "\n".join(out)

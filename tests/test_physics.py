@@ -12,13 +12,14 @@ from regression_reference import REFERENCE, compute
 from crane_mjx.sim import randomize
 from crane_mjx.sim.config import ConfigError, EnvConfig, replace, validate
 
-# The regression reference (tests/data/regression_nominal.json) was computed with MJX. Until the hooks meet
-# the rings the two engines integrate the same contact-free dynamics and differ only by float rounding (measured
-# 2026-12-16: <= 1.3e-5 m at steps 50-200); from then on MJX's own collision functions and fixed-iteration
+# The regression reference (tests/data/regression_nominal.json) was computed with MJX. Until the hooks touch
+# the rings (the only contacts before are the container's four corners resting on the ground; new ones appear
+# from step ~225 in these episodes) the two engines differ only by float rounding (measured 2026-12-16:
+# <= 1.3e-5 m at steps 50-200); with the hooks in the rings MJX's own collision functions and fixed-iteration
 # solver give other contact forces than MuJoCo C (<= 2.7 mm and 0.06 deg at steps 250-300), inside the
 # tolerances the MJX reference itself is held to.
-CONTACT_FREE_STEPS = 200
-CONTACT_FREE_TOL = 1e-4  # m: float32 rounding of the state between substeps, amplified over 4 s
+BEFORE_HOOK_CONTACT_STEPS = 200
+BEFORE_HOOK_CONTACT_TOL = 1e-4  # m: float32 rounding of the state between substeps, amplified over 4 s
 
 
 @pytest.fixture(scope="module")
@@ -38,9 +39,9 @@ def test_native_episodes_match_the_mjx_reference(native_env, native_batched):
     expected = json.loads(REFERENCE.read_text())
     got = compute(native_env, native_batched)
     for e, g in zip(expected["rows"], got["rows"], strict=True):
-        free = e["step"] <= CONTACT_FREE_STEPS
+        free = e["step"] <= BEFORE_HOOK_CONTACT_STEPS
         for key, tol in (("tcp", 5e-3), ("hook", 5e-3), ("container", 2e-3)):
-            np.testing.assert_allclose(g[key], e[key], atol=CONTACT_FREE_TOL if free else tol,
+            np.testing.assert_allclose(g[key], e[key], atol=BEFORE_HOOK_CONTACT_TOL if free else tol,
                                        err_msg=f"{key} at step {e['step']}")
         np.testing.assert_allclose(g["swing"], e["swing"], atol=np.radians(0.01 if free else 0.2),
                                    err_msg=f"swing at step {e['step']}")

@@ -111,22 +111,27 @@ def compare(folder_a: pathlib.Path, folder_b: pathlib.Path) -> dict:
 
 def markdown(report: dict) -> str:
     a, b = report["a"], report["b"]
-    la, lb = a["backend"], b["backend"]
 
     def hw(s):
         env = s.get("environment") or {}
         return f"{env.get('cpu', '?')}, {env.get('cpu_count', '?')} threads"
 
-    out = [f"# The study under {la} and under {lb} physics", "",
+    if a["backend"] != b["backend"]:  # columns named by back-end
+        la, lb = a["backend"], b["backend"]
+        title = f"# The study under {la} and under {lb} physics"
+    else:  # the same back-end, e.g. on two machines: columns A and B
+        la, lb = "A", "B"
+        title = f"# The study twice under {a['backend']} physics: {a['folder']} (A) and {b['folder']} (B)"
+    out = [title, "",
            f"Produced by `python -m crane_mjx.study.compare {a['folder']} {b['folder']}` from two sweeps of the same "
            "episodes (same seed and counts):", "",
-           f"- {la}: `{a['command']}` at commit `{a['git_commit']}` on {hw(a)}, "
+           f"- {la}: `{a['command']}` at commit `{a['git_commit']}` on {hw(a)}, {a['backend']} physics, "
            f"{(a['sweep_wall_time_s'] or 0) / 60:.1f} min",
-           f"- {lb}: `{b['command']}` at commit `{b['git_commit']}` on {hw(b)}, "
+           f"- {lb}: `{b['command']}` at commit `{b['git_commit']}` on {hw(b)}, {b['backend']} physics, "
            f"{(b['sweep_wall_time_s'] or 0) / 60:.1f} min", "",
            "## Agreement, run by run", "",
            f"Success in % (95 % Wilson CI); *same*: episodes with the same outcome under both; *only {la}* / "
-           f"*only {lb}*: lifted under one only; p: exact McNemar test of the two back-ends on the discordant "
+           f"*only {lb}*: lifted under one only; p: exact McNemar test of the two studies on the discordant "
            f"episodes; TE: mean tracking error (m), swing at the lift (deg), tube δ: mean (m), {la} / {lb}.", "",
            f"| run | episodes | success {la} | success {lb} | same | only {la} | only {lb} | p | TE | swing @lift | "
            "tube δ |",

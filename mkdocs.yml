@@ -44,6 +44,7 @@ nav:
   - Training the residual policy: training.md
   - Evaluation and metrics: evaluation.md
   - Performance: performance.md
+  - Reliability: reliability.md
   - Developing: developing.md
   - Research log: research_log.md
   - API reference:

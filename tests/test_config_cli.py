@@ -14,17 +14,17 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
 @pytest.mark.parametrize("changes,fragment", [
-    ({"pid.omega": (-1.0,) * 7}, "pid.omega must be positive"),
+    ({"pid.omega": (-1.0,) * 7}, "each value of pid.omega must be > 0"),
     ({"admittance.kp": -3.0}, "admittance.kp must be >= 0"),
     ({"randomization.scale_range": (1.5, 0.5)}, "lower bound 1.5 is above upper bound 0.5"),
-    ({"randomization.scale_range": (0.0, 1.0)}, "must be > 0"),
+    ({"randomization.scale_range": (0.0, 1.0)}, "must be > 0 \\(a zero gain is no crane\\)"),
     ({"model_path": "/nonexistent/crane.xml"}, "model file not found"),
     ({"task.side": "middle"}, "task.side must be"),
     ({"physics_substeps": 1}, "too coarse"),
     ({"residual.space": "cartesian"}, "residual.space must be"),
     ({"residual.space": "tcp", "residual.mode": "blend"}, "needs residual.mode 'add'"),
-    ({"residual.tcp_scale": (0.05, -0.05, 0.05)}, "tcp_scale needs 3 values >= 0"),
-    ({"residual.hold_steps": 0}, "hold_steps must be an integer >= 1"),
+    ({"residual.tcp_scale": (0.05, -0.05, 0.05)}, "each value of residual.tcp_scale must be >= 0"),
+    ({"residual.hold_steps": 0}, "residual.hold_steps must be >= 1, got 0"),
 ])
 def test_validate_rejects(changes, fragment):
     with pytest.raises(ConfigError, match=fragment):

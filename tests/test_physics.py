@@ -92,10 +92,10 @@ def test_backend_bad_values_give_one_clear_line(capsys):
     from crane_mjx.learn import train
     from crane_mjx.study import bench, evaluate, rollout, sweep
 
-    with pytest.raises(ConfigError, match="backend must be one of mjx, native, got 'gpu'"):
+    with pytest.raises(ConfigError, match='backend must be one of mjx, native, got "gpu"'):
         validate(replace(EnvConfig(), backend="gpu"))
     assert train.main(["--set", "backend=gpu", "--logdir", "/nonexistent/x"]) == 2
-    assert "error: backend must be one of mjx, native, got 'gpu'" in capsys.readouterr().err
+    assert 'error: backend must be one of mjx, native, got "gpu"' in capsys.readouterr().err
     for main, flag in ((evaluate.main, "--backend"), (sweep.main, "--backend"), (train.main, "--backend"),
                        (rollout.main, "--backend"), (bench.main, "--backends")):
         with pytest.raises(SystemExit) as exit_info:
@@ -114,6 +114,8 @@ def test_native_thread_count_comes_from_the_environment(monkeypatch):
         monkeypatch.setenv("CRANE_MJX_NATIVE_THREADS", bad)
         with pytest.raises(ConfigError, match="CRANE_MJX_NATIVE_THREADS must be a positive integer"):
             physics.native_threads()
+        with pytest.raises(ConfigError, match="CRANE_MJX_NATIVE_THREADS"):  # before any env is built
+            validate(replace(EnvConfig(), backend="native"))
     monkeypatch.delenv("CRANE_MJX_NATIVE_THREADS")
     assert physics.native_threads() >= 1
 

@@ -9,17 +9,22 @@ Layout of a run directory::
     <logdir>/checkpoints/best.json        the step with the best eval success so far (and its metrics)
 
 ``latest_step`` / ``best_step`` only ever return complete checkpoints; ``restore`` raises
-``CheckpointError`` with one message for anything missing, partial or corrupt.
+``CheckpointError`` with one message for anything missing, partial or corrupt.  Every JSON file here is
+written atomically (``crane_mjx.files``): a kill leaves the old file or the new one, and ``meta.json``
+appears only once it is whole.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import pathlib
+import sys
 from typing import Any
 
 import numpy as np
+
+from crane_mjx import files
+from crane_mjx.errors import FileContentError, UserError
 
 CONFIG_FILE = "config.json"
 META_FILE = "meta.json"
@@ -27,7 +32,7 @@ BEST_FILE = "best.json"
 INIT_FROM_FILE = "init_from.json"  # run and step a run started from (train --init-from)
 
 
-class CheckpointError(RuntimeError):
+class CheckpointError(UserError, RuntimeError):
     """A checkpoint is missing, incomplete or unreadable; the message says which and where."""
 
 
@@ -76,7 +81,7 @@ def write_config(logdir: pathlib.Path, cfg) -> None:
     if model.is_relative_to(REPO_ROOT):
         data["env"]["model_path"] = model.relative_to(REPO_ROOT).as_posix()
     logdir.mkdir(parents=True, exist_ok=True)
-    (logdir / CONFIG_FILE).write_text(json.dumps(data, indent=2))
+    files.write_json(logdir / CONFIG_FILE, data)
 
 
 def read_config(logdir: pathlib.Path):
@@ -86,8 +91,10 @@ def read_config(logdir: pathlib.Path):
     if not path.is_file():
         raise CheckpointError(f"no {CONFIG_FILE} in {logdir}: not a crane_mjx training run directory")
     try:
-        cfg = config_from_dict(TrainConfig, json.loads(path.read_text()))
-    except (json.JSONDecodeError, TypeError, ValueError) as err:
+        cfg = config_from_dict(TrainConfig, files.read_json_dict(path, "run config"))
+    except FileContentError as err:
+        raise CheckpointError(str(err)) from err
+    except (TypeError, ValueError, AttributeError) as err:
         raise CheckpointError(f"{path} is corrupt or from an incompatible version: {err}") from err
     return _localise_model_path(cfg)
 
@@ -126,12 +133,31 @@ def latest_step(logdir: pathlib.Path) -> int | None:
     return steps[-1] if steps else None
 
 
-def best_step(logdir: pathlib.Path) -> int | None:
+def read_best(logdir: pathlib.Path) -> dict | None:
+    """checkpoints/best.json (step, metric, score, metrics), None if the run has none yet."""
     path = checkpoint_dir(logdir) / BEST_FILE
     if not path.is_file():
         return None
-    step = int(json.loads(path.read_text())["step"])
-    return step if step in complete_steps(logdir) else None
+    try:
+        best = files.read_json_dict(path, "best-checkpoint marker", required=("step", "score"))
+        int(best["step"]), float(best["score"])
+    except FileContentError as err:
+        raise CheckpointError(str(err)) from err
+    except (TypeError, ValueError) as err:
+        raise CheckpointError(f"{path} (best-checkpoint marker) holds a step or score that is not a number") from err
+    return best
+
+
+def marked_best_step(logdir: pathlib.Path) -> int | None:
+    """The step best.json marks, complete or not (None without best.json)."""
+    best = read_best(logdir)
+    return None if best is None else int(best["step"])
+
+
+def best_step(logdir: pathlib.Path) -> int | None:
+    """The best checkpoint's step if that checkpoint is complete, else None."""
+    step = marked_best_step(logdir)
+    return step if step is not None and step in complete_steps(logdir) else None
 
 
 def params_to_tree(params) -> dict:
@@ -151,27 +177,34 @@ def save(logdir: pathlib.Path, step: int, params, metrics: dict[str, float], wal
 
     target = checkpoint_dir(logdir) / str(step)
     target.mkdir(parents=True, exist_ok=True)
-    ckptr = ocp.StandardCheckpointer()
-    ckptr.save((target / "params").absolute(), params_to_tree(params), force=True)
-    ckptr.wait_until_finished()
+    with ocp.StandardCheckpointer() as ckptr:
+        ckptr.save((target / "params").absolute(), params_to_tree(params), force=True)
+        ckptr.wait_until_finished()
     meta = {"step": int(step), "wall_time_s": float(wall_time),
             "metrics": {k: float(v) for k, v in metrics.items()}}
-    (target / META_FILE).write_text(json.dumps(meta, indent=2))
-    best_path = checkpoint_dir(logdir) / BEST_FILE
+    files.write_json(target / META_FILE, meta)  # last, and atomically: its presence marks a complete checkpoint
     score = meta["metrics"].get(selection_metric)
     if score is not None:
-        previous = json.loads(best_path.read_text()) if best_path.is_file() else None
+        try:
+            previous = read_best(logdir)
+        except CheckpointError as err:  # a damaged marker is replaced by this checkpoint's (and said so)
+            print(f"warning: {err}; replacing it", file=sys.stderr)
+            previous = None
         if previous is None or score > previous["score"]:
-            best_path.write_text(json.dumps({"step": int(step), "metric": selection_metric, "score": score,
-                                             "metrics": meta["metrics"]}, indent=2))
+            files.write_json(checkpoint_dir(logdir) / BEST_FILE, {"step": int(step), "metric": selection_metric,
+                                                                  "score": score, "metrics": meta["metrics"]})
     return target
 
 
 def resolve(path: str | pathlib.Path, which: str = "best") -> tuple[pathlib.Path, int]:
     """(run directory, step) for a run directory, its checkpoints/ folder or one checkpoint folder.
 
-    ``which``: 'best' (falls back to the latest if no best is marked), 'latest', or a step number.
+    ``which``: 'best' (the latest if no best is marked; if the marked one is incomplete, the latest complete
+    one, said on stderr), 'latest', or a step number.
     """
+    which = str(which)
+    if which not in ("best", "latest") and not which.isdigit():
+        raise CheckpointError(f"checkpoint must be 'best', 'latest' or a step number, got {which!r}")
     path = pathlib.Path(path)
     if not path.exists():
         raise CheckpointError(f"checkpoint path does not exist: {path}")
@@ -187,7 +220,13 @@ def resolve(path: str | pathlib.Path, which: str = "best") -> tuple[pathlib.Path
     if which == "latest":
         step = latest_step(logdir)
     elif which == "best":
-        step = best_step(logdir) or latest_step(logdir)
+        marked, step = marked_best_step(logdir), best_step(logdir)
+        if step is None:
+            step = latest_step(logdir)
+            if marked is not None and step is not None:
+                print(f"warning: {checkpoint_dir(logdir) / BEST_FILE} marks step {marked:,d}, whose checkpoint is "
+                      f"incomplete (no {META_FILE} or params/); using the latest complete one, step {step:,d}",
+                      file=sys.stderr)
     else:
         step = int(which)
         if step not in complete_steps(logdir):
@@ -195,6 +234,25 @@ def resolve(path: str | pathlib.Path, which: str = "best") -> tuple[pathlib.Path
     if step is None:
         raise CheckpointError(f"no complete checkpoint in {checkpoint_dir(logdir)}")
     return logdir, step
+
+
+def _quiet_closed_event_loop() -> None:
+    """After a damaged checkpoint's first read error, Orbax closes its event loop while TensorStore still has
+    reads of the other arrays in flight; each one, finishing, reports 'RuntimeError: Event loop is closed'
+    through ``sys.unraisablehook`` (dozens of tracebacks after the one-line error, measured with orbax
+    0.12.13).  They say nothing the error does not: drop those, pass every other one on."""
+    previous = sys.unraisablehook
+    if getattr(previous, "crane_mjx_quiet", False):
+        return
+
+    def hook(unraisable):
+        exc = unraisable.exc_value
+        if isinstance(exc, RuntimeError) and str(exc) == "Event loop is closed":
+            return
+        previous(unraisable)
+
+    hook.crane_mjx_quiet = True
+    sys.unraisablehook = hook
 
 
 def restore(logdir: pathlib.Path, step: int, template) -> tuple[Any, dict]:
@@ -205,9 +263,11 @@ def restore(logdir: pathlib.Path, step: int, template) -> tuple[Any, dict]:
 
     target = checkpoint_dir(logdir) / str(step)
     try:
-        meta = json.loads((target / META_FILE).read_text())
-        tree = ocp.StandardCheckpointer().restore((target / "params").absolute())
+        meta = files.read_json_dict(target / META_FILE, "checkpoint metadata")
+        with ocp.StandardCheckpointer() as ckptr:
+            tree = ckptr.restore((target / "params").absolute())
     except Exception as err:  # orbax raises many types for damaged files
+        _quiet_closed_event_loop()
         raise CheckpointError(f"checkpoint {target} could not be read ({type(err).__name__}: {err})") from err
     normalizer_t, policy_t, value_t = template
     try:

@@ -22,10 +22,11 @@ run had plateaued is the reader's call: ``plateau_sd`` (s.d. over the window) an
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import pathlib
 import sys
+
+from crane_mjx import cli, files
 
 MIN_WINDOW = 3
 
@@ -74,7 +75,7 @@ def read_history(run: pathlib.Path) -> tuple[dict, list[dict]]:
     path = run / "train_summary.json"
     if not path.is_file():
         raise FileNotFoundError(f"{run}: no train_summary.json (a run directory or an exported policy folder)")
-    summary = json.loads(path.read_text())
+    summary = files.read_json_dict(path, "training summary")
     return summary, summary.get("history", [])
 
 
@@ -101,7 +102,7 @@ def format_table(rows: list[tuple[str, dict, dict]]) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m crane_mjx.curves", description=__doc__,
+    p = cli.ArgumentParser(prog="python -m crane_mjx.curves", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("runs", type=pathlib.Path, nargs="+", help="run directories or exported policy folders")
     p.add_argument("--fraction", type=float, default=0.9, help="fraction of the plateau / gain (default 0.9)")
@@ -123,8 +124,8 @@ def main(argv=None) -> int:
 
         # the hardware is each run's (its JAX device here; the run's POLICY.md or README says more)
         runs = {name: {"device": s.get("device"), "jax": s.get("jax"), **t} for name, s, t in rows}
-        args.json.write_text(json.dumps({"command": command_line("crane_mjx.curves", argv), "git_commit": git_commit(),
-                                         "runs": runs}, indent=2))
+        files.write_json(args.json, {"command": command_line("crane_mjx.curves", argv), "git_commit": git_commit(),
+                                     "runs": runs})
     return 0
 
 

@@ -12,11 +12,12 @@ touched: the exported folder loads bit-for-bit what the run saved.
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 import shutil
 import sys
 
+from crane_mjx import cli, files
+from crane_mjx.errors import UserError
 from crane_mjx.learn import checkpoint
 from crane_mjx.learn.curves import time_to_train
 from crane_mjx.provenance import command_line
@@ -55,14 +56,15 @@ def export(run: pathlib.Path, dest: pathlib.Path, hardware: str) -> pathlib.Path
             shutil.copy2(run / name, dest / name)
     if (run / "tb").is_dir():
         shutil.copytree(run / "tb", dest / "tb")
-    summary = json.loads((run / "train_summary.json").read_text()) if (run / "train_summary.json").is_file() else {}
+    summary = (files.read_json_dict(run / "train_summary.json", "training summary")
+               if (run / "train_summary.json").is_file() else {})
     history = summary.get("history", [])
-    meta = json.loads((checkpoint.checkpoint_dir(run) / str(best) / checkpoint.META_FILE).read_text())
+    meta = files.read_json_dict(checkpoint.checkpoint_dir(run) / str(best) / checkpoint.META_FILE, "checkpoint metadata")
     rows = "\n".join(f"| {h['step']:,d} | {100 * (h['success'] or 0):.1f} | {h['return'] or 0:.1f} | "
                      f"{h['wall_time_s']:.0f} | {h['sps']:.0f} |" for h in history)
     success = meta.get("metrics", {}).get("eval/episode_success_at_done")
     init_path = run / checkpoint.INIT_FROM_FILE
-    init = json.loads(init_path.read_text()) if init_path.is_file() else None
+    init = files.read_json_dict(init_path, "initialisation marker") if init_path.is_file() else None
     start = ("the zero residual" if init is None else
              f"the parameters of `{init['run']}` step {init['step']:,d} (`--init-from`)")
     text = f"""# {summary.get('variant', run.name)}
@@ -84,12 +86,12 @@ Training evaluations (deterministic policy, Brax eval envs of the run's config):
 |---|---|---|---|---|
 {rows}
 """
-    (dest / "POLICY.md").write_text(text)
+    files.write_text(dest / "POLICY.md", text)
     return dest
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m crane_mjx.export", description=__doc__,
+    p = cli.ArgumentParser(prog="python -m crane_mjx.export", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run", type=pathlib.Path, help="run directory (with config.json and checkpoints/)")
     p.add_argument("dest", type=pathlib.Path, help="destination folder (replaced if it exists)")
@@ -99,7 +101,7 @@ def main(argv=None) -> int:
         if not (args.run / checkpoint.CONFIG_FILE).is_file():
             raise checkpoint.CheckpointError(f"{args.run} is not a run directory (no {checkpoint.CONFIG_FILE})")
         print(export(args.run, args.dest, args.hardware))
-    except checkpoint.CheckpointError as err:
+    except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 0

@@ -23,14 +23,16 @@ from __future__ import annotations
 import dataclasses
 import functools
 
+from crane_mjx import fields
+from crane_mjx.fields import spec
 from crane_mjx.sim.config import PRESETS, ConfigError, EnvConfig, replace
 
 
 @dataclasses.dataclass(frozen=True)
 class NetworkConfig:
-    policy_hidden: tuple[int, ...] = (128, 64, 32)  # paper, section 3.2.2
-    value_hidden: tuple[int, ...] = (256, 256, 128)
-    init_noise_std: float = 0.3  # initial std of the residual's Gaussian exploration (action units)
+    policy_hidden: tuple[int, ...] = spec((128, 64, 32), ge=1)  # paper, section 3.2.2
+    value_hidden: tuple[int, ...] = spec((256, 256, 128), ge=1)
+    init_noise_std: float = spec(0.3, gt=0)  # initial std of the residual's Gaussian exploration (action units)
     zero_init_mean: bool = True  # mean layer starts at zero: u = u_nor at the first step
     # Asymmetric actor-critic (ours, not the paper): the value network also sees the container state
     # (env.PRIVILEGED_FEATURES); the policy keeps the paper's 78 observations, so a trained policy runs
@@ -53,33 +55,33 @@ class NetworkConfig:
 
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
-    num_timesteps: int = 50_000_000
-    num_envs: int = 2048
-    num_eval_envs: int = 256
-    num_evals: int = 26
-    learning_rate: float = 3e-4
-    entropy_cost: float = 1e-3
-    discounting: float = 0.999  # horizon ~1000 steps = 20 s: the lift follows the insertion by seconds (with 0.995,
+    num_timesteps: int = spec(50_000_000, ge=1)
+    num_envs: int = spec(2048, ge=1)
+    num_eval_envs: int = spec(256, ge=1)
+    num_evals: int = spec(26, ge=2, why="an initial and a final evaluation")
+    learning_rate: float = spec(3e-4, gt=0)
+    entropy_cost: float = spec(1e-3, ge=0)
+    discounting: float = spec(0.999, gt=0, le=1)  # horizon ~1000 steps = 20 s: the lift follows the insertion by seconds (with 0.995,
     # a 4 s horizon, a CPU run's eval success fell 75 -> 55 % in 1M steps, with 0.999 not; docs/research_log.md)
-    gae_lambda: float = 0.95
-    unroll_length: int = 20
-    batch_size: int = 256
-    num_minibatches: int = 16
-    num_updates_per_batch: int = 4
-    clipping_epsilon: float = 0.2
-    reward_scaling: float = 0.1
-    max_grad_norm: float = 1.0
+    gae_lambda: float = spec(0.95, ge=0, le=1)
+    unroll_length: int = spec(20, ge=1)
+    batch_size: int = spec(256, ge=1)
+    num_minibatches: int = spec(16, ge=1)
+    num_updates_per_batch: int = spec(4, ge=1)
+    clipping_epsilon: float = spec(0.2, gt=0)
+    reward_scaling: float = spec(0.1, gt=0)
+    max_grad_norm: float = spec(1.0, gt=0)
     normalize_observations: bool = True
-    seed: int = 0
+    seed: int = spec(0, ge=0)
     # Every evaluation runs the same num_eval_envs episodes (seed eval_seed, the same for every run), so
     # evaluations are paired with each other and with step 0 (= the nominal controller); False = Brax's
     # default, fresh episodes at each evaluation.
     fixed_eval_episodes: bool = True
-    eval_seed: int = 20_261_214
+    eval_seed: int = spec(20_261_214, ge=0)
     # Episode statistics of the *training* envs (stochastic policy), logged as train_episode/* every
     # training_metrics_steps env steps: one host callback per PPO update, negligible next to an update.
     log_training_metrics: bool = True
-    training_metrics_steps: int = 1_000_000
+    training_metrics_steps: int = spec(1_000_000, ge=1)
     network: NetworkConfig = NetworkConfig()
 
 
@@ -133,34 +135,24 @@ RRL_VARIANTS = ("tracking_rrl", "tracking_antiswing_rrl")
 def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
     from crane_mjx.sim.config import validate  # noqa: PLC0415
 
-    validate(cfg.env)
-    p = cfg.ppo
     if cfg.variant not in RRL_VARIANTS:
         raise ConfigError(f"variant must be one of {RRL_VARIANTS} (a configuration with a residual), got {cfg.variant!r}")
+    validate(cfg.env)
+    fields.check(cfg.ppo, "ppo.")  # every PPO value's type and range, from the field definitions above
+    p = cfg.ppo
     if not cfg.env.residual.enabled:
-        raise ConfigError("training needs residual.enabled = True")
-    for name in ("num_timesteps", "num_envs", "num_eval_envs", "num_evals", "unroll_length", "batch_size",
-                 "num_minibatches", "num_updates_per_batch", "training_metrics_steps"):
-        if getattr(p, name) < 1:
-            raise ConfigError(f"ppo.{name} must be >= 1, got {getattr(p, name)}")
-    for name in ("learning_rate", "discounting", "gae_lambda", "clipping_epsilon", "reward_scaling"):
-        if not getattr(p, name) > 0:
-            raise ConfigError(f"ppo.{name} must be > 0, got {getattr(p, name)}")
-    if p.entropy_cost < 0:
-        raise ConfigError(f"ppo.entropy_cost must be >= 0, got {p.entropy_cost}")
+        raise ConfigError("training needs residual.enabled = True", key="residual.enabled")
     if p.num_envs % device_count:
-        raise ConfigError(f"ppo.num_envs ({p.num_envs}) must be divisible by the device count ({device_count})")
+        raise ConfigError(f"ppo.num_envs ({p.num_envs}) must be divisible by the device count ({device_count})",
+                          key="ppo.num_envs")
     if (p.batch_size * p.num_minibatches) % p.num_envs:
         raise ConfigError(f"ppo.batch_size * ppo.num_minibatches ({p.batch_size * p.num_minibatches}) must be "
-                          f"divisible by ppo.num_envs ({p.num_envs})")
+                          f"divisible by ppo.num_envs ({p.num_envs})", key="ppo.batch_size")
     hold = cfg.env.residual.hold_steps
     if cfg.env.termination.episode_steps % hold:
         raise ConfigError(f"termination.episode_steps ({cfg.env.termination.episode_steps}) must be divisible by "
-                          f"residual.hold_steps ({hold}): Brax evaluates episode_steps // hold_steps decisions")
-    if p.num_evals < 2:
-        raise ConfigError("ppo.num_evals must be >= 2 (an initial and a final evaluation)")
-    if any(h < 1 for h in p.network.policy_hidden + p.network.value_hidden):
-        raise ConfigError("network layer sizes must be >= 1")
+                          f"residual.hold_steps ({hold}): Brax evaluates episode_steps // hold_steps decisions",
+                          key="residual.hold_steps")
     return cfg
 
 

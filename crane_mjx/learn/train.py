@@ -22,7 +22,8 @@ import sys
 import time
 
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
-from crane_mjx import _xla
+from crane_mjx import _xla, cli, files
+from crane_mjx.errors import UserError
 from crane_mjx.learn import checkpoint
 from crane_mjx.learn.curves import time_to_train
 from crane_mjx.learn.ppo_config import (
@@ -102,7 +103,7 @@ def _network_changes(args) -> dict:
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m crane_mjx.train", description=__doc__,
+    p = cli.ArgumentParser(prog="python -m crane_mjx.train", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", choices=sorted(TRAIN_PRESETS), default="smoke",
                    help="smoke (minutes on 2 CPU cores, default), cpu, cpu_tcp_1s (learns on CPU), paper (GPU scale)")
@@ -196,18 +197,55 @@ def build_config(args) -> TrainConfig:
     if args.backend is not None:
         env_changes["backend"] = args.backend
     for item in args.set:
-        key, sep, raw = item.partition("=")
-        if not sep:
-            raise ConfigError(f"--set needs KEY=VALUE, got {item!r}")
-        try:
-            env_changes[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            env_changes[key] = raw
+        key, value = parse_set(item)
+        env_changes[key] = value
     env = replace(cfg.env, **env_changes) if env_changes else cfg.env
     ppo_changes = {f.name: getattr(args, f"ppo_{f.name}") for f in dataclasses.fields(PPOConfig)
                    if f.name != "network" and getattr(args, f"ppo_{f.name}") is not None}
     ppo = replace(cfg.ppo, **ppo_changes, **{f"network.{k}": v for k, v in _network_changes(args).items()})
     return dataclasses.replace(cfg, env=env, ppo=ppo)
+
+
+def parse_set(item: str) -> tuple[str, object]:
+    """``KEY=VALUE`` of ``--set``: the value as JSON (numbers, lists, true/false, null), else as a string."""
+    key, sep, raw = item.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"--set needs KEY=VALUE (a dotted config name, e.g. task.side=left), got {item!r}")
+    try:
+        return key.strip(), json.loads(raw)
+    except (json.JSONDecodeError, RecursionError):
+        return key.strip(), raw
+
+
+def flag_of(key: str | None) -> str | None:
+    """The command-line flag that sets the config value ``key`` ('ppo.num_envs' -> '--num-envs'), if one does."""
+    if key is None:
+        return None
+    if key.startswith("ppo.network."):
+        name = key.removeprefix("ppo.network.")
+        return _flag(name) if name in NETWORK_FLAGS else None
+    if key.startswith("ppo."):
+        name = key.removeprefix("ppo.")
+        return _flag(name) if name in {f.name for f in dataclasses.fields(PPOConfig)} else None
+    return None
+
+
+def error_line(err: Exception, name_flag: bool = True) -> str:
+    """'error: ...' for a bad value; with ``name_flag``, the PPO flag that sets it ('--num-envs: ...')."""
+    flag = flag_of(getattr(err, "key", None)) if name_flag else None
+    return f"error: {flag}: {err}" if flag else f"error: {err}"
+
+
+def read_history(logdir: pathlib.Path, up_to_step: int) -> list[dict]:
+    """The evaluations of a run's train_summary.json up to ``up_to_step`` (its last complete checkpoint)."""
+    path = logdir / "train_summary.json"
+    if not path.is_file():
+        return []
+    summary = files.read_json_dict(path, "training summary", required=("history",))
+    try:
+        return [h for h in summary["history"] if h["step"] <= up_to_step]
+    except (TypeError, KeyError) as err:
+        raise files.FileContentError(f"{path} (training summary): its history is damaged ({err!r})") from err
 
 
 class TimeBudgetReached(Exception):
@@ -391,7 +429,10 @@ def main(argv=None) -> int:
     suffix = "" if args.backend in (None, "mjx") else f"_{args.backend}"
     logdir = args.logdir or pathlib.Path("runs") / f"{args.preset}_{args.variant}{suffix}"
     offset, restore_params, previous = 0, None, []
+    fresh_resume = False  # --resume of a run that has no complete checkpoint yet: start it from its config.json
     try:
+        if args.time_budget_min is not None and not args.time_budget_min > 0:
+            raise ConfigError(f"--time-budget-min must be > 0, got {args.time_budget_min}")
         if args.resume:
             ignored = [f for f in config_overrides(args) if f != "--num-timesteps"]
             if ignored:
@@ -403,15 +444,18 @@ def main(argv=None) -> int:
             cfg = checkpoint.read_config(logdir)
             if args.ppo_num_timesteps is not None:
                 cfg = extend_run(cfg, args.ppo_num_timesteps)
-            offset = checkpoint.latest_step(logdir) or 0
-            summary_path = logdir / "train_summary.json"
-            if summary_path.is_file():
-                previous = json.loads(summary_path.read_text()).get("history", [])
-            previous = [h for h in previous if h["step"] <= offset]
+            latest = checkpoint.latest_step(logdir)
+            fresh_resume = latest is None
+            offset = latest or 0
+            previous = [] if fresh_resume else read_history(logdir, offset)
         else:
             cfg = build_config(args)
             if checkpoint.latest_step(logdir) is not None:
                 raise ConfigError(f"{logdir} already holds checkpoints: pass --resume to continue it, "
+                                  "or choose another --logdir")
+            if (logdir / checkpoint.CONFIG_FILE).is_file():
+                raise ConfigError(f"{logdir} holds the {checkpoint.CONFIG_FILE} of a run that has no checkpoint yet "
+                                  "(killed before its first evaluation?): pass --resume to start it with that config, "
                                   "or choose another --logdir")
             if args.init_from is not None:
                 init_dir, init_step = checkpoint.resolve(args.init_from, "best")
@@ -426,8 +470,8 @@ def main(argv=None) -> int:
         if remaining <= 0:
             print(f"{logdir}: already trained for {offset:,d} >= {cfg.ppo.num_timesteps:,d} steps; nothing to do")
             return 0
-    except (ConfigError, checkpoint.CheckpointError) as err:
-        print(f"error: {err}", file=sys.stderr)
+    except UserError as err:
+        print(error_line(err, name_flag=not args.resume), file=sys.stderr)  # a resumed run's values are its config.json's
         return 2
 
     _xla.enable_compilation_cache()
@@ -443,20 +487,24 @@ def main(argv=None) -> int:
     from crane_mjx.learn.wrappers import FixedEpisodes, wrap_for_brax_training  # noqa: PLC0415
     from crane_mjx.sim.env import CraneLiftEnv  # noqa: PLC0415
 
-    if args.time_budget_min is not None and args.time_budget_min <= 0:
-        print("error: --time-budget-min must be > 0", file=sys.stderr)
-        return 2
-    if args.resume or args.init_from is not None:
+    if fresh_resume:
+        print(f"{logdir}: no complete checkpoint yet (nothing was trained); starting the run from its "
+              f"{checkpoint.CONFIG_FILE}")
+    elif args.resume or args.init_from is not None:
         template = param_template(build_networks(cfg), cfg.ppo.network)
-    if args.resume:
-        restore_params, _ = checkpoint.restore(logdir, offset, template)
-        print(f"resuming {logdir} from step {offset:,d}")
-    elif args.init_from is not None:
-        restore_params, _ = checkpoint.restore(init_dir, init_step, template)
-        print(f"starting from the parameters of {init_dir} step {init_step:,d}")
+    try:
+        if args.resume and not fresh_resume:
+            restore_params, _ = checkpoint.restore(logdir, offset, template)
+            print(f"resuming {logdir} from step {offset:,d}")
+        elif args.init_from is not None:
+            restore_params, _ = checkpoint.restore(init_dir, init_step, template)
+            print(f"starting from the parameters of {init_dir} step {init_step:,d}")
+    except UserError as err:
+        print(error_line(err), file=sys.stderr)
+        return 2
     checkpoint.write_config(logdir, cfg)  # creates logdir
     if args.init_from is not None:
-        (logdir / checkpoint.INIT_FROM_FILE).write_text(json.dumps({"run": str(init_dir), "step": init_step}, indent=2))
+        files.write_json(logdir / checkpoint.INIT_FROM_FILE, {"run": str(init_dir), "step": init_step})
     env = CraneLiftEnv(cfg.env)
     budget = None if args.time_budget_min is None else 60.0 * args.time_budget_min
     logger = Logger(logdir, dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_timesteps=remaining)),
@@ -504,19 +552,18 @@ def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset
     wall = time.perf_counter() - t0
     dev = jax.devices()[0]
     final_step = logger.history[-1]["step"] if logger.history else offset
-    best_path = checkpoint.checkpoint_dir(logdir) / checkpoint.BEST_FILE
     summary = {
         "variant": cfg.variant, "logdir": str(logdir), "env_steps": final_step,
         "wall_time_s_this_run": wall, "steps_this_run": final_step - offset,
         "wall_time_s_total": logger.history[-1]["wall_time_s"] if logger.history else None,
         "steps_per_s_this_run": (final_step - offset) / wall if wall > 0 else None,
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax": jax.__version__,
-        "best": json.loads(best_path.read_text()) if best_path.is_file() else None,
+        "best": checkpoint.read_best(logdir),
         "command": command, "stopped_early": stopped,
         "time_to_train": time_to_train(logger.history) if len(logger.history) >= 2 else None,
         "history": logger.history,
     }
-    (logdir / "train_summary.json").write_text(json.dumps(summary, indent=2))
+    files.write_json(logdir / "train_summary.json", summary)  # atomic: a kill leaves the old summary or the new one
     plot_curve(logger.history, logdir / "training_curve.png", f"{cfg.variant} ({summary['device']})")
     return summary
 

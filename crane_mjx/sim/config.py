@@ -9,8 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import pathlib
 from typing import Literal
+
+from crane_mjx import fields
+from crane_mjx.errors import ConfigError
+from crane_mjx.fields import spec
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[2]  # the checkout (editable install): crane_mjx/sim/config.py
 MODEL_DIR = REPO_ROOT / "models"
@@ -19,10 +24,6 @@ DEFAULT_MODEL = MODEL_DIR / "loader_crane.xml"
 Side = Literal["left", "right", "both"]
 Backend = Literal["mjx", "native"]
 BACKENDS = ("mjx", "native")
-
-
-class ConfigError(ValueError):
-    """A configuration value is out of range; the message says which and why."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,29 +36,30 @@ class JointPIDConfig:
     Order: slew, main boom, outer boom, ext1..ext4.
     """
 
-    omega: tuple[float, ...] = (5.0, 6.0, 6.0, 8.0, 8.0, 8.0, 8.0)
-    zeta: tuple[float, ...] = (0.8, 0.8, 0.8, 0.9, 0.9, 0.9, 0.9)
-    omega_i: float = 0.5  # integral corner frequency (rad/s): removes steady sag under load slowly
-    integral_limit: float = 2.0  # |integrator torque| <= integral_limit * torque limit (anti-windup)
+    omega: tuple[float, ...] = spec((5.0, 6.0, 6.0, 8.0, 8.0, 8.0, 8.0), gt=0, length=7, why="one per crane joint")
+    zeta: tuple[float, ...] = spec((0.8, 0.8, 0.8, 0.9, 0.9, 0.9, 0.9), gt=0, length=7, why="one per crane joint")
+    omega_i: float = spec(0.5, ge=0)  # integral corner frequency (rad/s): removes steady sag under load slowly
+    integral_limit: float = spec(2.0, ge=0)  # |integrator torque| <= integral_limit * torque limit (anti-windup)
     # Joint velocity limits (rad/s, m/s) of the hydraulic valves; the command u is saturated here.
-    velocity_limit: tuple[float, ...] = (0.30, 0.20, 0.25, 0.30, 0.30, 0.30, 0.30)
-    # Rotator and latch of the discharge unit: plain PD to their scheduled angle.
-    rotator_omega: float = 10.0
-    latch_omega: float = 10.0
+    velocity_limit: tuple[float, ...] = spec((0.30, 0.20, 0.25, 0.30, 0.30, 0.30, 0.30), gt=0, length=7,
+                                             why="one per crane joint")
+    # Rotator and latch of the discharge unit: plain PD to their scheduled angle (bandwidth, rad/s).
+    rotator_omega: float = spec(10.0, gt=0)
+    latch_omega: float = spec(10.0, gt=0)
 
 
 @dataclasses.dataclass(frozen=True)
 class AdmittanceConfig:
     """Cartesian admittance of the nominal controller (paper, eqs. 2-3), per unit virtual mass."""
 
-    kp: float = 3.0  # 1/s^2
-    kv: float = 2.5  # 1/s
-    ki: float = 0.1  # 1/s^3
-    integral_limit: float = 0.2  # |e_i| per axis (m s), anti-windup
-    mass: float = 1.0  # M_d (normalised: the gains above are accelerations per metre)
-    damping: float = 0.5  # D_d (1/s)
-    stiffness: float = 0.0  # K_d on (x_d - x_ref); 0 = x_d only integrates v_d
-    v_max: float = 0.60  # saturation of |v_d| (m/s)
+    kp: float = spec(3.0, ge=0)  # 1/s^2
+    kv: float = spec(2.5, ge=0)  # 1/s
+    ki: float = spec(0.1, ge=0)  # 1/s^3
+    integral_limit: float = spec(0.2, ge=0)  # |e_i| per axis (m s), anti-windup
+    mass: float = spec(1.0, gt=0)  # M_d (normalised: the gains above are accelerations per metre)
+    damping: float = spec(0.5, ge=0)  # D_d (1/s)
+    stiffness: float = spec(0.0, ge=0)  # K_d on (x_d - x_ref); 0 = x_d only integrates v_d
+    v_max: float = spec(0.60, gt=0)  # saturation of |v_d| (m/s)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,25 +67,26 @@ class AntiSwingConfig:
     """Pendulum-aware anti-swing (paper, eqs. 4-9)."""
 
     enabled: bool = True
-    weight: float = 1.0  # w_s
-    omega_n: float | None = None  # desired closed-loop natural frequency; None = the pendulum's own
-    zeta: float = 0.7
-    filter_alpha: float = 0.3  # low-pass coefficient alpha of the swing estimates
-    pendulum_length: float | None = None  # None = equivalent length of the unit derived from the model
+    weight: float = spec(1.0, ge=0)  # w_s
+    omega_n: float | None = spec(None, gt=0)  # desired closed-loop natural frequency (rad/s); None = the pendulum's own
+    zeta: float = spec(0.7, ge=0)
+    filter_alpha: float = spec(0.3, gt=0, le=1)  # low-pass coefficient alpha of the swing estimates
+    pendulum_length: float | None = spec(None, gt=0)  # m; None = equivalent length of the unit derived from the model
 
 
 @dataclasses.dataclass(frozen=True)
 class IKConfig:
     """Damped least-squares IK with nullspace posture term (paper, eq. 10)."""
 
-    damping: float = 0.05  # lambda of J^+ = J^T (J J^T + lambda^2 I)^-1
-    nullspace_gain: float = 0.3  # k_ns (1/s)
+    damping: float = spec(0.05, gt=0)  # lambda of J^+ = J^T (J J^T + lambda^2 I)^-1
+    nullspace_gain: float = spec(0.3, ge=0)  # k_ns (1/s)
     # Comfortable posture q_c (slew entry unused: the slew has no posture pull).
-    posture: tuple[float, ...] = (0.0, 0.55, -0.75, 0.5, 0.5, 0.5, 0.5)
-    posture_weight: tuple[float, ...] = (0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
-    # Reset-time position IK
-    iterations: int = 60
-    step: float = 0.8
+    posture: tuple[float, ...] = spec((0.0, 0.55, -0.75, 0.5, 0.5, 0.5, 0.5), length=7, why="one per crane joint")
+    posture_weight: tuple[float, ...] = spec((0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0), ge=0, length=7,
+                                             why="one per crane joint")
+    # Reset-time position IK: Gauss-Newton iterations, each a fraction ``step`` of the damped Newton step
+    iterations: int = spec(60, ge=1)
+    step: float = spec(0.8, gt=0, le=1, why="a fraction of the Newton step")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,11 +97,13 @@ class ResidualConfig:
     mode: Literal["add", "blend"] = "add"
     # 'add': u = u_nor + scale * a (a in [-1, 1]^7), only in segment B.
     # 'blend': u = (1 - lam) u_nor + lam * scale_blend * a with lam = lam_max * tanh(err / err_ref).
-    scale: tuple[float, ...] = (0.02, 0.02, 0.02, 0.03, 0.03, 0.03, 0.03)
-    blend_scale: tuple[float, ...] = (0.05, 0.05, 0.05, 0.08, 0.08, 0.08, 0.08)
-    blend_lambda_max: float = 0.5
-    blend_error_ref: float = 0.05  # m
-    segments: tuple[int, ...] = (1,)  # segment ids where the residual acts (0=A, 1=B, 2=C)
+    scale: tuple[float, ...] = spec((0.02, 0.02, 0.02, 0.03, 0.03, 0.03, 0.03), ge=0, length=7,
+                                    why="one per crane joint")
+    blend_scale: tuple[float, ...] = spec((0.05, 0.05, 0.05, 0.08, 0.08, 0.08, 0.08), ge=0, length=7,
+                                          why="one per crane joint")
+    blend_lambda_max: float = spec(0.5, ge=0, le=1, why="a blend weight")
+    blend_error_ref: float = spec(0.05, gt=0)  # m
+    segments: tuple[int, ...] = spec((1,), ge=0, le=2)  # segment ids where the residual acts (0=A, 1=B, 2=C)
     # Action space.  'joint' (the paper): a in [-1, 1]^7 are crane joint velocities, scaled by ``scale``.
     # 'tcp' (ours, not the paper): a in [-1, 1]^3 is a TCP velocity tcp_scale * a (m/s) in the world
     # frame, mapped to joint velocities by the nominal IK's damped pseudo-inverse, u_res = J+_lambda (tcp_scale a).
@@ -106,14 +111,14 @@ class ResidualConfig:
     # ~3 cm/s during the insertion) is then one constant output, instead of a function of the joint
     # configuration J+(q) e_z that the policy must learn across the workspace.  Only with mode 'add'.
     space: Literal["joint", "tcp"] = "joint"
-    tcp_scale: tuple[float, float, float] = (0.05, 0.05, 0.05)  # m/s per unit action; nominal B speed is 0.08
+    tcp_scale: tuple[float, float, float] = spec((0.05, 0.05, 0.05), ge=0)  # m/s per unit action; nominal B speed is 0.08
     # Decision interval (ours, not the paper; 1 = the paper: a new action every control step).  With k > 1
     # the env takes a new action only on control steps 0, k, 2k, ... of an episode and holds it in between,
     # and PPO decides once per k steps (Brax's action_repeat, set from this).  Why: the correction the task
     # needs is a slow bias; white exploration noise at every 20 ms step averages out in the closed loop
     # (the admittance corrects within ~1 s), and the payoff comes seconds later.  Holding an action k steps
     # makes each exploratory deviation k times longer and shortens the horizon in decisions k-fold.
-    hold_steps: int = 1
+    hold_steps: int = spec(1, ge=1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -122,30 +127,31 @@ class TaskConfig:
 
     side: Side = "both"
     # Container centre workspace on the LEFT side (y > 0); the right side mirrors y.
-    container_x: tuple[float, float] = (-2.0, 2.0)
-    container_y: tuple[float, float] = (4.5, 7.5)
+    container_x: tuple[float, float] = spec((-2.0, 2.0), ordered=True)
+    container_y: tuple[float, float] = spec((4.5, 7.5), ge=2.5, ordered=True, why="clear of the truck")
     # Yaw of the container relative to "insertion direction points away from the truck".
-    container_yaw: tuple[float, float] = (-math.radians(20.0), math.radians(20.0))
+    container_yaw: tuple[float, float] = spec((-math.radians(20.0), math.radians(20.0)), ge=-math.pi, le=math.pi,
+                                              ordered=True)
     # TCP start: uniform in a cube of this edge, centred this high above the B-start TCP point.
-    tcp_cube_edge: float = 1.0
-    tcp_cube_height: float = 1.8
+    tcp_cube_edge: float = spec(1.0, ge=0)
+    tcp_cube_height: float = spec(1.8, ge=0)
     # Hook geometry relative to the rings (container frame): tip-centre height above the roof,
     # insertion start/end of the hook crook centre along the container's local x.
     hook_height_above_roof: float = 0.045
     insertion_start_x: float = -0.27
     insertion_end_x: float = 0.0
-    lift_height: float = 1.2  # m of TCP rise in segment C
-    approach_descent: float = 0.6  # the last metres of A come straight down onto the B start
+    lift_height: float = spec(1.2, gt=0)  # m of TCP rise in segment C
+    approach_descent: float = spec(0.6, ge=0)  # the last metres of A come straight down onto the B start
     # Control points per segment (M = sum) and the proximity switching radius per segment.
-    points_per_segment: tuple[int, int, int] = (60, 20, 40)
-    switch_radius: tuple[float, float, float] = (0.06, 0.03, 0.05)
+    points_per_segment: tuple[int, int, int] = spec((60, 20, 40), ge=2)
+    switch_radius: tuple[float, float, float] = spec((0.06, 0.03, 0.05), gt=0)
     # Reference speed along each segment (feed-forward v_ref, m/s).
-    segment_speed: tuple[float, float, float] = (0.50, 0.08, 0.15)
+    segment_speed: tuple[float, float, float] = spec((0.50, 0.08, 0.15), gt=0)
     # Rotator turns the hook beam to the container yaw during A at this rate (rad/s).
-    rotator_rate: float = 0.3
+    rotator_rate: float = spec(0.3, gt=0)
     latch_open: float = -1.2
     latch_closed: float = 0.0
-    latch_rate: float = 1.0  # rad/s, closing in segment C
+    latch_rate: float = spec(1.0, gt=0)  # rad/s, closing in segment C
 
 
 @dataclasses.dataclass(frozen=True)
@@ -160,6 +166,8 @@ class RewardConfig:
     It stays available (``--set reward.cross_track=2``) for reward-shaping experiments.
     """
 
+    # weights c_i, any finite value: a penalty's sign is in its term (rewards.py), and a negative weight turns a
+    # term around (the plumbing check experiments/training_cpu/sanity_immediate_reward pays +sum a^2, smooth = -1)
     target_coarse: float = 1.0
     target_fine: float = 1.0
     tube: float = 0.5
@@ -167,9 +175,9 @@ class RewardConfig:
     oscillation: float = 0.3
     lifting: float = 5.0
     smooth: float = 0.05
-    sigma: float = 0.1  # m, distance scale of the target terms
+    sigma: float = spec(0.1, gt=0)  # m, distance scale of the target terms
     cross_track: float = 0.0  # ours, off: 1 - tanh(e_perp / sigma_cross), e_perp = distance to the active segment
-    sigma_cross: float = 0.02  # m, about half the rings' lateral clearance
+    sigma_cross: float = spec(0.02, gt=0)  # m, about half the rings' lateral clearance
     lift_height_min: float = 0.5  # z_min of the lifting term (m)
 
 
@@ -177,12 +185,12 @@ class RewardConfig:
 class TerminationConfig:
     """Paper Table 2 plus time limit and numerical failure."""
 
-    max_reference_distance: float = 0.6  # d_max (m)
-    tube_radius: float = 0.2  # r (m)
-    max_tube_violations: int = 100  # n (control steps outside the tube)
-    max_swing: float = math.radians(25.0)  # theta_max (rad)
-    episode_steps: int = 1300  # time limit in control steps
-    max_joint_speed: float = 50.0  # |qvel| beyond this is numerical blow-up
+    max_reference_distance: float = spec(0.6, gt=0)  # d_max (m)
+    tube_radius: float = spec(0.2, gt=0)  # r (m)
+    max_tube_violations: int = spec(100, ge=1)  # n (control steps outside the tube)
+    max_swing: float = spec(math.radians(25.0), gt=0, le=math.pi)  # theta_max (rad)
+    episode_steps: int = spec(1300, ge=1)  # time limit in control steps
+    max_joint_speed: float = spec(50.0, gt=0)  # |qvel| beyond this is numerical blow-up (rad/s, m/s)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -195,10 +203,10 @@ class RandomizationConfig:
     """
 
     enabled: bool = True
-    scale_range: tuple[float, float] = (0.5, 1.5)
-    container_mass: tuple[float, float] = (100.0, 700.0)  # kg
-    com_offset_xy: float = 0.10  # m, uniform in [-a, a] for x and y
-    com_height: tuple[float, float] = (0.6, 1.0)  # m above the bottom face
+    scale_range: tuple[float, float] = spec((0.5, 1.5), gt=0, ordered=True, why="a zero gain is no crane")
+    container_mass: tuple[float, float] = spec((100.0, 700.0), ge=1, ordered=True)  # kg
+    com_offset_xy: float = spec(0.10, ge=0)  # m, uniform in [-a, a] for x and y
+    com_height: tuple[float, float] = spec((0.6, 1.0), ge=0, ordered=True)  # m above the bottom face
 
 
 @dataclasses.dataclass(frozen=True)
@@ -210,8 +218,8 @@ class EnvConfig:
     # physics engine (crane_mjx.sim.physics): 'mjx' (MuJoCo XLA inside the jitted step; GPU and CPU) or
     # 'native' (MuJoCo C on the host through a callback; CPU, several times faster there)
     backend: Backend = "mjx"
-    control_dt: float = 0.02  # 50 Hz
-    physics_substeps: int = 4  # physics dt = control_dt / substeps (the MJCF timestep is overridden)
+    control_dt: float = spec(0.02, gt=0)  # s: 50 Hz
+    physics_substeps: int = spec(4, ge=1)  # physics dt = control_dt / substeps (the MJCF timestep is overridden)
     pid: JointPIDConfig = JointPIDConfig()
     admittance: AdmittanceConfig = AdmittanceConfig()
     antiswing: AntiSwingConfig = AntiSwingConfig()
@@ -234,82 +242,56 @@ class EnvConfig:
 def replace(cfg, **changes):
     """``dataclasses.replace`` that also takes dotted keys: replace(cfg, **{"antiswing.enabled": False})."""
     for key, value in changes.items():
-        cfg = _replace_path(cfg, key.split("."), value)
+        cfg = _replace_path(cfg, key.split("."), value, key)
     return cfg
 
 
-def _replace_path(obj, path: list[str], value):
-    if not hasattr(obj, path[0]):
-        raise ConfigError(f"unknown config field {'.'.join(path)!r} in {type(obj).__name__}")
+def _replace_path(obj, path: list[str], value, key: str):
+    if not dataclasses.is_dataclass(obj) or path[0] not in {f.name for f in dataclasses.fields(obj)}:
+        where = type(obj).__name__ if dataclasses.is_dataclass(obj) else f"a {type(obj).__name__} value"
+        raise ConfigError(f"unknown config field {key!r} (no {path[0]!r} in {where})", key=key)
     if len(path) == 1:
-        return dataclasses.replace(obj, **{path[0]: tuple(value) if isinstance(value, list) else value})
-    return dataclasses.replace(obj, **{path[0]: _replace_path(getattr(obj, path[0]), path[1:], value)})
+        return dataclasses.replace(obj, **{path[0]: _tuplify(value)})
+    return dataclasses.replace(obj, **{path[0]: _replace_path(getattr(obj, path[0]), path[1:], value, key)})
 
 
-def _require(cond: bool, message: str) -> None:
+def _tuplify(value):
+    """JSON lists (of lists) as the tuples the frozen configs hold."""
+    return tuple(_tuplify(v) for v in value) if isinstance(value, list) else value
+
+
+def _require(cond: bool, message: str, key: str | None = None) -> None:
     if not cond:
-        raise ConfigError(message)
+        raise ConfigError(message, key=key)
 
 
-def _range(name: str, lo_hi: tuple[float, float], lower: float | None = None) -> None:
-    lo, hi = lo_hi
-    _require(lo <= hi, f"{name}: lower bound {lo} is above upper bound {hi}")
-    if lower is not None:
-        _require(lo >= lower, f"{name}: must be >= {lower}, got {lo}")
+def native_threads() -> int:
+    """Threads of the native back-end's pool: ``CRANE_MJX_NATIVE_THREADS``, else every core."""
+    raw = os.environ.get("CRANE_MJX_NATIVE_THREADS", "").strip()
+    if not raw:
+        return os.cpu_count() or 1
+    if not raw.isdigit() or int(raw) < 1:
+        raise ConfigError(f"CRANE_MJX_NATIVE_THREADS must be a positive integer, got {raw!r}")
+    return int(raw)
 
 
 def validate(cfg: EnvConfig) -> EnvConfig:
-    """Check every value that would otherwise fail deep inside JAX; returns cfg for chaining."""
-    _require(pathlib.Path(cfg.model_path).is_file(), f"model file not found: {cfg.model_path}")
-    _require(cfg.backend in BACKENDS, f"backend must be one of {', '.join(BACKENDS)}, got {cfg.backend!r}")
-    _require(cfg.control_dt > 0, f"control_dt must be > 0, got {cfg.control_dt}")
-    _require(cfg.physics_substeps >= 1, f"physics_substeps must be >= 1, got {cfg.physics_substeps}")
-    _require(cfg.physics_dt <= 0.01, f"physics dt {cfg.physics_dt:.4f} s is too coarse for stable contacts (<= 0.01)")
-    p = cfg.pid
-    for name in ("omega", "zeta", "velocity_limit"):
-        vals = getattr(p, name)
-        _require(len(vals) == 7, f"pid.{name} needs 7 values (one per crane joint), got {len(vals)}")
-        _require(all(v > 0 for v in vals), f"pid.{name} must be positive, got {vals}")
-    _require(p.omega_i >= 0, f"pid.omega_i must be >= 0, got {p.omega_i}")
-    a = cfg.admittance
-    for name in ("kp", "kv", "ki", "mass", "damping", "stiffness", "v_max", "integral_limit"):
-        _require(getattr(a, name) >= 0, f"admittance.{name} must be >= 0, got {getattr(a, name)}")
-    _require(a.mass > 0 and a.v_max > 0, "admittance.mass and admittance.v_max must be > 0")
-    s = cfg.antiswing
-    _require(s.zeta >= 0 and s.weight >= 0, "antiswing.zeta and antiswing.weight must be >= 0")
-    _require(0 < s.filter_alpha <= 1, f"antiswing.filter_alpha must be in (0, 1], got {s.filter_alpha}")
-    _require(s.omega_n is None or s.omega_n > 0, f"antiswing.omega_n must be > 0, got {s.omega_n}")
-    _require(s.pendulum_length is None or s.pendulum_length > 0, "antiswing.pendulum_length must be > 0")
-    _require(cfg.ik.damping > 0 and cfg.ik.nullspace_gain >= 0, "ik.damping must be > 0, ik.nullspace_gain >= 0")
-    _require(len(cfg.ik.posture) == 7 and len(cfg.ik.posture_weight) == 7, "ik.posture(_weight) need 7 values")
+    """Check every value before anything is compiled; returns cfg for chaining.
+
+    Each field's type and range come from its definition above (``crane_mjx.fields``); what follows are
+    the checks that relate several fields."""
+    fields.check(cfg)
+    _require(pathlib.Path(cfg.model_path).is_file(), f"model_path: model file not found: {cfg.model_path}", "model_path")
+    if cfg.backend == "native":
+        native_threads()  # a bad CRANE_MJX_NATIVE_THREADS is one line here, not a traceback at env construction
+    _require(cfg.physics_dt <= 0.01, f"physics dt {cfg.physics_dt:.4f} s (control_dt / physics_substeps) is too "
+             "coarse for stable contacts (<= 0.01)", "physics_substeps")
     r = cfg.residual
-    _require(r.mode in ("add", "blend"), f"residual.mode must be 'add' or 'blend', got {r.mode!r}")
-    _require(len(r.scale) == 7 and all(v >= 0 for v in r.scale), "residual.scale needs 7 values >= 0")
-    _require(all(sg in (0, 1, 2) for sg in r.segments), f"residual.segments must be in (0, 1, 2): {r.segments}")
-    _require(r.space in ("joint", "tcp"), f"residual.space must be 'joint' or 'tcp', got {r.space!r}")
-    _require(len(r.tcp_scale) == 3 and all(v >= 0 for v in r.tcp_scale), "residual.tcp_scale needs 3 values >= 0")
-    _require(r.space == "joint" or r.mode == "add", "residual.space 'tcp' needs residual.mode 'add'")
-    _require(isinstance(r.hold_steps, int) and r.hold_steps >= 1, f"residual.hold_steps must be an integer >= 1, got {r.hold_steps!r}")
+    _require(r.space == "joint" or r.mode == "add", "residual.space 'tcp' needs residual.mode 'add'", "residual.mode")
     t = cfg.task
-    _require(t.side in ("left", "right", "both"), f"task.side must be left, right or both, got {t.side!r}")
-    _range("task.container_x", t.container_x)
-    _range("task.container_y", t.container_y, lower=2.5)
-    _range("task.container_yaw", t.container_yaw)
-    _require(all(n >= 2 for n in t.points_per_segment), "task.points_per_segment must be >= 2 each")
-    _require(all(v > 0 for v in t.switch_radius + t.segment_speed), "task.switch_radius/segment_speed > 0")
-    _require(t.tcp_cube_edge >= 0 and t.lift_height > 0, "task.tcp_cube_edge >= 0 and task.lift_height > 0")
-    w = cfg.termination
-    _require(w.tube_radius > 0 and w.max_reference_distance > 0 and w.max_swing > 0,
-             "termination radii and max_swing must be > 0")
-    _require(w.episode_steps >= 1 and w.max_tube_violations >= 1, "termination step counts must be >= 1")
-    d = cfg.randomization
-    _range("randomization.scale_range", d.scale_range, lower=0.0)
-    _require(d.scale_range[0] > 0, f"randomization.scale_range must be > 0 (a zero gain is no crane), got {d.scale_range}")
-    _range("randomization.container_mass", d.container_mass, lower=1.0)
-    _range("randomization.com_height", d.com_height, lower=0.0)
-    _require(d.com_offset_xy >= 0, "randomization.com_offset_xy must be >= 0")
-    _require(cfg.reward.sigma > 0, "reward.sigma must be > 0")
-    _require(cfg.reward.sigma_cross > 0, "reward.sigma_cross must be > 0")
+    _require(t.insertion_start_x < t.insertion_end_x, "task.insertion_start_x must be below task.insertion_end_x "
+             f"(the hooks move along +x into the rings), got {t.insertion_start_x} and {t.insertion_end_x}",
+             "task.insertion_start_x")
     return cfg
 
 

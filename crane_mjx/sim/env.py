@@ -21,7 +21,14 @@ import jax.numpy as jnp
 from flax import struct
 
 from crane_mjx.sim import controller as ctl
-from crane_mjx.sim import observations, physics, randomize, rewards, terminations, trajectory
+from crane_mjx.sim import (
+    observations,
+    physics,
+    randomize,
+    rewards,
+    terminations,
+    trajectory,
+)
 from crane_mjx.sim.config import EnvConfig, action_size, validate
 from crane_mjx.sim.context import StepContext
 from crane_mjx.sim.ik import solve_position_ik
@@ -250,8 +257,7 @@ class CraneLiftEnv:
         (data, pid), _ = jax.lax.scan(substep, (state.data, task.pid), None, length=cfg.physics_substeps)
 
         # 5. evaluation of the new state
-        unstable = jnp.logical_or(jnp.any(~jnp.isfinite(data.qpos)),
-                                  jnp.any(jnp.abs(data.qvel) > cfg.termination.max_joint_speed))
+        unstable = terminations.physics_unstable(data.qpos, data.qvel, data.qacc_warmstart, cfg.termination)
         data = jax.tree.map(lambda new, old: jnp.where(unstable, old, new), data, state.data)
         kin_new = self._kinematics(data)
         p_prev = task.points[active - 1]

@@ -23,7 +23,6 @@ comes back as NaN so that the env's ``unstable`` termination sees it as it sees 
 from __future__ import annotations
 
 import copy
-import os
 import threading
 
 import jax
@@ -35,7 +34,7 @@ from mujoco import rollout as mj_rollout
 
 from crane_mjx.sim import randomize
 from crane_mjx.sim._mjx import mjx
-from crane_mjx.sim.config import BACKENDS, ConfigError
+from crane_mjx.sim.config import BACKENDS, native_threads
 from crane_mjx.sim.model import CraneModel
 
 
@@ -100,16 +99,6 @@ class NativePhysics:
                                              data.qacc_warmstart, ctrl.astype(jnp.float32),
                                              vmap_method="broadcast_all")
         return NativeData(qpos=qpos, qvel=qvel, qacc_warmstart=warm)
-
-
-def native_threads() -> int:
-    """Threads of the native back-end's pool: ``CRANE_MJX_NATIVE_THREADS``, else every core."""
-    raw = os.environ.get("CRANE_MJX_NATIVE_THREADS", "").strip()
-    if not raw:
-        return os.cpu_count() or 1
-    if not raw.isdigit() or int(raw) < 1:
-        raise ConfigError(f"CRANE_MJX_NATIVE_THREADS must be a positive integer, got {raw!r}")
-    return int(raw)
 
 
 class NativeHost:

@@ -27,8 +27,16 @@ def swing_misalignment(ctx: StepContext, cfg: TerminationConfig):
     return ctx.swing > cfg.max_swing
 
 
+def physics_unstable(qpos, qvel, qacc_warmstart, cfg: TerminationConfig):
+    """NaN or inf anywhere in the physics state (positions, velocities, the solver's warm start), or a
+    |velocity| beyond ``max_joint_speed``.  The finiteness tests come first because a NaN passes any
+    comparison (``|NaN| > limit`` is false): a NaN in ``qvel`` alone went through when only the limit was tested."""
+    finite = jnp.all(jnp.isfinite(qpos)) & jnp.all(jnp.isfinite(qvel)) & jnp.all(jnp.isfinite(qacc_warmstart))
+    return jnp.logical_or(~finite, jnp.any(jnp.abs(qvel) > cfg.max_joint_speed))
+
+
 def unstable(ctx: StepContext, cfg: TerminationConfig):
-    """NaN or runaway velocities in the physics state."""
+    """The physics state of this step was unstable (``physics_unstable``; the env kept the previous one)."""
     return ctx.unstable
 
 

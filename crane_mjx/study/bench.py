@@ -27,19 +27,19 @@ device, CPU, versions and command.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import pathlib
 import sys
 import time
 
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
-from crane_mjx import _xla
+from crane_mjx import _xla, cli, files
+from crane_mjx.errors import UserError
 from crane_mjx.sim.config import BACKENDS, ConfigError, replace
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m crane_mjx.bench", description=__doc__,
+    p = cli.ArgumentParser(prog="python -m crane_mjx.bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 16, 64, 256])
     p.add_argument("--backends", nargs="+", choices=BACKENDS, default=list(BACKENDS),
@@ -248,7 +248,7 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     try:
         check_args(args)
-    except ConfigError as err:
+    except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     _xla.enable_compilation_cache()
@@ -309,7 +309,7 @@ def main(argv=None) -> int:
         print(f"native MuJoCo (mujoco.rollout, {threads} threads, {args.native_batch} rollouts): "
               f"{nat['physics_steps_per_s']:,.0f} physics steps/s", flush=True)
     if args.json:
-        args.json.write_text(json.dumps(out, indent=2))
+        files.write_json(args.json, out)
         print(f"wrote {args.json}")
     return 0
 

@@ -22,10 +22,10 @@ paired comparison: success of each, the episodes only one of them lifted, the ex
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 import sys
 
+from crane_mjx import cli, files
 from crane_mjx.study.metrics import mcnemar_exact
 
 GROUP_ORDER = ("scale_0.1_0.49", "scale_0.5_1.5", "scale_1.51_2.0")
@@ -36,12 +36,12 @@ def load_study(folder: pathlib.Path) -> tuple[dict, dict]:
     header_path = folder / "sweep.json"
     if not header_path.is_file():
         raise FileNotFoundError(f"{folder} holds no sweep.json (not a python -m crane_mjx.sweep output)")
-    header = json.loads(header_path.read_text())
+    header = files.read_json_dict(header_path, "sweep header", required=("runs",))
     runs = {}
     for name in header["runs"]:
         path = folder / f"{name}.json"
         if path.is_file():
-            runs[name] = json.loads(path.read_text())
+            runs[name] = files.read_json_dict(path, "evaluation result")
     return header, runs
 
 
@@ -166,7 +166,7 @@ def markdown(report: dict) -> str:
 
 def paired_runs(path_a: pathlib.Path, path_b: pathlib.Path) -> str:
     """One line per run and the paired test of two evaluations of the same episodes."""
-    a, b = (json.loads(pathlib.Path(x).read_text()) for x in (path_a, path_b))
+    a, b = (files.read_json_dict(x, "evaluation result") for x in (path_a, path_b))
     if (a.get("seed"), a.get("episodes"), a.get("scale_range")) != (b.get("seed"), b.get("episodes"),
                                                                    b.get("scale_range")):
         raise ValueError("the two runs differ in seed, episodes or scale range: they are not the same episodes")
@@ -182,7 +182,7 @@ def paired_runs(path_a: pathlib.Path, path_b: pathlib.Path) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m crane_mjx.study.compare", description=__doc__,
+    p = cli.ArgumentParser(prog="python -m crane_mjx.study.compare", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("study_a", type=pathlib.Path,
                    help="a sweep's output folder (e.g. experiments/results), or one run's result JSON")
@@ -203,12 +203,12 @@ def main(argv=None) -> int:
         return 2
     text = markdown(report)
     if args.out:
-        args.out.write_text(text)
+        files.write_text(args.out, text)
         print(f"wrote {args.out}")
     else:
         print(text)
     if args.json:
-        args.json.write_text(json.dumps(report, indent=2))
+        files.write_json(args.json, report)
         print(f"wrote {args.json}")
     return 0
 

@@ -16,22 +16,29 @@ agree with it. Metrics and their aggregation: ``crane_mjx.study.metrics``.
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 import sys
 import time
 
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
-from crane_mjx import _xla
+from crane_mjx import _xla, cli, files
+from crane_mjx.errors import UserError
 from crane_mjx.provenance import command_line, git_commit
-from crane_mjx.sim.config import BACKENDS, PRESETS, ConfigError, EnvConfig, replace, validate
+from crane_mjx.sim.config import (
+    BACKENDS,
+    PRESETS,
+    ConfigError,
+    EnvConfig,
+    replace,
+    validate,
+)
 
 # per-step traces kept in --traces files (the figures' inputs)
 TRACE_KEYS = ("tcp", "ref", "tracking_error", "tube_delta", "swing_angle", "container_height", "segment")
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m crane_mjx.evaluate", description=__doc__,
+    p = cli.ArgumentParser(prog="python -m crane_mjx.evaluate", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policy", type=pathlib.Path, default=None,
                    help="trained run directory or checkpoint (default: none, the nominal controller alone)")
@@ -64,15 +71,19 @@ def eval_env_config(policy=None, antiswing: bool | None = None, scale_range=(0.5
         cfg = PRESETS["tracking_antiswing" if antiswing in (None, True) else "tracking"]()
     else:
         variant = policy.train_config.variant
-        cfg = PRESETS[variant]()
-        if antiswing is not None and antiswing != cfg.antiswing.enabled:
-            raise ConfigError(f"--antiswing {'on' if antiswing else 'off'} contradicts the policy's variant "
-                              f"{variant!r} (residual policies are trained for one nominal controller)")
-        cfg = replace(cfg, residual=policy.env_config.residual, model_path=policy.env_config.model_path)
+        check_antiswing(variant, antiswing)
+        cfg = replace(PRESETS[variant](), residual=policy.env_config.residual, model_path=policy.env_config.model_path)
     changes = {"randomization.scale_range": tuple(scale_range), "backend": backend}
     if episode_steps is not None:
         changes["termination.episode_steps"] = episode_steps
     return validate(replace(cfg, **changes))
+
+
+def check_antiswing(variant: str, antiswing: bool | None) -> None:
+    """ConfigError if ``--antiswing`` contradicts a policy's variant (its nominal controller)."""
+    if antiswing is not None and antiswing != PRESETS[variant]().antiswing.enabled:
+        raise ConfigError(f"--antiswing {'on' if antiswing else 'off'} contradicts the policy's variant "
+                          f"{variant!r} (residual policies are trained for one nominal controller)")
 
 
 def configuration_name(cfg: EnvConfig) -> str:
@@ -98,14 +109,15 @@ def check_episodes(episodes: int, batch_size: int | None, flag: str = "--episode
     return min(batch_size, episodes) if batch_size is not None else default_batch(episodes)
 
 
-def load_policy(path, which: str = "best"):
+def load_policy(path, which: str = "best", antiswing: bool | None = None):
+    """The policy of a run (``which``: best, latest or a step); ``antiswing`` (if given) is checked against
+    the run's config.json before the networks are built and compiled."""
+    from crane_mjx.learn import checkpoint  # noqa: PLC0415
     from crane_mjx.learn import policy as policy_lib  # noqa: PLC0415
-    from crane_mjx.learn.checkpoint import CheckpointError  # noqa: PLC0415
 
-    try:
-        return policy_lib.load(path, which if which in ("best", "latest") else int(which))
-    except (CheckpointError, ValueError) as err:
-        raise ConfigError(str(err)) from err
+    logdir, step = checkpoint.resolve(path, which)
+    check_antiswing(checkpoint.read_config(logdir).variant, antiswing)
+    return policy_lib.load(logdir, str(step))
 
 
 def evaluate(cfg: EnvConfig, policy=None, episodes: int = 300, seed: int = 0, side: str = "both",
@@ -185,10 +197,10 @@ def main(argv=None) -> int:
             if path is not None and not path.parent.exists():
                 raise ConfigError(f"output folder does not exist: {path.parent}")
         _xla.enable_compilation_cache()  # before anything compiles (JAX decides once whether to use it)
-        policy = None if args.policy is None else load_policy(args.policy, args.checkpoint)
         antiswing = None if args.antiswing is None else args.antiswing == "on"
+        policy = None if args.policy is None else load_policy(args.policy, args.checkpoint, antiswing)
         cfg = eval_env_config(policy, antiswing, args.scale_range, args.episode_steps, args.backend)
-    except ConfigError as err:
+    except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     result, batch = evaluate(cfg, policy, args.episodes, args.seed, args.side, args.batch_size,
@@ -196,7 +208,7 @@ def main(argv=None) -> int:
                              command=command_line("crane_mjx.evaluate", argv))
     print(format_result(result))
     if args.json:
-        args.json.write_text(json.dumps(result, indent=2))
+        files.write_json(args.json, result)
         print(f"wrote {args.json}")
     if args.traces:
         save_traces(batch, args.traces)

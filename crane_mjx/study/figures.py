@@ -10,12 +10,12 @@ call the same functions; to redraw a finished study's figures from its files:
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 import sys
 
 import numpy as np
 
+from crane_mjx import cli, files
 from crane_mjx.study.plotting import draw_tcp_path
 
 CONTROL_DT = 0.02  # s, the env's control period (EnvConfig.control_dt)
@@ -163,7 +163,7 @@ def draw_study_figures(out: pathlib.Path, curve: list[dict] | None = None) -> li
     study_traces = [f"{configuration}__{TRAINING_GROUP}_traces.npz" for configuration in (FULL, NOMINAL)]
     written = []
     if curve is None and (out / "robustness_curve.json").is_file():
-        curve = json.loads((out / "robustness_curve.json").read_text())
+        curve = files.read_json(out / "robustness_curve.json", "robustness curve")
     if curve:
         robustness_figure(curve, out / "robustness_curve.png")
         written.append(out / "robustness_curve.png")
@@ -180,7 +180,7 @@ def draw_study_figures(out: pathlib.Path, curve: list[dict] | None = None) -> li
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m crane_mjx.study.figures", description=__doc__,
+    p = cli.ArgumentParser(prog="python -m crane_mjx.study.figures", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("results", type=pathlib.Path, help="a sweep's output folder (e.g. experiments/results)")
     args = p.parse_args(argv)

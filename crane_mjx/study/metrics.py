@@ -15,6 +15,9 @@ does not weigh more than a short one:
   reached). Mean and std over the episodes that reached it (``n_lift``).
 * success: the share of episodes whose container was lifted by the hooks (z^c > 0.5 m) when they ended,
   with the Wilson 95 % score interval.
+* episodes that ended ``unstable`` (numerical failure of the physics: the env kept the state before the
+  failing step, so their last values are not physics) count as failures in the success rate, and are left
+  out of every other column; ``unstable_episodes`` says how many there were.
 
 Steps are counted from 1 (the first control step after reset is step 1), as ``State.task.step``.
 """
@@ -77,13 +80,16 @@ def at_index(x: np.ndarray, index: np.ndarray) -> np.ndarray:
 
 def paper_metrics(tracking_error: np.ndarray, swing_angle: np.ndarray, tube_delta: np.ndarray,
                   alive: np.ndarray, lift_index: np.ndarray, success: np.ndarray, side: np.ndarray,
-                  window: tuple[int, int] = WINDOW) -> dict:
+                  window: tuple[int, int] = WINDOW, unstable: np.ndarray | None = None) -> dict:
     """All columns of the paper's Tables 3/4 (+ Wilson interval, per-side success, counts).
 
     tracking_error, tube_delta in m, swing_angle in rad (reported in degrees), all (T, B); lift_index (B,)
-    0-based trace row of the first step run in segment C, -1 if never reached; success (B,) bool; side (B,) +1 left, -1 right.
+    0-based trace row of the first step run in segment C, -1 if never reached; success (B,) bool; side (B,) +1 left, -1 right;
+    unstable (B,) bool: episodes that ended in a numerical failure (left out of all but the success columns).
     """
-    alive = alive.astype(bool)
+    unstable = np.zeros(success.shape, bool) if unstable is None else np.asarray(unstable, bool)
+    alive = alive.astype(bool) & ~unstable[None, :]
+    lift_index = np.where(unstable, -1, np.asarray(lift_index))
     n = int(success.size)
     k = int(np.sum(success))
     te = two_stage(tracking_error, alive, window)
@@ -107,14 +113,16 @@ def paper_metrics(tracking_error: np.ndarray, swing_angle: np.ndarray, tube_delt
         "success_ci95": list(wilson_interval(k, n)),
         "success_left": float(np.mean(success[left])) if left.any() else None,
         "success_right": float(np.mean(success[right])) if right.any() else None,
+        "unstable_episodes": int(unstable.sum()),
     }
 
 
 def batch_metrics(batch, window: tuple[int, int] = WINDOW) -> dict:
     """paper_metrics of a ``runner.EpisodeBatch``."""
     tr = batch.traces
+    unstable = np.asarray(batch.cause_names) == "unstable"
     return paper_metrics(tr["tracking_error"], tr["swing_angle"], tr["tube_delta"], batch.alive,
-                         np.asarray(batch.lift_step), batch.success, batch.side, window)
+                         np.asarray(batch.lift_step), batch.success, batch.side, window, unstable)
 
 
 def mcnemar_exact(success_a, success_b) -> dict:

@@ -11,20 +11,20 @@ causes and throughput.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import pathlib
 import platform
 import sys
 
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
-from crane_mjx import _xla
+from crane_mjx import _xla, cli, files
+from crane_mjx.errors import UserError
 from crane_mjx.provenance import command_line
 from crane_mjx.sim.config import BACKENDS, ConfigError, EnvConfig, replace, validate
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m crane_mjx.rollout", description=__doc__,
+    p = cli.ArgumentParser(prog="python -m crane_mjx.rollout", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--episodes", type=int, default=20, help="number of episodes (default 20)")
     p.add_argument("--batch-size", type=int, default=None, help="envs simulated at once (default: all)")
@@ -98,14 +98,10 @@ def main(argv=None) -> int:
         check_args(args)
         if args.policy is not None:
             from crane_mjx.learn import policy as policy_lib  # noqa: PLC0415
-            from crane_mjx.learn.checkpoint import CheckpointError  # noqa: PLC0415
 
-            try:
-                policy = policy_lib.load(args.policy)
-            except CheckpointError as err:
-                raise ConfigError(str(err)) from err
+            policy = policy_lib.load(args.policy)
         cfg = build_config(args, None if policy is None else policy.env_config)
-    except ConfigError as err:
+    except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     _xla.enable_compilation_cache()
@@ -142,7 +138,7 @@ def main(argv=None) -> int:
           f"{summary['physics_steps_per_s']:.0f} physics steps/s at batch {batch_size} "
           f"(compile {summary['compile_time_s']:.1f} s, simulation {summary['wall_time_s']:.1f} s)")
     if args.json:
-        args.json.write_text(json.dumps(summary, indent=2))
+        files.write_json(args.json, summary)
         print(f"wrote {args.json}")
     if args.plot:
         from crane_mjx.study.plotting import plot_episode  # noqa: PLC0415

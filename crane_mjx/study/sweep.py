@@ -32,13 +32,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import pathlib
 import sys
 import time
 
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
-from crane_mjx import _xla
+from crane_mjx import _xla, cli, files
+from crane_mjx.errors import FileContentError, UserError
 from crane_mjx.provenance import command_line, git_commit
 from crane_mjx.sim.config import BACKENDS, SCALE_GROUPS, ConfigError
 from crane_mjx.study.evaluate import check_episodes, eval_env_config, load_policy
@@ -68,7 +68,7 @@ class Run:
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m crane_mjx.sweep", description=__doc__,
+    p = cli.ArgumentParser(prog="python -m crane_mjx.sweep", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policies", type=pathlib.Path, default=pathlib.Path("experiments/policies"),
                    help="folder with one trained run per RRL variant (default experiments/policies)")
@@ -148,8 +148,8 @@ def default_out(backend: str) -> pathlib.Path:
 def _matches(path: pathlib.Path, run: Run, seed: int, policy, episode_steps: int, backend: str) -> bool:
     """The JSON at path is this run with these settings (the code version is not compared: --force)."""
     try:
-        old = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
+        old = files.read_json_dict(path, "evaluation result")
+    except (OSError, FileContentError):  # damaged: evaluated again
         return False
     old_policy = old.get("policy") or {}
     same_policy = (not old_policy) if policy is None else (
@@ -184,7 +184,7 @@ def main(argv=None) -> int:
                                   f"{variant}")
         runs = [r for r in runs if not r.uses_policy or (r.configuration, r.policy_tag) in policies]
         args.out.mkdir(parents=True, exist_ok=True)
-    except ConfigError as err:
+    except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 
@@ -202,7 +202,7 @@ def main(argv=None) -> int:
                               scale_range=run.scale_range, episode_steps=args.episode_steps, backend=args.backend)
         if not args.force and path.is_file() and _matches(path, run, args.seed, policy,
                                                           cfg.termination.episode_steps, args.backend):
-            results[run.name] = json.loads(path.read_text())
+            results[run.name] = files.read_json_dict(path, "evaluation result")
             print(f"[{k}/{len(runs)}] {run.name}: reusing {path}")
             continue
         batch_size = None if args.batch_size is None else min(args.batch_size, run.episodes)
@@ -214,7 +214,7 @@ def main(argv=None) -> int:
                                  command=command, env=envs[env_key])
         result["group"] = run.group
         result["policy_tag"] = run.policy_tag
-        path.write_text(json.dumps(result, indent=2))
+        files.write_json(path, result)
         if run.group == TRAINING_GROUP and not run.policy_tag:
             save_traces(batch, args.out / f"{run.name}_traces.npz")
         results[run.name] = result
@@ -234,13 +234,13 @@ def write_outputs(args, runs: list[Run], results: dict, command: str, wall: floa
               "episodes": args.episodes,
               "environment": env, "sweep_wall_time_s": wall}
     tables.write_csv(main_runs + curve, args.out / "results.csv")
-    (args.out / "tables.md").write_text(tables.markdown(main_runs, header))
+    files.write_text(args.out / "tables.md", tables.markdown(main_runs, header))
     if curve:
-        (args.out / "robustness_curve.json").write_text(json.dumps(
-            [{k: r[k] for k in ("configuration", "scale_range", "episodes", "seed", "metrics")} for r in curve],
-            indent=2))
+        files.write_json(args.out / "robustness_curve.json",
+                         [{k: r[k] for k in ("configuration", "scale_range", "episodes", "seed", "metrics")}
+                          for r in curve])
     figures.draw_study_figures(args.out, curve)
-    (args.out / "sweep.json").write_text(json.dumps(dict(header, runs=[r.name for r in runs]), indent=2))
+    files.write_json(args.out / "sweep.json", dict(header, runs=[r.name for r in runs]))
     print(f"wrote {args.out}/tables.md, results.csv, figures; sweep took {wall / 60:.1f} min")
 
 

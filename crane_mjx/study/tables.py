@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import csv
+import io
 import pathlib
 
+from crane_mjx import files
 from crane_mjx.study.metrics import mcnemar_exact
 
 GROUPS = ("scale_0.1_0.49", "scale_0.5_1.5", "scale_1.51_2.0")
@@ -42,11 +44,12 @@ def csv_row(result: dict) -> dict:
 
 
 def write_csv(results: list[dict], path: str | pathlib.Path) -> None:
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
-        writer.writeheader()
-        for r in results:
-            writer.writerow(csv_row(r))
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=CSV_COLUMNS)
+    writer.writeheader()
+    for r in results:
+        writer.writerow(csv_row(r))
+    files.write_text(path, text.getvalue())
 
 
 def _f(x, nd=3) -> str:

@@ -1,0 +1,159 @@
+"""Typed, range-checked configuration fields.
+
+A config dataclass declares each value once: its type in the annotation and its admissible range beside
+its default, ``omega: tuple[float, ...] = spec((5.0, ...), gt=0, length=7)``.  ``check(config)`` walks a
+(nested) config and checks every field against both, so that a value given on the command line
+(``--set``), in a run's ``config.json`` or in code fails with one line naming its dotted key before anything
+is compiled: wrong type (a string for a number, a number for a list, ``true`` for an integer), NaN or
+infinity, wrong length, out of range.  Checks that relate several fields stay in the config's
+``validate`` function.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+import types
+import typing
+from typing import Any, Literal
+
+from crane_mjx.errors import ConfigError
+
+
+@dataclasses.dataclass(frozen=True)
+class Bounds:
+    """Admissible values of a number, or of each number of a tuple."""
+
+    ge: float | None = None  # >=
+    gt: float | None = None  # >
+    le: float | None = None  # <=
+    lt: float | None = None  # <
+    length: int | None = None  # number of values of a variable-length tuple (tuple[float, ...])
+    ordered: bool = False  # a (lower, upper) pair: lower <= upper
+    why: str = ""  # appended to the message: what the bound protects
+
+    def violation(self, x: float) -> str | None:
+        """The bound ``x`` breaks, as text ('>= 0'), or None."""
+        for op, bound, ok in ((">=", self.ge, lambda: x >= self.ge), (">", self.gt, lambda: x > self.gt),
+                              ("<=", self.le, lambda: x <= self.le), ("<", self.lt, lambda: x < self.lt)):
+            if bound is not None and not ok():
+                return f"{op} {bound:g}"
+        return None
+
+    def describe(self) -> str:
+        parts = [f"{op} {b:g}" for op, b in ((">=", self.ge), (">", self.gt), ("<=", self.le), ("<", self.lt))
+                 if b is not None]
+        return " and ".join(parts)
+
+
+def spec(default: Any, *, ge: float | None = None, gt: float | None = None, le: float | None = None,
+         lt: float | None = None, length: int | None = None, ordered: bool = False, why: str = "") -> Any:
+    """A dataclass field with ``default`` whose value(s) must lie in the given bounds (see ``Bounds``)."""
+    return dataclasses.field(default=default, metadata={"bounds": Bounds(ge, gt, le, lt, length, ordered, why)})
+
+
+@functools.cache
+def _hints(cls) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _short(value: Any) -> str:
+    """The value as the user wrote it (JSON: lists, true, null), shortened."""
+    try:
+        text = json.dumps(value)
+    except (TypeError, ValueError):
+        text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _describe(hint) -> str:
+    """The type in a user's words (the values come from JSON: lists, numbers, strings, true/false, null)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is Literal:
+        return "one of " + ", ".join(str(a) for a in args)
+    if origin in (typing.Union, types.UnionType):
+        inner = [a for a in args if a is not type(None)]
+        return " or ".join(_describe(a) for a in inner) + (" or null" if len(inner) < len(args) else "")
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"a list of {_describe(args[0]).removeprefix('a ').removeprefix('an ')}s"
+        return f"a list of {len(args)} {_describe(args[0]).removeprefix('a ').removeprefix('an ')}s"
+    return {bool: "true or false", int: "an integer", float: "a finite number", str: "a string"}.get(
+        hint, getattr(hint, "__name__", str(hint)))
+
+
+def _type_ok(value: Any, hint) -> bool:
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is Literal:
+        return any(value == a and type(value) is type(a) for a in args)
+    if origin in (typing.Union, types.UnionType):
+        return any(_type_ok(value, a) for a in args)
+    if hint is type(None):
+        return value is None
+    if origin is tuple:
+        if not isinstance(value, tuple):
+            return False
+        elems = [args[0]] * len(value) if len(args) == 2 and args[1] is Ellipsis else list(args)
+        return len(elems) == len(value) and all(_type_ok(v, h) for v, h in zip(value, elems, strict=True))
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if hint is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if hint is str:
+        return isinstance(value, str)
+    raise TypeError(f"crane_mjx.fields: unsupported field type {hint!r}")  # a developer's error
+
+
+def check_value(key: str, value: Any, hint, bounds: Bounds | None = None) -> None:
+    """ConfigError naming ``key`` if ``value`` is not of type ``hint`` or breaks ``bounds``."""
+    if not _type_ok(value, hint):
+        raise ConfigError(f"{key} must be {_describe(hint)}, got {_short(value)}", key=key)
+    if bounds is None or value is None:
+        return
+    numbers = value if isinstance(value, tuple) else (value,)
+    numbers = [v for v in numbers if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    why = f" ({bounds.why})" if bounds.why else ""
+    if isinstance(value, tuple):
+        if bounds.length is not None and len(value) != bounds.length:
+            raise ConfigError(f"{key} needs {bounds.length} values{why}, got {len(value)}: {_short(value)}", key=key)
+        if not value:
+            raise ConfigError(f"{key} needs at least one value, got an empty list", key=key)
+        if bounds.ordered and value[0] > value[1]:
+            raise ConfigError(f"{key}: lower bound {value[0]} is above upper bound {value[1]}", key=key)
+    for x in numbers:
+        broken = bounds.violation(x)
+        if broken is not None:
+            each = "each value of " if isinstance(value, tuple) else ""
+            raise ConfigError(f"{each}{key} must be {bounds.describe()}{why}, got {_short(value)}", key=key)
+
+
+def check(config: Any, prefix: str = "") -> Any:
+    """Check every field of the dataclass ``config`` (recursively) against its type and bounds; returns it."""
+    hints = _hints(type(config))
+    for f in dataclasses.fields(config):
+        key, value, hint = prefix + f.name, getattr(config, f.name), hints[f.name]
+        if dataclasses.is_dataclass(hint):
+            if not isinstance(value, hint):
+                first = dataclasses.fields(hint)[0].name
+                raise ConfigError(f"{key} is a group of settings ({hint.__name__}), got {_short(value)}: set one of "
+                                  f"its fields, e.g. {key}.{first}", key=key)
+            check(value, key + ".")
+            continue
+        check_value(key, value, hint, f.metadata.get("bounds"))
+    return config
+
+
+def leaf_fields(cls, prefix: str = "") -> list[tuple[str, Any, dataclasses.Field]]:
+    """(dotted key, type, field) of every non-group field of the dataclass ``cls``: what ``--set`` can change."""
+    out = []
+    for f in dataclasses.fields(cls):
+        hint = _hints(cls)[f.name]
+        if dataclasses.is_dataclass(hint):
+            out += leaf_fields(hint, prefix + f.name + ".")
+        else:
+            out.append((prefix + f.name, hint, f))
+    return out

@@ -103,7 +103,7 @@ def format_table(rows: list[tuple[str, dict, dict]]) -> str:
 
 def main(argv=None) -> int:
     p = cli.ArgumentParser(prog="python -m crane_mjx.curves", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("runs", type=pathlib.Path, nargs="+", help="run directories or exported policy folders")
     p.add_argument("--fraction", type=float, default=0.9, help="fraction of the plateau / gain (default 0.9)")
     p.add_argument("--window", type=float, default=0.2,

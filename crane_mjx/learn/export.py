@@ -92,7 +92,7 @@ Training evaluations (deterministic policy, Brax eval envs of the run's config):
 
 def main(argv=None) -> int:
     p = cli.ArgumentParser(prog="python -m crane_mjx.export", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run", type=pathlib.Path, help="run directory (with config.json and checkpoints/)")
     p.add_argument("dest", type=pathlib.Path, help="destination folder (replaced if it exists)")
     p.add_argument("--hardware", required=True, help="what trained it, e.g. 'one NVIDIA H100 80GB'")

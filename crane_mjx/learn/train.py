@@ -104,7 +104,7 @@ def _network_changes(args) -> dict:
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = cli.ArgumentParser(prog="python -m crane_mjx.train", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", choices=sorted(TRAIN_PRESETS), default="smoke",
                    help="smoke (minutes on 2 CPU cores, default), cpu, cpu_tcp_1s (learns on CPU), paper (GPU scale)")
     p.add_argument("--variant", choices=RRL_VARIANTS, default="tracking_antiswing_rrl",
@@ -543,6 +543,14 @@ def main(argv=None) -> int:
     return 130 if interrupted else 0
 
 
+def _best_or_none(logdir: pathlib.Path) -> dict | None:
+    """best.json for the summary; a damaged one (replaced at the next checkpoint) must not stop a training."""
+    try:
+        return checkpoint.read_best(logdir)
+    except checkpoint.CheckpointError:
+        return None
+
+
 def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset: int, t0: float, command: str,
                   stopped: str | None = None) -> dict:
     """train_summary.json and training_curve.png: written after every evaluation (so a killed run keeps its
@@ -558,7 +566,7 @@ def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset
         "wall_time_s_total": logger.history[-1]["wall_time_s"] if logger.history else None,
         "steps_per_s_this_run": (final_step - offset) / wall if wall > 0 else None,
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax": jax.__version__,
-        "best": checkpoint.read_best(logdir),
+        "best": _best_or_none(logdir),
         "command": command, "stopped_early": stopped,
         "time_to_train": time_to_train(logger.history) if len(logger.history) >= 2 else None,
         "history": logger.history,

@@ -40,7 +40,7 @@ from crane_mjx.sim.config import BACKENDS, ConfigError, replace
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = cli.ArgumentParser(prog="python -m crane_mjx.bench", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 16, 64, 256])
     p.add_argument("--backends", nargs="+", choices=BACKENDS, default=list(BACKENDS),
                    help="physics back-ends of the env and training-wrapper rows (default: mjx native)")

@@ -183,7 +183,7 @@ def paired_runs(path_a: pathlib.Path, path_b: pathlib.Path) -> str:
 
 def main(argv=None) -> int:
     p = cli.ArgumentParser(prog="python -m crane_mjx.study.compare", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("study_a", type=pathlib.Path,
                    help="a sweep's output folder (e.g. experiments/results), or one run's result JSON")
     p.add_argument("study_b", type=pathlib.Path, help="another one of the same episodes (folder or JSON)")

@@ -39,7 +39,7 @@ TRACE_KEYS = ("tcp", "ref", "tracking_error", "tube_delta", "swing_angle", "cont
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = cli.ArgumentParser(prog="python -m crane_mjx.evaluate", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policy", type=pathlib.Path, default=None,
                    help="trained run directory or checkpoint (default: none, the nominal controller alone)")
     p.add_argument("--checkpoint", default="best", help="'best' (default), 'latest' or a step number")

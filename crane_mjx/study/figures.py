@@ -181,7 +181,7 @@ def draw_study_figures(out: pathlib.Path, curve: list[dict] | None = None) -> li
 
 def main(argv=None) -> int:
     p = cli.ArgumentParser(prog="python -m crane_mjx.study.figures", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("results", type=pathlib.Path, help="a sweep's output folder (e.g. experiments/results)")
     args = p.parse_args(argv)
     if not args.results.is_dir():

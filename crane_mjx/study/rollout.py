@@ -25,7 +25,7 @@ from crane_mjx.sim.config import BACKENDS, ConfigError, EnvConfig, replace, vali
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = cli.ArgumentParser(prog="python -m crane_mjx.rollout", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--episodes", type=int, default=20, help="number of episodes (default 20)")
     p.add_argument("--batch-size", type=int, default=None, help="envs simulated at once (default: all)")
     p.add_argument("--antiswing", choices=("on", "off"), default="on", help="anti-swing term (default on)")

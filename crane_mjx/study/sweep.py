@@ -69,7 +69,7 @@ class Run:
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = cli.ArgumentParser(prog="python -m crane_mjx.sweep", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policies", type=pathlib.Path, default=pathlib.Path("experiments/policies"),
                    help="folder with one trained run per RRL variant (default experiments/policies)")
     p.add_argument("--out", type=pathlib.Path, default=None,

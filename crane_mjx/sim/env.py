@@ -258,7 +258,7 @@ class CraneLiftEnv:
 
         # 5. evaluation of the new state
         unstable = terminations.physics_unstable(data.qpos, data.qvel, data.qacc_warmstart, cfg.termination)
-        data = jax.tree.map(lambda new, old: jnp.where(unstable, old, new), data, state.data)
+        data = self.physics.keep_state(unstable, state.data, data)  # a failed step keeps the previous state
         kin_new = self._kinematics(data)
         p_prev = task.points[active - 1]
         radius = cfg.termination.tube_radius

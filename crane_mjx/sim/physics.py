@@ -37,6 +37,9 @@ from crane_mjx.sim._mjx import mjx
 from crane_mjx.sim.config import BACKENDS, native_threads
 from crane_mjx.sim.model import CraneModel
 
+# mjx.Data's share of MuJoCo's integration state (mjSTATE_INTEGRATION; no mocap bodies or plugins here)
+INTEGRATION_STATE = ("time", "qpos", "qvel", "act", "qacc_warmstart")
+
 
 class MjxPhysics:
     """MJX: the episode model is an ``mjx.Model`` with the randomised leaves, the data an ``mjx.Data``."""
@@ -55,6 +58,13 @@ class MjxPhysics:
 
     def step(self, model_ep, data, ctrl):
         return mjx.step(model_ep, data.replace(ctrl=ctrl))
+
+    def keep_state(self, keep, old, new):
+        """``new`` with MuJoCo's integration state (time, qpos, qvel, act, warm start) of ``old`` where
+        ``keep``.  Only the state: every other field of ``mjx.Data`` (kinematics, contacts, constraint rows)
+        is recomputed from it by the next step, and selecting all of them cost more than the env's whole
+        controller (``scripts/env_step_parts.py``)."""
+        return new.replace(**{k: jnp.where(keep, getattr(old, k), getattr(new, k)) for k in INTEGRATION_STATE})
 
 
 @struct.dataclass
@@ -99,6 +109,10 @@ class NativePhysics:
                                              data.qacc_warmstart, ctrl.astype(jnp.float32),
                                              vmap_method="broadcast_all")
         return NativeData(qpos=qpos, qvel=qvel, qacc_warmstart=warm)
+
+    def keep_state(self, keep, old: NativeData, new: NativeData) -> NativeData:
+        """``new`` with ``old``'s values where ``keep`` (the carried data is the state and nothing else)."""
+        return jax.tree.map(lambda o, n: jnp.where(keep, o, n), old, new)
 
 
 class NativeHost:

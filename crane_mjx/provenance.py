@@ -15,8 +15,8 @@ def command_line(module: str, argv=None) -> str:
     return f"python -m {module}" + ("" if not args else " " + shlex.join(str(a) for a in args))
 
 
-# outputs and prose: a sweep rewriting experiments/results/ while it runs does not make its own code "dirty"
-_NOT_CODE = (":(exclude)experiments/results", ":(exclude)experiments/training_cpu",
+# outputs and prose: a sweep rewriting experiments/results*/ while it runs does not make its own code "dirty"
+_NOT_CODE = (":(exclude)experiments/results*", ":(exclude)experiments/training_cpu",
              ":(exclude)experiments/training_gpu", ":(exclude)*.md")
 
 

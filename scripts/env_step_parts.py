@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import pathlib
-import platform
 import shlex
 import sys
 import time
@@ -59,6 +58,7 @@ def main(argv=None) -> int:
     from crane_mjx.sim import physics
     from crane_mjx.sim._mjx import mjx
     from crane_mjx.sim.env import CraneLiftEnv
+    from crane_mjx.study.rollout import environment_info
 
     env = CraneLiftEnv()
     batch, steps, substeps = args.batch, args.steps, env.cfg.physics_substeps
@@ -157,11 +157,9 @@ def main(argv=None) -> int:
         r["relative_to_physics"] = r["wall_s"] / base
         print(f"| {name} | {r['control_steps_per_s']:,.0f} | {r['relative_to_physics']:.2f} |")
     if args.json:
-        dev = jax.devices()[0]
         given = sys.argv[1:] if argv is None else list(argv)
         out = {"command": "python scripts/env_step_parts.py " + shlex.join(given), "git_commit": git_commit(),
-               "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "cpu": platform.processor(),
-               "jax": jax.__version__, "batch": batch, "steps": steps, "physics_substeps": substeps,
+               "environment": environment_info(), "batch": batch, "steps": steps, "physics_substeps": substeps,
                "rows": rows}
         files.write_json(args.json, out)
     return 0

@@ -19,6 +19,8 @@ import types
 import typing
 from typing import Any, Literal
 
+import numpy as np
+
 from crane_mjx.errors import ConfigError
 
 
@@ -98,11 +100,13 @@ def _type_ok(value: Any, hint) -> bool:
         elems = [args[0]] * len(value) if len(args) == 2 and args[1] is Ellipsis else list(args)
         return len(elems) == len(value) and all(_type_ok(v, h) for v, h in zip(value, elems, strict=True))
     if hint is bool:
-        return isinstance(value, bool)
+        return isinstance(value, (bool, np.bool_))
+    # numpy scalars count as numbers (a value from np.arange or np.linspace in a notebook), bools never do
     if hint is int:
-        return isinstance(value, int) and not isinstance(value, bool)
+        return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
     if hint is float:
-        return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+        return (isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+                and math.isfinite(value))
     if hint is str:
         return isinstance(value, str)
     raise TypeError(f"crane_mjx.fields: unsupported field type {hint!r}")  # a developer's error
@@ -115,7 +119,7 @@ def check_value(key: str, value: Any, hint, bounds: Bounds | None = None) -> Non
     if bounds is None or value is None:
         return
     numbers = value if isinstance(value, tuple) else (value,)
-    numbers = [v for v in numbers if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    numbers = [v for v in numbers if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)]
     why = f" ({bounds.why})" if bounds.why else ""
     if isinstance(value, tuple):
         if bounds.length is not None and len(value) != bounds.length:

@@ -219,6 +219,8 @@ def test_field_types_come_from_the_annotations():
     b = fields.Bounds(ge=0)
     fields.check_value("k", (1.0, 2), tuple[float, float], fields.Bounds(ordered=True))
     fields.check_value("k", None, float | None, fields.Bounds(gt=0))
+    fields.check_value("k", np.int64(3), int, fields.Bounds(ge=1))  # numpy scalars are numbers
+    fields.check_value("k", (np.float32(0.5), np.float64(1.5)), tuple[float, float], fields.Bounds(ordered=True))
     for value, hint, bounds, fragment in [
         (True, int, None, "must be an integer"), (float("nan"), float, None, "finite number"),
         (3, bool, None, "true or false"), ((1.0,), tuple[float, ...], fields.Bounds(length=7), "needs 7 values"),

@@ -377,6 +377,8 @@ def test_fresh_run_refuses_a_config_only_logdir(tmp_path, no_compilation):
     assert_one_line(*train_cli([*TINY, "--num-envs", "16", "--logdir", str(logdir)]),
                     "holds the config.json of a run that has no checkpoint yet", "pass --resume")
     assert (logdir / "config.json").read_text() == before  # not overwritten
+    logdir = fake_run(tmp_path / "with_checkpoints")
+    assert_one_line(*train_cli([*TINY, "--logdir", str(logdir)]), "already holds checkpoints: pass --resume")
 
 
 def test_resume_with_a_truncated_summary_names_the_file(tmp_path, no_compilation):

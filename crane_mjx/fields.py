@@ -36,13 +36,9 @@ class Bounds:
     ordered: bool = False  # a (lower, upper) pair: lower <= upper
     why: str = ""  # appended to the message: what the bound protects
 
-    def violation(self, x: float) -> str | None:
-        """The bound ``x`` breaks, as text ('>= 0'), or None."""
-        for op, bound, ok in ((">=", self.ge, lambda: x >= self.ge), (">", self.gt, lambda: x > self.gt),
-                              ("<=", self.le, lambda: x <= self.le), ("<", self.lt, lambda: x < self.lt)):
-            if bound is not None and not ok():
-                return f"{op} {bound:g}"
-        return None
+    def allows(self, x: float) -> bool:
+        return ((self.ge is None or x >= self.ge) and (self.gt is None or x > self.gt)
+                and (self.le is None or x <= self.le) and (self.lt is None or x < self.lt))
 
     def describe(self) -> str:
         parts = [f"{op} {b:g}" for op, b in ((">=", self.ge), (">", self.gt), ("<=", self.le), ("<", self.lt))
@@ -54,6 +50,15 @@ def spec(default: Any, *, ge: float | None = None, gt: float | None = None, le: 
          lt: float | None = None, length: int | None = None, ordered: bool = False, why: str = "") -> Any:
     """A dataclass field with ``default`` whose value(s) must lie in the given bounds (see ``Bounds``)."""
     return dataclasses.field(default=default, metadata={"bounds": Bounds(ge, gt, le, lt, length, ordered, why)})
+
+
+# numpy scalars count as numbers (a value from np.arange or np.linspace in a notebook); booleans never do
+_NUMBERS = (int, float, np.integer, np.floating)
+_BOOLS = (bool, np.bool_)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, _NUMBERS) and not isinstance(value, _BOOLS)
 
 
 @functools.cache
@@ -100,13 +105,11 @@ def _type_ok(value: Any, hint) -> bool:
         elems = [args[0]] * len(value) if len(args) == 2 and args[1] is Ellipsis else list(args)
         return len(elems) == len(value) and all(_type_ok(v, h) for v, h in zip(value, elems, strict=True))
     if hint is bool:
-        return isinstance(value, (bool, np.bool_))
-    # numpy scalars count as numbers (a value from np.arange or np.linspace in a notebook), bools never do
+        return isinstance(value, _BOOLS)
     if hint is int:
-        return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+        return _is_number(value) and isinstance(value, (int, np.integer))
     if hint is float:
-        return (isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-                and math.isfinite(value))
+        return _is_number(value) and math.isfinite(value)
     if hint is str:
         return isinstance(value, str)
     raise TypeError(f"crane_mjx.fields: unsupported field type {hint!r}")  # a developer's error
@@ -118,8 +121,7 @@ def check_value(key: str, value: Any, hint, bounds: Bounds | None = None) -> Non
         raise ConfigError(f"{key} must be {_describe(hint)}, got {_short(value)}", key=key)
     if bounds is None or value is None:
         return
-    numbers = value if isinstance(value, tuple) else (value,)
-    numbers = [v for v in numbers if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)]
+    numbers = [v for v in (value if isinstance(value, tuple) else (value,)) if _is_number(v)]
     why = f" ({bounds.why})" if bounds.why else ""
     if isinstance(value, tuple):
         if bounds.length is not None and len(value) != bounds.length:
@@ -129,8 +131,7 @@ def check_value(key: str, value: Any, hint, bounds: Bounds | None = None) -> Non
         if bounds.ordered and value[0] > value[1]:
             raise ConfigError(f"{key}: lower bound {value[0]} is above upper bound {value[1]}", key=key)
     for x in numbers:
-        broken = bounds.violation(x)
-        if broken is not None:
+        if not bounds.allows(x):
             each = "each value of " if isinstance(value, tuple) else ""
             raise ConfigError(f"{each}{key} must be {bounds.describe()}{why}, got {_short(value)}", key=key)
 

@@ -83,10 +83,6 @@ def _bounds(f):
     return f.metadata.get("bounds") or fields.Bounds()
 
 
-def _is_float(hint) -> bool:
-    return hint is float or (hint == (float | None))
-
-
 def out_of_range(hint, b: fields.Bounds) -> st.SearchStrategy:
     """Numbers just outside the bounds (or on an open bound), integers for integer fields."""
     if hint is int:

@@ -52,6 +52,8 @@ def config_to_dict(cfg) -> dict:
 
 def config_from_dict(cls, data: dict):
     """Rebuild a (nested, frozen) dataclass from ``config_to_dict`` output; lists become tuples."""
+    from crane_mjx.sim.config import tuplify  # noqa: PLC0415
+
     defaults = cls()
     kwargs = {}
     for f in dataclasses.fields(cls):
@@ -60,14 +62,10 @@ def config_from_dict(cls, data: dict):
         value, default = data[f.name], getattr(defaults, f.name)
         if dataclasses.is_dataclass(default):
             value = config_from_dict(type(default), value)
-        elif isinstance(value, list):
-            value = _tuplify(value)
+        else:
+            value = tuplify(value)
         kwargs[f.name] = value
     return cls(**kwargs)
-
-
-def _tuplify(value):
-    return tuple(_tuplify(v) if isinstance(v, list) else v for v in value)
 
 
 def write_config(logdir: pathlib.Path, cfg) -> None:
@@ -217,19 +215,20 @@ def resolve(path: str | pathlib.Path, which: str = "best") -> tuple[pathlib.Path
     logdir = path.parent if path.name == "checkpoints" else path
     if not (logdir / CONFIG_FILE).is_file():
         raise CheckpointError(f"no {CONFIG_FILE} in {logdir}: not a crane_mjx training run directory")
+    complete = complete_steps(logdir)
+    latest = complete[-1] if complete else None
     if which == "latest":
-        step = latest_step(logdir)
+        step = latest
     elif which == "best":
-        marked, step = marked_best_step(logdir), best_step(logdir)
-        if step is None:
-            step = latest_step(logdir)
-            if marked is not None and step is not None:
-                print(f"warning: {checkpoint_dir(logdir) / BEST_FILE} marks step {marked:,d}, whose checkpoint is "
-                      f"incomplete (no {META_FILE} or params/); using the latest complete one, step {step:,d}",
-                      file=sys.stderr)
+        marked = marked_best_step(logdir)
+        step = marked if marked in complete else latest
+        if marked is not None and marked not in complete and latest is not None:
+            print(f"warning: {checkpoint_dir(logdir) / BEST_FILE} marks step {marked:,d}, whose checkpoint is "
+                  f"incomplete (no {META_FILE} or params/); using the latest complete one, step {latest:,d}",
+                  file=sys.stderr)
     else:
         step = int(which)
-        if step not in complete_steps(logdir):
+        if step not in complete:
             raise CheckpointError(f"no complete checkpoint for step {step} in {checkpoint_dir(logdir)}")
     if step is None:
         raise CheckpointError(f"no complete checkpoint in {checkpoint_dir(logdir)}")

@@ -251,13 +251,13 @@ def _replace_path(obj, path: list[str], value, key: str):
         where = type(obj).__name__ if dataclasses.is_dataclass(obj) else f"a {type(obj).__name__} value"
         raise ConfigError(f"unknown config field {key!r} (no {path[0]!r} in {where})", key=key)
     if len(path) == 1:
-        return dataclasses.replace(obj, **{path[0]: _tuplify(value)})
+        return dataclasses.replace(obj, **{path[0]: tuplify(value)})
     return dataclasses.replace(obj, **{path[0]: _replace_path(getattr(obj, path[0]), path[1:], value, key)})
 
 
-def _tuplify(value):
-    """JSON lists (of lists) as the tuples the frozen configs hold."""
-    return tuple(_tuplify(v) for v in value) if isinstance(value, list) else value
+def tuplify(value):
+    """JSON lists (of lists) as the tuples the frozen configs hold; anything else unchanged."""
+    return tuple(tuplify(v) for v in value) if isinstance(value, list) else value
 
 
 def _require(cond: bool, message: str, key: str | None = None) -> None:

@@ -14,10 +14,17 @@ to the nominal controller, which test_evaluate checks at the commands' settings.
 
 from __future__ import annotations
 
+import ctypes.util
 import os
 import pathlib
 
 import pytest
+
+# rendering tests (test_render.py) draw with EGL: MuJoCo picks its OpenGL back-end when it is first imported,
+# which in a test worker is some other test module's import; without libEGL, MUJOCO_GL stays unset and
+# crane_mjx.render says which package is missing
+if ctypes.util.find_library("EGL") and "MUJOCO_GL" not in os.environ:
+    os.environ["MUJOCO_GL"] = "egl"
 
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
 from crane_mjx import _xla

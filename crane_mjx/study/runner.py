@@ -56,7 +56,7 @@ def split_sides(num_episodes: int, side: str) -> np.ndarray:
     return np.concatenate([np.ones(half), -np.ones(num_episodes - half)]).astype(np.float32)
 
 
-def _build_chunk(env: CraneLiftEnv, policy: PolicyFn | None, chunk: int):
+def _build_chunk(env: CraneLiftEnv, policy: PolicyFn | None, chunk: int, record_qpos: bool = False):
     v_step = jax.vmap(env.step)
     names = list(terminations.TERMS)
 
@@ -68,6 +68,9 @@ def _build_chunk(env: CraneLiftEnv, policy: PolicyFn | None, chunk: int):
         rec["reward"] = state.reward
         rec["tcp"] = state.task.kin.tcp
         rec["hook"] = state.task.kin.hook
+        rec["lifted"] = state.metrics["success"] > 0  # sticky; at an episode's first done its success
+        if record_qpos:  # the physics state, for replaying the episode into an MjData (crane_mjx.viz)
+            rec["qpos"] = state.data.qpos
         active = jnp.minimum(state.task.reached + 1, env.num_points)
         rec["ref"] = jax.vmap(lambda p, a: p[a])(state.task.points, active)
         first_done = alive & state.done
@@ -110,26 +113,36 @@ def _remember(key, value) -> None:
 def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "both",
                  policy: PolicyFn | None = None, batch_size: int | None = None, chunk: int = 50,
                  progress: bool = True, desc: str = "episodes",
-                 scale_range: tuple[float, float] | None = None) -> EpisodeBatch:
+                 scale_range: tuple[float, float] | None = None, episodes=None,
+                 record_qpos: bool = False) -> EpisodeBatch:
     """Run ``num_episodes`` episodes from ``seed``; episode i gets key fold_in(seed, i), whatever the batch.
+
+    ``episodes`` (optional) runs only these indices of the ``num_episodes`` (their sides are the ones they have
+    among all ``num_episodes``): episode i is then the same episode as in a run of all of them. The batch holds
+    them in the given order. ``record_qpos`` adds the physics state ``qpos`` (T, B, nq) to the traces.
 
     ``batch_size`` need not divide ``num_episodes``: the last batch is filled up with repeats of its last
     episode, which are simulated and dropped (every batch has the same shape, so one compiled program
     serves them all, and an episode's result does not depend on the batch it ran in).
     ``scale_range`` overrides the env's randomisation range without recompiling (the same env and
     policy objects reuse their compiled functions across calls)."""
-    sides = split_sides(num_episodes, side)
-    batch_size = min(batch_size or num_episodes, num_episodes)
+    all_sides = split_sides(num_episodes, side)
+    index = np.arange(num_episodes) if episodes is None else np.asarray(episodes, int).reshape(-1)
+    if index.size == 0 or index.min() < 0 or index.max() >= num_episodes:
+        raise ValueError(f"episodes must be indices in [0, {num_episodes}), got {index.tolist()}")
+    sides = all_sides[index]
+    n = index.size
+    batch_size = min(batch_size or n, n)
     if batch_size < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
-    n_batches = -(-num_episodes // batch_size)
-    padded = np.minimum(np.arange(n_batches * batch_size), num_episodes - 1)  # episode index of every env slot
+    n_batches = -(-n // batch_size)
+    padded = index[np.minimum(np.arange(n_batches * batch_size), n - 1)]  # episode index of every env slot
     steps = env.cfg.termination.episode_steps
     n_chunks = -(-steps // chunk)
     scale = jnp.asarray(env.cfg.randomization.scale_range if scale_range is None else scale_range, jnp.float32)
     base = jax.random.PRNGKey(seed)
     keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.asarray(padded))
-    slot_sides = jnp.asarray(sides[padded])
+    slot_sides = jnp.asarray(all_sides[padded])
 
     bar = None
     if progress:
@@ -138,7 +151,7 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
         bar = tqdm(total=n_batches * batch_size * n_chunks * chunk, desc=desc, unit="step", unit_scale=True,
                    smoothing=0.1, mininterval=5.0)
     out = []
-    memo_key = (id(env), id(policy), batch_size, chunk)
+    memo_key = (id(env), id(policy), batch_size, chunk, record_qpos)
     # the env and policy are kept in the value so that their ids cannot be reused while cached
     v_reset, compiled, _, _ = _recall(memo_key) or (None, None, env, policy)
     compile_time = 0.0
@@ -155,7 +168,7 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
         carry = (state, jnp.ones(batch_size, bool), jnp.zeros(batch_size, bool), zeros_i, zeros_i)
         if compiled is None:
             tc = time.perf_counter()
-            compiled = _build_chunk(env, policy, chunk).lower(carry).compile()
+            compiled = _build_chunk(env, policy, chunk, record_qpos).lower(carry).compile()
             compile_time += time.perf_counter() - tc
             t0 += time.perf_counter() - tc
             _remember(memo_key, (v_reset, compiled, env, policy))
@@ -175,7 +188,7 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
     if bar is not None:
         bar.close()
     wall = time.perf_counter() - t0  # simulation only (compilation excluded)
-    n = num_episodes  # the filler slots of the last batch are dropped here
+    # n: the filler slots of the last batch are dropped here
     traces = {k: np.concatenate([o[0][k] for o in out], axis=1)[:, :n] for k in out[0][0]}
     alive = traces.pop("alive").astype(bool)
     return EpisodeBatch(

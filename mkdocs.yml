@@ -52,6 +52,7 @@ nav:
       - crane_mjx.sim: api/sim.md
       - crane_mjx.learn: api/learn.md
       - crane_mjx.study: api/study.md
+      - crane_mjx.viz: api/viz.md
       - crane_mjx (top level): api/top.md
 exclude_docs: |
   hooks.py

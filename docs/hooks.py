@@ -1,5 +1,5 @@
 """MkDocs hook: publish the repository files the pages show or link to (the physical-parameter list in
-``models/README.md`` and the committed figures under ``experiments/``) without copying them into ``docs/``,
+``models/README.md`` and the committed figures and videos under ``experiments/``) without copying them into ``docs/``,
 so the site always shows the committed versions and the strict build fails when one of them disappears."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import pathlib
 from mkdocs.structure.files import File, Files
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-PUBLISHED = ["models/README.md", "experiments/**/*.png"]
+PUBLISHED = ["models/README.md", "experiments/**/*.png", "experiments/videos/*.gif", "experiments/videos/*.mp4"]
 
 
 def on_files(files: Files, config) -> Files:

@@ -11,7 +11,7 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "crane_mjx"
-LAYERS = ("sim", "learn", "study")  # each may import only the layers before it
+LAYERS = ("sim", "learn", "study", "viz")  # each may import only the layers before it
 
 
 def modules(layer: str) -> list[str]:
@@ -59,7 +59,7 @@ def _imported_layers(path: pathlib.Path) -> set[str]:
 
 
 def test_layers_depend_in_one_direction():
-    """sim knows nothing of learning or studies; learn knows nothing of studies."""
+    """sim knows nothing of learning or studies; learn knows nothing of studies; only viz draws."""
     wrong = []
     for k, layer in enumerate(LAYERS):
         allowed = set(LAYERS[:k + 1])

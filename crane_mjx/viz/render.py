@@ -263,7 +263,8 @@ def _render(args, rows, renderer, out: pathlib.Path, policy, argv) -> int:
         if bar is not None:
             bar.close()
     outcome = {row["name"]: {"success": bool(row["batch"].success[0]), "length_steps": length,
-                             "termination": causes[int(row["batch"].cause[0])]}
+                             "termination": causes[int(row["batch"].cause[0])],
+                             "lift_step": int(row["batch"].lift_step[0])}
                for row, length in zip(rows, lengths)}
     record = {
         "video": out.name, "episode": episode, "side": side, "seed": args.seed, "episodes": args.episodes,

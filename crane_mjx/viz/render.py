@@ -151,8 +151,7 @@ def build_rows(args, policy) -> list[dict]:
     if policy is not None:
         cfg = eval_env_config(policy, antiswing, tuple(args.scale_range), args.episode_steps, args.backend)
         rows.append({"name": "policy", "env": CraneLiftEnv(cfg), "fn": policy.fn,
-                     "title": "RRL: tracking" + (" + anti-swing" if cfg.antiswing.enabled else "")
-                              + f" + residual (step {policy.step:,})"})
+                     "title": "RRL: tracking" + (" + anti-swing" if cfg.antiswing.enabled else "") + " + residual"})
     return rows
 
 
@@ -246,8 +245,8 @@ def _render(args, rows, renderer, out: pathlib.Path, policy, argv) -> int:
                     done = (f"lifted at {values['time_s']:.1f} s" if batch.success[0]
                             else f"not lifted: {cause.replace('_', ' ')} at {values['time_s']:.1f} s")
                 images = renderer.frame(batch.traces["qpos"][t, 0], container_start, yaw_start)
-                title = f"{row['title']}   episode {episode} ({side})"
-                images[0] = scene.draw_text(images[0], scene.overlay_lines(values, title, done))
+                images[0] = scene.draw_text(images[0], scene.overlay_lines(values, row["title"], done,
+                                                                           f"episode {episode}, {side}"))
                 if len(images) > 1:
                     images[1] = scene.draw_text(images[1], [("close-up: hooks and rings", scene.TEXT)])
                 tiles.append(np.concatenate(images, axis=1))

@@ -112,13 +112,14 @@ def overlay_values(traces: dict, episode: int, t: int, control_dt: float) -> dic
     }
 
 
-def overlay_lines(values: dict, title: str, done: str | None) -> list[tuple[str, tuple[int, int, int]]]:
-    """Text lines (with colours) of the wide view's overlay."""
+def overlay_lines(values: dict, title: str, done: str | None, episode: str = "") -> list[tuple[str, tuple[int, int, int]]]:
+    """Text lines (with colours) of the overlay; ``episode`` (e.g. "episode 1, left") opens the time line."""
     status = "LIFTED" if values["lifted"] else ("hooked" if values["hooked"] else "")
     lines = [
         (title, TEXT),
-        (f"t {values['time_s']:5.2f} s   segment {SEGMENT_NAMES[values['segment']]}", TEXT),
-        (f"swing {values['swing_deg']:4.1f} deg   tracking error {1000 * values['tracking_error_m']:4.0f} mm", TEXT),
+        (f"{episode + '   ' if episode else ''}t {values['time_s']:5.2f} s   segment {SEGMENT_NAMES[values['segment']]}",
+         TEXT),
+        (f"swing {values['swing_deg']:4.1f} deg   tracking error {1000 * values['tracking_error_m']:3.0f} mm", TEXT),
         (f"container z {round(values['container_height_m'], 2) + 0.0:.2f} m   {status}", GOOD if values["lifted"] else TEXT),
     ]
     if done is not None:
@@ -135,10 +136,11 @@ def _font(size: int):
         return ImageFont.load_default()
 
 
-def draw_text(image: np.ndarray, lines, label_size: int = 14) -> np.ndarray:
-    """``lines`` top-left on a translucent band (a copy of ``image``)."""
+def draw_text(image: np.ndarray, lines, label_size: int | None = None) -> np.ndarray:
+    """``lines`` top-left on a translucent band (a copy of ``image``); text 14 px high at 480 px width, scaled."""
     from PIL import Image, ImageDraw  # noqa: PLC0415
 
+    label_size = label_size or max(9, round(image.shape[1] / 34))
     pil = Image.fromarray(image).convert("RGBA")
     band = Image.new("RGBA", pil.size, (0, 0, 0, 0))
     draw = ImageDraw.Draw(band)

@@ -250,6 +250,13 @@ def test_atomic_write_keeps_the_old_file_when_the_write_fails(tmp_path, monkeypa
     assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]  # no temporary file left behind
 
 
+def test_atomic_write_gives_the_mode_of_a_plain_open(tmp_path):
+    """mkstemp's temporary files are 0600: renamed into place as they were, results were unreadable to others."""
+    files.write_json(tmp_path / "a.json", {})
+    (tmp_path / "b.json").write_text("{}")
+    assert (tmp_path / "a.json").stat().st_mode & 0o777 == (tmp_path / "b.json").stat().st_mode & 0o777
+
+
 def test_kill_9_while_rewriting_a_json_never_leaves_a_partial_file(tmp_path):
     """A writer process rewrites a 2 MB JSON in a loop and is killed with SIGKILL at random moments; the file
     is whole every time (before atomic writes a kill in the write left it truncated)."""

@@ -43,6 +43,7 @@ nav:
   - The nominal controller: controller.md
   - Training the residual policy: training.md
   - Evaluation and metrics: evaluation.md
+  - Rendered episodes: rendering.md
   - Performance: performance.md
   - Reliability: reliability.md
   - Developing: developing.md

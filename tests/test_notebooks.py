@@ -43,6 +43,10 @@ def test_analysis_notebook_on_committed_results(tmp_path):
     assert "commit" in text and "success" in text
     images = [o for c in nb.cells for o in c.get("outputs", []) if "image/png" in o.get("data", {})]
     assert len(images) >= 3  # Figs. 4-6 (and the robustness curve when present)
+    videos = [o["data"]["text/html"] for c in nb.cells for o in c.get("outputs", [])
+              if "<video" in o.get("data", {}).get("text/html", "")]
+    assert len(videos) == 1 and "gained_episode.mp4" in videos[0]  # the rendered episode, shown inline
+    assert (ROOT / "experiments" / "videos" / "gained_episode.mp4").stat().st_size > 100_000
 
 
 @pytest.mark.slow

@@ -29,7 +29,7 @@ SEGMENT_NAMES = ("A: approach", "B: insertion", "C: lift")
 HOOKED_HEIGHT = 0.02  # m: container off the ground by more than this hangs on the hooks
 CLOSE_DISTANCE = 3.6  # m, close camera to the container roof
 ROOF_LOOKAT = 1.9  # m above the container's bottom face: the rings' bars are at 1.94 m
-SHADOW_SIZE = 1024  # px of the shadow map: 4096 (MuJoCo's default) renders 2.6x slower here, 0 (no shadow) 3x faster
+SHADOW_SIZE = 1024  # px of the shadow map: 4096 (MuJoCo's default) draws 1.8x slower (docs/rendering.md)
 TEXT = (255, 255, 255)
 GOOD = (120, 235, 120)
 BAD = (255, 140, 110)
@@ -166,7 +166,7 @@ class EpisodeRenderer:
         self.model.vis.global_.offwidth = max(width, int(self.model.vis.global_.offwidth))
         self.model.vis.global_.offheight = max(height, int(self.model.vis.global_.offheight))
         self.model.vis.quality.shadowsize = SHADOW_SIZE
-        self.model.vis.quality.offsamples = 0  # no multisampling: 1.7x faster on a software rasteriser
+        self.model.vis.quality.offsamples = 0  # no multisampling: 2.0x faster on a software rasteriser
         self.data = mujoco.MjData(self.model)
         self.container_qpos = container_qpos
         self.views = tuple(views)

@@ -1,7 +1,7 @@
 """Where a training run's wall-clock goes: rollout, PPO update, evaluation, host callbacks, compilation.
 
     python scripts/train_loop_parts.py [--preset cpu_tcp_1s] [--variant tracking_antiswing_rrl] [--backend native]
-        [--epochs 3] [--epoch-steps 262144] [--json out.json]
+        [--epochs 3] [--epoch-steps 262144] [--num-envs N] [--json out.json]
 
 One process, one machine: first a real ``python -m crane_mjx.train`` run (in-process, a temporary logdir) of
 ``--epochs`` training epochs of ``--epoch-steps`` env steps each, with an evaluation before the first and after
@@ -42,6 +42,7 @@ def main(argv=None) -> int:
     p.add_argument("--epochs", type=int, default=3)
     p.add_argument("--epoch-steps", type=int, default=262_144)
     p.add_argument("--repeats", type=int, default=2, help="timed rollouts (best of), after one to compile")
+    p.add_argument("--num-envs", type=int, default=None, help="training envs (default: the preset's)")
     p.add_argument("--json", type=pathlib.Path, default=None)
     args = p.parse_args(argv)
     if args.epochs < 2 or args.epoch_steps < 1 or args.repeats < 1:
@@ -69,6 +70,8 @@ def main(argv=None) -> int:
     train_argv = ["--preset", args.preset, "--variant", args.variant, "--backend", args.backend,
                   "--logdir", str(logdir / "run"), "--num-timesteps", str(args.epochs * args.epoch_steps),
                   "--num-evals", str(args.epochs + 1), "--no-progress"]
+    if args.num_envs is not None:
+        train_argv += ["--num-envs", str(args.num_envs)]
     t0 = time.perf_counter()
     code = train_cli.main(train_argv)
     run_wall = time.perf_counter() - t0

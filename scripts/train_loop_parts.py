@@ -1,7 +1,7 @@
 """Where a training run's wall-clock goes: rollout, PPO update, evaluation, host callbacks, compilation.
 
     python scripts/train_loop_parts.py [--preset cpu_tcp_1s] [--variant tracking_antiswing_rrl] [--backend native]
-        [--epochs 3] [--epoch-steps 262144] [--num-envs N] [--json out.json]
+        [--epochs 3] [--epoch-steps 262144] [--num-envs N] [--json out.json] [-- more crane_mjx.train flags]
 
 One process, one machine: first a real ``python -m crane_mjx.train`` run (in-process, a temporary logdir) of
 ``--epochs`` training epochs of ``--epoch-steps`` env steps each, with an evaluation before the first and after
@@ -43,6 +43,7 @@ def main(argv=None) -> int:
     p.add_argument("--epoch-steps", type=int, default=262_144)
     p.add_argument("--repeats", type=int, default=2, help="timed rollouts (best of), after one to compile")
     p.add_argument("--num-envs", type=int, default=None, help="training envs (default: the preset's)")
+    p.add_argument("train_args", nargs="*", help="after --: more flags of crane_mjx.train (e.g. -- --batch-size 512)")
     p.add_argument("--json", type=pathlib.Path, default=None)
     args = p.parse_args(argv)
     if args.epochs < 2 or args.epoch_steps < 1 or args.repeats < 1:
@@ -72,6 +73,7 @@ def main(argv=None) -> int:
                   "--num-evals", str(args.epochs + 1), "--no-progress"]
     if args.num_envs is not None:
         train_argv += ["--num-envs", str(args.num_envs)]
+    train_argv += args.train_args
     t0 = time.perf_counter()
     code = train_cli.main(train_argv)
     run_wall = time.perf_counter() - t0

@@ -18,8 +18,10 @@ python3 -c "import jax, brax, mujoco; print('jax', jax.__version__, 'brax', brax
 timeout 150 python3 -m crane_mjx.bench --batch-sizes "${sizes[@]}" --steps 50 --backends mjx --native-batch 1024 \
   --json "$OUT/bench_gpu.json" 2>&1 | grep -v "$noise" | tee "$OUT/bench.log"
 for n in "${sizes[@]}"; do
+  # Brax needs batch_size x num_minibatches (16) to be a multiple of the env count: the paper's 256 up to 4,096 envs
+  batch=$(( n > 4096 ? n / 16 : 256 ))
   timeout 200 python3 scripts/train_loop_parts.py --preset paper --backend mjx --num-envs "$n" --epochs 2 \
-    --epoch-steps 819200 --repeats 2 --json "$OUT/train_loop_parts_$n.json" 2>&1 | grep -v "$noise" \
+    --epoch-steps 819200 --repeats 2 --json "$OUT/train_loop_parts_$n.json" -- --batch-size "$batch" 2>&1 | grep -v "$noise" \
     | tee "$OUT/train_loop_parts_$n.log"
 done
 ls -la "$OUT"

@@ -24,6 +24,9 @@ def test_bench_writes_all_measurements(tmp_path, capsys):
     assert d["environment"]["jax"] and "device" in d["environment"]
     train = d["train"][0]
     assert train["batch"] == 2 and train["control_steps_per_s"] > 0 and train["reset_s"] > 0
+    replay = d["physics_env_states"][0]
+    assert replay["batch"] == 2 and replay["physics_steps_per_s"] > 0
+    assert replay["env_over_physics"] == pytest.approx(env["wall_s"] / replay["wall_s"])
     solver = d["solver"][0]
     assert d["solver_iterations"] == 8 and solver["iterations"] == 2 and solver["control_steps_per_s"] > 0
 

@@ -12,6 +12,9 @@ For each batch size B it measures, after compiling (compile time reported on its
   fresh draws, episode sums) -- what Brax PPO steps; and ``reset``: one batched ``env.reset``;
 * physics: ``--steps * physics_substeps`` MJX steps of ``vmap(mjx.step)`` alone (same model, same start
   state, actuators holding the gravity torques of that state): physics steps/s;
+* physics on the env's states: MJX physics replayed from the env row's own recorded states, controls and
+  randomised models (``bench_physics_on_env_states``), and the env row's time over it (``env_over_physics``):
+  what the env adds to its physics;
 * solver (``--solver-iterations``): the env row again, at the smallest batch size, with MJX's Newton solver
   capped at each given iteration count instead of the model's 8; and with ``--solver-episodes N`` the
   other side of that trade, N nominal episodes at each count: success rate and how many episodes end
@@ -190,6 +193,43 @@ def bench_physics(env, start, ctrl, batch: int, nstep: int, repeats: int) -> dic
     return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "physics_steps_per_s": batch * nstep / wall}
 
 
+def bench_physics_on_env_states(env, state, batch: int, steps: int, repeats: int) -> dict:
+    """MJX physics alone on the env's own states: the env's trajectory from ``state`` is recorded first (each
+    control step's start state and the controls of its last substep), then from every recorded state
+    ``physics_substeps`` ``mjx.step`` calls with those controls held and the episode's randomised model: the
+    physics work inside the env row, without the env (MJX's cost depends on the state: its Newton solver stops
+    when it converges, so the held crane of the ``physics`` row costs less per step than a moving one)."""
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+    from mujoco import mjx  # noqa: PLC0415
+
+    substeps = env.cfg.physics_substeps
+    actions = jnp.zeros((batch, env.action_size))
+    v_env_step = jax.vmap(env.step)
+
+    def record(s):
+        def body(c, _):
+            nxt = v_env_step(c, actions)
+            return nxt, (c.data.qpos, c.data.qvel, c.data.qacc_warmstart, nxt.data.ctrl)
+        return jax.lax.scan(body, s, None, length=steps)[1]
+
+    recorded = jax.jit(record)(state)
+    models = jax.jit(jax.vmap(env.physics.episode_model))(state.task.params)
+    v_step = jax.vmap(lambda model_ep, d: mjx.step(model_ep, d))
+
+    def replay(rec):
+        def body(total, r):
+            qpos, qvel, warm, ctrl = r
+            d = state.data.replace(qpos=qpos, qvel=qvel, qacc_warmstart=warm, ctrl=ctrl)
+            d = jax.lax.scan(lambda x, _: (v_step(models, x), None), d, None, length=substeps)[0]
+            return total + jnp.sum(d.qpos[:, 0]), None  # the sum keeps every replayed step live
+        return jax.lax.scan(body, jnp.float32(0.0), rec)[0]
+
+    compile_s, wall = _compile_and_time(replay, recorded, repeats)
+    return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "control_steps_per_s": batch * steps / wall,
+            "physics_steps_per_s": batch * steps * substeps / wall}
+
+
 def with_solver_iterations(env, iterations: int):
     """A fresh env of the same config whose MJX model caps the Newton solver at ``iterations``."""
     from mujoco import mjx  # noqa: PLC0415
@@ -270,7 +310,7 @@ def main(argv=None) -> int:
            "git_commit": git_commit(), "environment": environment_info(), "steps": args.steps,
            "physics_substeps": substeps, "dtype": "float32",
            "solver_iterations": int(env.model.mj_model.opt.iterations),
-           "env": [], "train": [], "physics": [], "solver": [], "native": None}
+           "env": [], "train": [], "physics": [], "physics_env_states": [], "solver": [], "native": None}
     starts = {}  # batch -> start states of the MJX env, shared by its env row and the solver probe's rows
     for b in sorted(set(args.batch_sizes)):
         for name, e in envs.items():
@@ -288,7 +328,15 @@ def main(argv=None) -> int:
         if not args.no_physics_only:
             phys = bench_physics(env, start, ctrl, b, args.steps * substeps, args.repeats)
             out["physics"].append(phys)
-            print(f"batch {b:>6d}  MJX physics only {phys['physics_steps_per_s']:>11,.0f} steps/s", flush=True)
+            print(f"batch {b:>6d}  MJX physics only {phys['physics_steps_per_s']:>11,.0f} steps/s (crane held at reset)",
+                  flush=True)
+            if "mjx" in envs:
+                replay = bench_physics_on_env_states(env, starts[b], b, args.steps, args.repeats)
+                mjx_env = next(r for r in out["env"] if r["backend"] == "mjx" and r["batch"] == b)
+                replay["env_over_physics"] = mjx_env["wall_s"] / replay["wall_s"]
+                out["physics_env_states"].append(replay)
+                print(f"batch {b:>6d}  MJX physics only {replay['physics_steps_per_s']:>11,.0f} steps/s on the env's "
+                      f"own states: the env step takes {replay['env_over_physics']:.2f}x its physics", flush=True)
     for n in args.solver_iterations:
         b = min(args.batch_sizes)
         row = {"iterations": n, **bench_env(with_solver_iterations(env, n), b, args.steps, args.repeats,

@@ -210,6 +210,27 @@ class RandomizationConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class PerceptionConfig:
+    """The container pose as a perception system reports it (``crane_mjx.sim.perception``); off = the exact pose.
+
+    Levels for a loader crane's container detection from a boom- or cab-mounted camera or lidar at 5-8 m
+    range: a few centimetres of systematic error (calibration of sensor to crane base, the container's
+    corners) and about a centimetre of frame-to-frame jitter; the height is known better (the container stands
+    on the ground plane); 0.1 s from exposure to the controller (a 10 Hz detection pipeline). ``--set
+    perception.enabled=true`` uses them; scale them for a robustness curve.
+    """
+
+    enabled: bool = False
+    position_bias_std: float = spec(0.03, ge=0)  # m, per episode, x and y each
+    height_bias_std: float = spec(0.01, ge=0)  # m, per episode
+    yaw_bias_std: float = spec(math.radians(2.0), ge=0)  # rad, per episode
+    position_noise_std: float = spec(0.01, ge=0)  # m, per control step, x and y each
+    height_noise_std: float = spec(0.005, ge=0)  # m, per control step
+    yaw_noise_std: float = spec(math.radians(0.5), ge=0)  # rad, per control step
+    latency_steps: int = spec(5, ge=0, le=100)  # control steps between a measurement and its use (5 = 0.1 s)
+
+
+@dataclasses.dataclass(frozen=True)
 class EnvConfig:
     """The whole environment: model, rates and every sub-config; dotted names (``task.side``) address its
     fields from the command line (``--set``) and in :func:`replace`."""
@@ -229,6 +250,7 @@ class EnvConfig:
     reward: RewardConfig = RewardConfig()
     termination: TerminationConfig = TerminationConfig()
     randomization: RandomizationConfig = RandomizationConfig()
+    perception: PerceptionConfig = PerceptionConfig()
 
     @property
     def physics_dt(self) -> float:

@@ -23,6 +23,7 @@ from flax import struct
 from crane_mjx.sim import controller as ctl
 from crane_mjx.sim import (
     observations,
+    perception,
     physics,
     randomize,
     rewards,
@@ -62,7 +63,7 @@ class TaskState:
     segment_ids: jax.Array  # (M + 1,)
     reached: jax.Array  # () int
     step: jax.Array  # () int
-    container_yaw: jax.Array  # ()
+    container_yaw: jax.Array  # () yaw the rotator turns to: the container's, or its perceived one (perception)
     side: jax.Array  # () +1 left, -1 right
     params: randomize.EpisodeParams
     admittance: ctl.AdmittanceState
@@ -78,6 +79,7 @@ class TaskState:
     kin: Kinematics
     success: jax.Array  # () bool, sticky
     lift_step: jax.Array  # () int, first control step of segment C (-1 before)
+    perception: perception.PerceptionState  # the container pose the controller is told (crane_mjx.sim.perception)
 
 
 @struct.dataclass
@@ -148,6 +150,11 @@ class CraneLiftEnv:
         side = jnp.asarray(side, jnp.float32)
         c_pos, c_yaw = trajectory.sample_container_pose(k_pose, cfg.task, side)
         b0, b1, c1 = trajectory.segment_endpoints(c_pos, c_yaw, m.roof_height, m.hook_depth, cfg.task)
+        true_pose = perception.pose_vector(c_pos, c_yaw)
+        if cfg.perception.enabled:  # a key of its own: every other draw of the episode stays as without perception
+            perceived = perception.init(jax.random.fold_in(key, 0x5E7), cfg.perception, true_pose)
+        else:
+            perceived = perception.disabled(cfg.perception, true_pose)
         edge = cfg.task.tcp_cube_edge
         p0_target = b0 + jnp.array([0.0, 0.0, cfg.task.tcp_cube_height]) + jax.random.uniform(
             k_tcp, (3,), minval=-edge / 2, maxval=edge / 2)
@@ -164,6 +171,9 @@ class CraneLiftEnv:
         data, bias = self.physics.start(self.physics.episode_model(params), qpos)
 
         kin = self._kinematics(data)
+        if cfg.perception.enabled:  # the start pose is the true one; the reference is built from the perceived pose
+            b0, b1, c1 = self._endpoints(perceived.perceived)
+            c_yaw = perceived.perceived[3]
         points, seg_ids = trajectory.build_reference(kin.tcp, b0, b1, c1, cfg.task)
         ki = self._ki * params.kp_scale
         # Integrators start holding the crane's own weight, so the crane does not sag at t = 0.
@@ -181,7 +191,7 @@ class CraneLiftEnv:
             rotator_target=jnp.float32(0.0), latch_target=jnp.float32(cfg.task.latch_open),
             tube_violations=jnp.int32(0), history=hist,
             prev_u_nor=jnp.zeros(7), prev_action=jnp.zeros(7), kin=kin,
-            success=jnp.bool_(False), lift_step=jnp.int32(-1),
+            success=jnp.bool_(False), lift_step=jnp.int32(-1), perception=perceived,
         )
         obs = observations.build(hist, delta, task.prev_u_nor, task.prev_action)
         metrics = {k: jnp.float32(0.0) for k in METRIC_KEYS}
@@ -195,6 +205,8 @@ class CraneLiftEnv:
         dt = cfg.control_dt
         kin = task.kin
         q = state.data.qpos[m.crane_qpos]
+        if cfg.perception.enabled:  # 0. the container pose as perceived: the reference is re-planned from it
+            task = self._perceive(task, state.data)
 
         # 1. reference
         reached, active = self._advance_reference(task)
@@ -304,6 +316,26 @@ class CraneLiftEnv:
         return State(data=data, obs=obs, reward=reward, done=done, metrics=metrics, task=new_task, info=state.info)
 
     # ------------------------------------------------------------------ helpers
+    def _endpoints(self, pose):
+        """Segment end points (B start, B end, C end) for a container pose vector (x, y, z, yaw)."""
+        return trajectory.segment_endpoints(pose[:3], pose[3], self.model.roof_height, self.model.hook_depth,
+                                            self.cfg.task)
+
+    def container_pose(self, data) -> jax.Array:
+        """The container's true pose (x, y, z, yaw) in the physics state."""
+        c = self.model.container_qpos
+        w, x, y, z = (data.qpos[c + 3 + i] for i in range(4))
+        yaw = jnp.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        return perception.pose_vector(data.qpos[c:c + 3], yaw)
+
+    def _perceive(self, task, data):
+        """A new measurement of the container (until the lift starts), the reference rebuilt from the perceived
+        pose (the approach from the start TCP, points[0], included), the rotator's target yaw."""
+        perceived = perception.observe(task.perception, self.cfg.perception, self.container_pose(data),
+                                       task.lift_step < 0)
+        points, _ = trajectory.build_reference(task.points[0], *self._endpoints(perceived.perceived), self.cfg.task)
+        return task.replace(points=points, container_yaw=perceived.perceived[3], perception=perceived)
+
     def _apply_residual(self, u_nor, action, segment, kin, x_ref, jac):
         """(u, u_res applied, clipped raw action padded to 7 with zeros) per ResidualConfig."""
         r = self.cfg.residual

@@ -110,6 +110,17 @@ def test_bad_values_give_one_clear_error(tmp_path, capsys):
         evaluate.eval_env_config(FakePolicy(), antiswing=False)
 
 
+def test_set_changes_the_evaluated_env_and_bad_items_give_one_line(capsys):
+    cfg = evaluate.eval_env_config(None, True, overrides=evaluate.parse_overrides(
+        ["perception.enabled=true", "perception.latency_steps=2"]))
+    assert cfg.perception.enabled and cfg.perception.latency_steps == 2 and cfg.antiswing.enabled
+    for item, text in (("perception.latency_steps=-1", "perception.latency_steps must be >= 0"),
+                       ("perception", "--set needs KEY=VALUE"), ("no.such=1", "unknown config field")):
+        assert evaluate.main(["--set", item]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and text in err
+
+
 def test_compiled_episode_functions_are_kept_for_the_most_recent_configurations_only(monkeypatch):
     """The runner's cache of compiled functions is bounded (a notebook building env after env must not keep
     every executable alive) and keeps the most recently used entries."""

@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
-import json
 import pathlib
 import sys
 import time
@@ -36,7 +35,7 @@ from crane_mjx.learn.ppo_config import (
     validate_train,
 )
 from crane_mjx.provenance import command_line
-from crane_mjx.sim.config import BACKENDS, ConfigError, replace
+from crane_mjx.sim.config import BACKENDS, ConfigError, parse_set, replace
 
 SUCCESS_KEY = "eval/episode_success_at_done"
 RETURN_KEY = "eval/episode_reward"
@@ -204,17 +203,6 @@ def build_config(args) -> TrainConfig:
                    if f.name != "network" and getattr(args, f"ppo_{f.name}") is not None}
     ppo = replace(cfg.ppo, **ppo_changes, **{f"network.{k}": v for k, v in _network_changes(args).items()})
     return dataclasses.replace(cfg, env=env, ppo=ppo)
-
-
-def parse_set(item: str) -> tuple[str, object]:
-    """``KEY=VALUE`` of ``--set``: the value as JSON (numbers, lists, true/false, null), else as a string."""
-    key, sep, raw = item.partition("=")
-    if not sep or not key.strip():
-        raise ConfigError(f"--set needs KEY=VALUE (a dotted config name, e.g. task.side=left), got {item!r}")
-    try:
-        return key.strip(), json.loads(raw)
-    except (json.JSONDecodeError, RecursionError):
-        return key.strip(), raw
 
 
 def flag_of(key: str | None) -> str | None:

@@ -8,6 +8,7 @@ one readable message before anything is compiled.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 import pathlib
@@ -275,6 +276,17 @@ def _replace_path(obj, path: list[str], value, key: str):
     if len(path) == 1:
         return dataclasses.replace(obj, **{path[0]: tuplify(value)})
     return dataclasses.replace(obj, **{path[0]: _replace_path(getattr(obj, path[0]), path[1:], value, key)})
+
+
+def parse_set(item: str) -> tuple[str, object]:
+    """``KEY=VALUE`` of ``--set``: the value as JSON (numbers, lists, true/false, null), else as a string."""
+    key, sep, raw = item.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"--set needs KEY=VALUE (a dotted config name, e.g. task.side=left), got {item!r}")
+    try:
+        return key.strip(), json.loads(raw)
+    except (json.JSONDecodeError, RecursionError):
+        return key.strip(), raw
 
 
 def tuplify(value):

@@ -29,6 +29,7 @@ from crane_mjx.sim.config import (
     PRESETS,
     ConfigError,
     EnvConfig,
+    parse_set,
     replace,
     validate,
 )
@@ -59,14 +60,23 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--backend", choices=BACKENDS, default="mjx",
                    help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, several times "
                         "faster on CPU; docs/task.md)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change the evaluated env beyond the paper's task, e.g. --set perception.enabled=true "
+                        "(dotted EnvConfig names, JSON values; recorded in the result as env_overrides)")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
 
+def parse_overrides(items) -> dict:
+    """``--set`` items as {dotted key: value}; ConfigError naming a bad item."""
+    return dict(parse_set(item) for item in items)
+
+
 def eval_env_config(policy=None, antiswing: bool | None = None, scale_range=(0.5, 1.5),
-                    episode_steps: int | None = None, backend: str = "mjx") -> EnvConfig:
+                    episode_steps: int | None = None, backend: str = "mjx", overrides: dict | None = None) -> EnvConfig:
     """The paper's task with the controller of the configuration (nominal or the policy's variant), simulated by
-    ``backend`` (whatever back-end a policy was trained with)."""
+    ``backend`` (whatever back-end a policy was trained with); ``overrides`` (dotted keys) change it further
+    (perception, hydraulics: conditions the study's episodes are run under)."""
     if policy is None:
         cfg = PRESETS["tracking_antiswing" if antiswing in (None, True) else "tracking"]()
     else:
@@ -76,6 +86,7 @@ def eval_env_config(policy=None, antiswing: bool | None = None, scale_range=(0.5
     changes = {"randomization.scale_range": tuple(scale_range), "backend": backend}
     if episode_steps is not None:
         changes["termination.episode_steps"] = episode_steps
+    changes.update(overrides or {})
     return validate(replace(cfg, **changes))
 
 
@@ -199,13 +210,15 @@ def main(argv=None) -> int:
         _xla.enable_compilation_cache()  # before anything compiles (JAX decides once whether to use it)
         antiswing = None if args.antiswing is None else args.antiswing == "on"
         policy = None if args.policy is None else load_policy(args.policy, args.checkpoint, antiswing)
-        cfg = eval_env_config(policy, antiswing, args.scale_range, args.episode_steps, args.backend)
+        overrides = parse_overrides(args.set)
+        cfg = eval_env_config(policy, antiswing, args.scale_range, args.episode_steps, args.backend, overrides)
     except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     result, batch = evaluate(cfg, policy, args.episodes, args.seed, args.side, args.batch_size,
                              progress=not args.no_progress,
                              command=command_line("crane_mjx.evaluate", argv))
+    result["env_overrides"] = overrides
     print(format_result(result))
     if args.json:
         files.write_json(args.json, result)

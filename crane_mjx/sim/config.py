@@ -210,6 +210,33 @@ class RandomizationConfig:
     com_height: tuple[float, float] = spec((0.6, 1.0), ge=0, ordered=True)  # m above the bottom face
 
 
+ActuatorModel = Literal["pid", "hydraulic"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ActuatorConfig:
+    """How a joint velocity command becomes joint motion (``crane_mjx.sim.hydraulics``).
+
+    ``pid``: the paper's ideal joint controllers, the command is what the joint PID follows. ``hydraulic``: a
+    proportional valve per function and one pump between the command and the PID (delay, spool lag, deadband,
+    load-dependent speed, shared pump flow). Values for a loader crane of this class (15-25 t m lifting moment,
+    one 70-110 L/min pump, load-sensing flow-sharing valve block); the reasons are in models/README.md.
+    Order of the per-joint values: slew, main boom, outer boom, ext1..ext4.
+    """
+
+    model: ActuatorModel = "pid"
+    delay_steps: int = spec(2, ge=0, le=50)  # control steps from command to spool (2 = 40 ms)
+    spool_time_constant: float = spec(0.08, gt=0)  # s, first-order lag of a proportional valve's spool
+    spool_time_constant_range: tuple[float, float] = spec((0.75, 1.5), gt=0, ordered=True)  # x the above, per episode
+    deadband: float = spec(0.05, ge=0, lt=1)  # fraction of the spool stroke without flow (no randomisation)
+    deadband_range: tuple[float, float] = spec((0.03, 0.08), ge=0, lt=1, ordered=True)  # per episode and joint
+    pump_flow: float = spec(90.0, gt=0)  # L/min (no randomisation)
+    pump_flow_range: tuple[float, float] = spec((70.0, 110.0), gt=0, ordered=True)  # L/min, per episode
+    # L/min each function takes at full speed: together 250 L/min, so the pump drives about a third of them at once
+    full_flow: tuple[float, ...] = spec((25.0, 60.0, 45.0, 30.0, 30.0, 30.0, 30.0), gt=0, length=7,
+                                        why="one per crane joint")
+
+
 @dataclasses.dataclass(frozen=True)
 class PerceptionConfig:
     """The container pose as a perception system reports it (``crane_mjx.sim.perception``); off = the exact pose.
@@ -252,6 +279,7 @@ class EnvConfig:
     termination: TerminationConfig = TerminationConfig()
     randomization: RandomizationConfig = RandomizationConfig()
     perception: PerceptionConfig = PerceptionConfig()
+    actuator: ActuatorConfig = ActuatorConfig()
 
     @property
     def physics_dt(self) -> float:

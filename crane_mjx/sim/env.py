@@ -22,6 +22,7 @@ from flax import struct
 
 from crane_mjx.sim import controller as ctl
 from crane_mjx.sim import (
+    hydraulics,
     observations,
     perception,
     physics,
@@ -80,6 +81,7 @@ class TaskState:
     success: jax.Array  # () bool, sticky
     lift_step: jax.Array  # () int, first control step of segment C (-1 before)
     perception: perception.PerceptionState  # the container pose the controller is told (crane_mjx.sim.perception)
+    hydraulics: hydraulics.HydraulicState  # valves and pump (actuator.model "hydraulic"; at rest otherwise)
 
 
 @struct.dataclass
@@ -192,6 +194,9 @@ class CraneLiftEnv:
             tube_violations=jnp.int32(0), history=hist,
             prev_u_nor=jnp.zeros(7), prev_action=jnp.zeros(7), kin=kin,
             success=jnp.bool_(False), lift_step=jnp.int32(-1), perception=perceived,
+            # valve and pump parameters from a key of their own (the other draws stay those of the ideal actuators)
+            hydraulics=hydraulics.init(jax.random.fold_in(key, 0x4D1), cfg.actuator,
+                                       randomize=cfg.actuator.model == "hydraulic" and cfg.randomization.enabled),
         )
         obs = observations.build(hist, delta, task.prev_u_nor, task.prev_action)
         metrics = {k: jnp.float32(0.0) for k in METRIC_KEYS}
@@ -236,6 +241,13 @@ class CraneLiftEnv:
         u, u_res, a = self._apply_residual(u_nor, action, segment, kin, x_ref, jac)
         v_lim = jnp.asarray(cfg.pid.velocity_limit)
         u = jnp.clip(u, -v_lim, v_lim)
+        kp = self._kp * params.kp_scale
+        kd = self._kd * params.kd_scale
+        ki = self._ki * params.kp_scale
+        torque_limit = jnp.asarray(m.torque_limit)
+        hyd = task.hydraulics
+        if cfg.actuator.model == "hydraulic":  # valves and pump between the command and the joint PID
+            hyd, u = hydraulics.step(hyd, u, v_lim, ki * task.pid.integral, torque_limit, cfg.actuator, dt)
 
         # discharge-unit schedule: rotator follows the container yaw, latch closes during the lift
         yaw_err = ctl.wrap_angle(task.container_yaw - q[0])
@@ -244,10 +256,6 @@ class CraneLiftEnv:
         latch_target = ctl.rate_limit(task.latch_target, latch_goal, cfg.task.latch_rate * dt)
 
         # 4. physics with the joint PIDs at the physics rate
-        kp = self._kp * params.kp_scale
-        kd = self._kd * params.kd_scale
-        ki = self._ki * params.kp_scale
-        torque_limit = jnp.asarray(m.torque_limit)
         joint_range = jnp.asarray(m.joint_range)
 
         def substep(carry, _):
@@ -312,7 +320,7 @@ class CraneLiftEnv:
             reached=reached, step=step_count, admittance=adm_state, pid=pid, theta_f=theta_f,
             theta_dot_f=theta_dot_f, rotator_target=rotator_target, latch_target=latch_target,
             tube_violations=tube_violations, history=hist, prev_u_nor=u_nor, prev_action=a, kin=kin_new,
-            success=success, lift_step=lift_step)
+            success=success, lift_step=lift_step, hydraulics=hyd)
         return State(data=data, obs=obs, reward=reward, done=done, metrics=metrics, task=new_task, info=state.info)
 
     # ------------------------------------------------------------------ helpers

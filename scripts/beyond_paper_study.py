@@ -1,15 +1,21 @@
-"""Success against the perception noise level: the study's episodes under a perceived container pose.
+"""The study's episodes beyond the paper: under hydraulic actuation, and under perception noise of several levels.
 
-    python scripts/perception_curve.py [--levels 0 0.5 1 2 4] [--episodes 300] [--backend native]
-        [--policies experiments/policies] [--out experiments/perception]
+    python scripts/beyond_paper_study.py [--levels 0 0.5 1 2 4] [--episodes 300] [--backend native]
+        [--policies experiments/policies] [--out experiments/beyond_paper]
 
 For every configuration (the nominal controller with and without anti-swing, and each residual policy found
-under ``--policies``) the study's episodes (seed 0, training scale range, half left / half right) are run with
-perception off (the exact pose, the paper's case) and with perception on at each level: every standard
-deviation of ``PerceptionConfig`` (bias and per-step noise, position, height, yaw) multiplied by the level,
-the latency kept at its default (0.1 s). Level 1 is the documented default. Each row: success with its
-Wilson interval, and the paired comparison against the same configuration with the exact pose (episodes
-lost / gained, exact McNemar p). Writes ``curve.json``, ``curve.png`` and ``curve.md`` into ``--out``.
+under ``--policies``: trained with ideal actuators and the exact pose) the study's episodes (seed 0, training
+scale range, half left / half right) are run
+
+* in the paper's conditions (ideal joint actuators, the exact container pose): the reference of the pairs;
+* with ``actuator.model=hydraulic`` (``crane_mjx.sim.hydraulics``, its documented defaults and ranges);
+* with perception on at each ``--levels`` value: every standard deviation of ``PerceptionConfig`` (bias and
+  per-step noise of position, height, yaw) multiplied by the level, the latency at its default 0.1 s. Level 1 is
+  the documented default; level 0 leaves only the latency and the re-planning.
+
+Each row: success with its Wilson interval and, against the same configuration in the paper's conditions, the
+episodes lost and gained with the exact McNemar p. Writes ``study.json``, ``study.md`` and ``perception_curve.png``
+into ``--out``; the commit recorded is the one the run started from.
 """
 
 from __future__ import annotations
@@ -45,7 +51,7 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=300)
     p.add_argument("--backend", choices=("mjx", "native"), default="native")
     p.add_argument("--policies", type=pathlib.Path, default=ROOT / "experiments" / "policies")
-    p.add_argument("--out", type=pathlib.Path, default=ROOT / "experiments" / "perception")
+    p.add_argument("--out", type=pathlib.Path, default=ROOT / "experiments" / "beyond_paper")
     args = p.parse_args(argv)
     if any(level < 0 for level in args.levels) or args.episodes < 2:
         print("error: --levels must be >= 0 and --episodes >= 2", file=sys.stderr)
@@ -54,6 +60,8 @@ def main(argv=None) -> int:
 
     from crane_mjx import files
     from crane_mjx.provenance import git_commit
+
+    commit = git_commit()  # the code that runs (a commit made while the study runs does not change it)
     from crane_mjx.study.evaluate import eval_env_config, evaluate, load_policy
     from crane_mjx.study.metrics import mcnemar_exact
     from crane_mjx.study.rollout import environment_info
@@ -66,47 +74,51 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     for name, path, antiswing in controllers:
         policy = None if path is None else load_policy(path)
-        exact = None
-        for level in [None, *args.levels]:
-            overrides = {} if level is None else level_overrides(level)
+        paper = None
+        conditions = [("paper", None, {}), ("hydraulic", None, {"actuator.model": "hydraulic"})]
+        conditions += [(f"perception level {level:g}", level, level_overrides(level)) for level in args.levels]
+        for condition, level, overrides in conditions:
             cfg = eval_env_config(policy, antiswing, (0.5, 1.5), None, args.backend, overrides)
             result, _ = evaluate(cfg, policy, args.episodes, seed=0, progress=False)
             m = result["metrics"]
             row = {"configuration": name, "policy": None if path is None else str(path.relative_to(ROOT)),
-                   "perception": "exact pose" if level is None else f"level {level:g}", "level": level,
+                   "condition": condition, "level": level, "overrides": overrides,
                    "success_rate": m["success_rate"], "success_ci95": m["success_ci95"],
                    "termination_causes": result["termination_causes"], "success": result["success"],
                    "wall_s": result["timing"]["wall_time_s"]}
-            if level is None:
-                exact = result["success"]
+            if paper is None:
+                paper = result["success"]
             else:
-                pair = mcnemar_exact(exact, result["success"])
+                pair = mcnemar_exact(paper, result["success"])
                 row.update(lost=pair["a_only"], gained=pair["b_only"], p_value=pair["p_value"])
             rows.append(row)
-            extra = "" if level is None else f"  lost {row['lost']:3d} gained {row['gained']:3d} p {row['p_value']:.2g}"
-            print(f"{name:24s} {row['perception']:12s} success {100 * row['success_rate']:5.1f} % "
+            extra = "" if "lost" not in row else f"  lost {row['lost']:3d} gained {row['gained']:3d} p {row['p_value']:.2g}"
+            print(f"{name:24s} {condition:22s} success {100 * row['success_rate']:5.1f} % "
                   f"({100 * m['success_ci95'][0]:.1f}-{100 * m['success_ci95'][1]:.1f}){extra}", flush=True)
     from crane_mjx.sim.config import PerceptionConfig
 
-    default = dataclasses.asdict(PerceptionConfig())
-    out = {"command": "python scripts/perception_curve.py " + shlex.join(sys.argv[1:] if argv is None else argv),
-           "git_commit": git_commit(), "environment": environment_info(), "backend": args.backend,
-           "episodes": args.episodes, "levels": args.levels, "level_1": default, "rows": rows,
+    from crane_mjx.sim.config import ActuatorConfig
+
+    out = {"command": "python scripts/beyond_paper_study.py " + shlex.join(sys.argv[1:] if argv is None else argv),
+           "git_commit": commit, "environment": environment_info(), "backend": args.backend,
+           "episodes": args.episodes, "levels": args.levels,
+           "perception_level_1": dataclasses.asdict(PerceptionConfig()),
+           "hydraulic": dataclasses.asdict(ActuatorConfig(model="hydraulic")), "rows": rows,
            "wall_s": time.perf_counter() - t0, "date": time.strftime("%Y-%m-%d", time.gmtime())}
-    files.write_json(args.out / "curve.json", out)
-    files.write_text(args.out / "curve.md", table(rows))
-    figure(rows, args.out / "curve.png")
-    print(f"wrote {args.out}/curve.json, curve.md, curve.png ({out['wall_s'] / 60:.1f} min)")
+    files.write_json(args.out / "study.json", out)
+    files.write_text(args.out / "study.md", table(rows))
+    figure(rows, args.out / "perception_curve.png")
+    print(f"wrote {args.out}/study.json, study.md, perception_curve.png ({out['wall_s'] / 60:.1f} min)")
     return 0
 
 
 def table(rows) -> str:
-    lines = ["| configuration | perception | success (95 % CI) | vs exact pose: lost / gained (McNemar p) |",
+    lines = ["| configuration | condition | success (95 % CI) | vs the paper's conditions: lost / gained (McNemar p) |",
              "|---|---|---|---|"]
     for r in rows:
         lo, hi = r["success_ci95"]
-        pair = "" if r["level"] is None else f"{r['lost']} / {r['gained']} ({r['p_value']:.2g})"
-        lines.append(f"| {r['configuration']} | {r['perception']} | {100 * r['success_rate']:.1f} % "
+        pair = "" if "lost" not in r else f"{r['lost']} / {r['gained']} ({r['p_value']:.2g})"
+        lines.append(f"| {r['configuration']} | {r['condition']} | {100 * r['success_rate']:.1f} % "
                      f"({100 * lo:.1f}–{100 * hi:.1f}) | {pair} |")
     return "\n".join(lines) + "\n"
 
@@ -125,8 +137,8 @@ def figure(rows, path: pathlib.Path) -> None:
         err = [[100 * (r["success_rate"] - r["success_ci95"][0]) for r in mine],
                [100 * (r["success_ci95"][1] - r["success_rate"]) for r in mine]]
         line = ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=name)
-        exact = next(r for r in rows if r["configuration"] == name and r["level"] is None)
-        ax.axhline(100 * exact["success_rate"], color=line[0].get_color(), ls=":", lw=1)
+        paper = next(r for r in rows if r["configuration"] == name and r["condition"] == "paper")
+        ax.axhline(100 * paper["success_rate"], color=line[0].get_color(), ls=":", lw=1)
     ax.set_xlabel("perception noise level (x the documented default; dotted: exact pose)")
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 100)

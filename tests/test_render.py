@@ -152,18 +152,25 @@ def test_frames_are_not_blank_and_change_over_time(short_native_episodes):
 
 
 @pytest.mark.slow
-def test_render_command_writes_video_and_record(tmp_path, capsys):
+def test_render_command_writes_video_and_record(tmp_path, capsys, short_native_episodes):
     import imageio.v2 as imageio
 
+    from crane_mjx.sim import terminations
+
     out = tmp_path / "clip.gif"
-    code = render_cli.main(["--backend", "native", "--episode", "5", "--episodes", "8", "--episode-steps", "40",
+    code = render_cli.main(["--backend", "native", "--episode", "5", "--episodes", "8", "--episode-steps", "60",
                             "--fps", "5", "--width", "128", "--height", "96", "--out", str(out), "--no-progress"])
     assert code == 0, capsys.readouterr().err
     record = json.loads((tmp_path / "clip.gif.json").read_text())
     frames = imageio.mimread(out)
-    assert len(frames) == record["frames"] == 4  # 40 steps of 0.02 s at 5 frames/s
+    assert len(frames) == record["frames"] == 6  # 60 steps of 0.02 s at 5 frames/s
     assert frames[0].shape[:2] == (96, 256)  # wide | close
-    assert record["outcome"]["nominal"]["length_steps"] == 40 and record["side"] == "right"
+    # the rendered episode's outcome is episode 5's in evaluate's batch of 8 (the fixture, the same env config)
+    _, all_eight, _ = short_native_episodes
+    nominal = record["outcome"]["nominal"]
+    assert record["side"] == "right"
+    assert nominal["success"] == bool(all_eight.success[5]) and nominal["length_steps"] == int(all_eight.length[5])
+    assert nominal["termination"] == list(terminations.TERMS)[int(all_eight.cause[5])]
     assert record["bytes"] == out.stat().st_size and record["frames_per_s"] > 0
     assert not [p for p in tmp_path.iterdir() if ".tmp" in p.name]
 

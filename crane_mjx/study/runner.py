@@ -188,7 +188,7 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
     if bar is not None:
         bar.close()
     wall = time.perf_counter() - t0  # simulation only (compilation excluded)
-    # n: the filler slots of the last batch are dropped here
+    # [:n] drops the filler slots of the last batch
     traces = {k: np.concatenate([o[0][k] for o in out], axis=1)[:, :n] for k in out[0][0]}
     alive = traces.pop("alive").astype(bool)
     return EpisodeBatch(

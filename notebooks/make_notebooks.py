@@ -58,6 +58,21 @@ analysis = [
         "    figures.robustness_figure(json.loads(curve_file.read_text()));\n"
         "else:\n"
         "    print('no robustness curve in', RESULTS)"),
+    new_markdown_cell(
+        "## One episode, rendered\n\n"
+        "Episode 1 of the study: the nominal controller (top) raises the hooks past the rings without hooking them; "
+        "the full-system policy (bottom) hooks and lifts the container. "
+        "The whole episode from both cameras is `experiments/videos/gained_episode.mp4` (played below when this "
+        "notebook runs in Jupyter); the clip here is the README's GIF. Both were made with `python -m crane_mjx.render` "
+        "(docs/rendering.md; the command is printed below).\n\n"
+        "![episode 1, 8-17 s: nominal (top), full-system RRL policy (bottom)](../experiments/videos/readme_gained.gif)"),
+    new_code_cell(
+        "from IPython.display import Video\n"
+        "video = root / 'experiments' / 'videos' / 'gained_episode.mp4'\n"
+        "record = json.loads(video.with_name(video.name + '.json').read_text())\n"
+        "print(record['command'], '| commit', record['git_commit'][:7], '|', record['outcome'])\n"
+        "# a link to the file, not the file itself: the notebook stays small (the MP4 is 3 MB)\n"
+        "Video(os.path.relpath(video, pathlib.Path.cwd()), embed=False, width=720)"),
 ]
 
 live = [

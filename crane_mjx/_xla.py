@@ -16,6 +16,10 @@ import pathlib
 import sys
 
 FUSION_FLAG = "--xla_cpu_use_fusion_emitters=false"
+# CPU: split the host into this many XLA devices (data-parallel training over them, crane_mjx.train
+# --host-devices); read before JAX starts, like every XLA flag
+HOST_DEVICES_ENV = "CRANE_MJX_HOST_DEVICES"
+HOST_DEVICES_FLAG = "--xla_force_host_platform_device_count"
 
 
 # XLA in jaxlib >= 0.11 no longer knows the flag and aborts the process on it ("Unknown flag in
@@ -51,6 +55,9 @@ def configure() -> None:
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_cpu_use_fusion_emitters" not in flags and fusion_flag_supported():
         os.environ["XLA_FLAGS"] = (flags + " " + FUSION_FLAG).strip()
+    host_devices = os.environ.get(HOST_DEVICES_ENV, "").strip()
+    if host_devices.isdigit() and int(host_devices) > 1:
+        _set_host_device_flag(int(host_devices))
     if "jax" in sys.modules:
         # JAX was imported first; the flag only takes effect if its backend is not yet initialised.
         try:
@@ -66,6 +73,37 @@ def configure() -> None:
                 )
         except Exception:  # pragma: no cover - private API may move
             pass
+
+
+def _set_host_device_flag(n: int) -> None:
+    flags = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split() if not f.startswith(HOST_DEVICES_FLAG))
+    os.environ["XLA_FLAGS"] = (flags + f" {HOST_DEVICES_FLAG}={n}").strip()
+
+
+def backends_initialized() -> bool:
+    if "jax" not in sys.modules:
+        return False
+    try:
+        import jax._src.xla_bridge as xb  # noqa: PLC0415
+
+        return bool(xb.backends_are_initialized())
+    except Exception:  # pragma: no cover - private API may move
+        return False
+
+
+def request_host_devices(n: int) -> None:
+    """Split the CPU into ``n`` XLA devices for this process; must come before JAX starts its backends.
+
+    Raises RuntimeError if JAX already runs with another count (XLA reads its flags once)."""
+    if backends_initialized():
+        import jax  # noqa: PLC0415
+
+        if jax.devices()[0].platform == "cpu" and jax.local_device_count() != n:
+            raise RuntimeError(f"JAX already started with {jax.local_device_count()} CPU device(s); set "
+                               f"{HOST_DEVICES_ENV}={n} before the program starts")
+        return
+    os.environ[HOST_DEVICES_ENV] = str(n)
+    _set_host_device_flag(n)
 
 
 def enable_compilation_cache(path: str | os.PathLike | None = None) -> str:

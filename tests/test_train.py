@@ -359,6 +359,43 @@ def test_train_cli_rejects_bad_values(tmp_path):
     assert "Traceback" not in proc.stderr
 
 
+def test_device_count_checks():
+    from crane_mjx.learn.ppo_config import validate_train
+
+    cfg = smoke()
+    validate_train(dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_envs=8, batch_size=8)), device_count=2)
+    with pytest.raises(Exception, match=r"ppo.num_envs \(6\) must be divisible by the device count \(4\)"):
+        validate_train(dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_envs=6, batch_size=6,
+                                                                         num_minibatches=1)), device_count=4)
+    with pytest.raises(Exception, match=r"ppo.batch_size \(6\) must be divisible by the device count \(4\)"):
+        validate_train(dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_envs=4, batch_size=6,
+                                                                         num_minibatches=2)), device_count=4)
+
+
+@pytest.mark.slow
+def test_training_on_two_host_devices_then_resume_and_load_on_one(tmp_path):
+    """Data-parallel training over 2 CPU devices (--host-devices 2, native physics), recorded in the summary;
+    the run resumes in a process with one device and its policy loads in this one."""
+    logdir = tmp_path / "run"
+    proc = run_train(*TINY, "--backend", "native", "--num-timesteps", "800", "--num-evals", "3", "--host-devices", "2",
+                     "--logdir", str(logdir))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads((logdir / "train_summary.json").read_text())
+    assert summary["devices"] == 2 and summary["env_steps"] == 800
+    proc = run_train("--logdir", str(logdir), "--resume", "--num-timesteps", "1200", "--no-progress")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "resuming" in proc.stdout
+    summary = json.loads((logdir / "train_summary.json").read_text())
+    assert summary["devices"] == 1 and [h["step"] for h in summary["history"]] == [0, 400, 800, 1200]
+    from crane_mjx.learn import policy
+
+    pi = policy.load(logdir)
+    assert pi.step == 1200 and pi.fn(jnp.zeros((3, 78))).shape == (3, 7)
+    # a bad count is one line, before anything starts
+    proc = run_train("--host-devices", "-1", "--logdir", str(tmp_path / "x"))
+    assert proc.returncode == 2 and proc.stderr.strip() == "error: --host-devices must be >= 1, got -1"
+
+
 def test_ctrl_c_stops_with_a_summary_and_no_traceback(tmp_path, monkeypatch, capsys):
     """Ctrl-C (KeyboardInterrupt out of brax's loop, here raised by a stand-in for ppo.train after one
     evaluation) ends the CLI with exit code 130, the summary of what was done and how to resume."""

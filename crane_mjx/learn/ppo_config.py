@@ -82,6 +82,8 @@ class PPOConfig:
     # training_metrics_steps env steps: one host callback per PPO update, negligible next to an update.
     log_training_metrics: bool = True
     training_metrics_steps: int = spec(1_000_000, ge=1)
+    # devices of this host to train on (Brax shards the envs over them and averages the gradients); None = all
+    max_devices_per_host: int | None = spec(None, ge=1)
     network: NetworkConfig = NetworkConfig()
 
 
@@ -143,8 +145,12 @@ def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
     if not cfg.env.residual.enabled:
         raise ConfigError("training needs residual.enabled = True", key="residual.enabled")
     if p.num_envs % device_count:
-        raise ConfigError(f"ppo.num_envs ({p.num_envs}) must be divisible by the device count ({device_count})",
-                          key="ppo.num_envs")
+        raise ConfigError(f"ppo.num_envs ({p.num_envs}) must be divisible by the device count ({device_count}): "
+                          "each device steps the same number of envs", key="ppo.num_envs")
+    if p.batch_size % device_count:
+        raise ConfigError(f"ppo.batch_size ({p.batch_size}) must be divisible by the device count ({device_count}): "
+                          "each device takes its share of every minibatch", key="ppo.batch_size")
+
     if (p.batch_size * p.num_minibatches) % p.num_envs:
         raise ConfigError(f"ppo.batch_size * ppo.num_minibatches ({p.batch_size * p.num_minibatches}) must be "
                           f"divisible by ppo.num_envs ({p.num_envs})", key="ppo.batch_size")
@@ -212,4 +218,5 @@ def ppo_kwargs(cfg: TrainConfig) -> dict:
         # Brax's EpisodeMetricsLogger counts decisions (wrapper steps), not control steps
         training_metrics_steps=max(1, p.training_metrics_steps // cfg.env.residual.hold_steps),
         network_factory=network_factory(p.network), action_repeat=cfg.env.residual.hold_steps,
+        max_devices_per_host=p.max_devices_per_host,
     )

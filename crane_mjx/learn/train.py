@@ -79,6 +79,7 @@ PPO_HELP = {
     "eval_seed": "seed of the fixed evaluation episodes",
     "log_training_metrics": "log the training envs' own episodes (train_episode/*; a host callback per update)",
     "training_metrics_steps": "env steps between two train_episode/* logs",
+    "max_devices_per_host": "local devices to train on, the envs split evenly over them (default: all)",
 }
 
 
@@ -123,6 +124,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="override an env config value, e.g. --set termination.episode_steps=600 (JSON value)")
     p.add_argument("--time-budget-min", type=float, default=None, metavar="MIN",
                    help="stop cleanly at the first evaluation after this many minutes (resume later; default: none)")
+    p.add_argument("--host-devices", type=int, default=None, metavar="N",
+                   help="CPU: split this machine into N XLA devices and train data-parallel over them (default: "
+                        "$CRANE_MJX_HOST_DEVICES, else 1); a process setting, not part of the run's config")
     p.add_argument("--no-progress", action="store_true",
                    help="no status lines between evaluations (compiling, training); the line per evaluation stays")
     g = p.add_argument_group("PPO hyper-parameters", "default: the chosen preset's value, listed per preset for "
@@ -132,9 +136,10 @@ def parse_args(argv=None) -> argparse.Namespace:
         if f.name == "network":
             continue
         is_bool = isinstance(f.default, bool)
+        kind = int if f.default is None else type(f.default)  # the one optional field, max_devices_per_host, is int
         defaults = _preset_defaults(f.name, lambda c, n=f.name: getattr(c.ppo, n))
-        g.add_argument(_flag(f.name), type=_parse_bool if is_bool else type(f.default), default=None,
-                       dest=f"ppo_{f.name}", metavar="{true,false}" if is_bool else type(f.default).__name__.upper(),
+        g.add_argument(_flag(f.name), type=_parse_bool if is_bool else kind, default=None,
+                       dest=f"ppo_{f.name}", metavar="{true,false}" if is_bool else kind.__name__.upper(),
                        help=f"{PPO_HELP[f.name]} ({defaults})")
     network_help = {"policy_hidden": "policy MLP layer widths", "value_hidden": "value MLP layer widths",
                     "init_noise_std": "initial std of the residual's Gaussian exploration (action units)",
@@ -421,6 +426,13 @@ def main(argv=None) -> int:
     try:
         if args.time_budget_min is not None and not args.time_budget_min > 0:
             raise ConfigError(f"--time-budget-min must be > 0, got {args.time_budget_min}")
+        if args.host_devices is not None:
+            if args.host_devices < 1:
+                raise ConfigError(f"--host-devices must be >= 1, got {args.host_devices}")
+            try:
+                _xla.request_host_devices(args.host_devices)  # before JAX starts its backends
+            except RuntimeError as err:
+                raise ConfigError(f"--host-devices: {err}") from None
         if args.resume:
             ignored = [f for f in config_overrides(args) if f != "--num-timesteps"]
             if ignored:
@@ -453,7 +465,8 @@ def main(argv=None) -> int:
                                       "this run's (the parameters would not fit)")
         import jax  # noqa: PLC0415
 
-        validate_train(cfg, device_count=jax.local_device_count())
+        devices = min(jax.local_device_count(), cfg.ppo.max_devices_per_host or jax.local_device_count())
+        validate_train(cfg, device_count=devices)
         remaining = cfg.ppo.num_timesteps - offset
         if remaining <= 0:
             print(f"{logdir}: already trained for {offset:,d} >= {cfg.ppo.num_timesteps:,d} steps; nothing to do")
@@ -547,13 +560,14 @@ def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset
 
     wall = time.perf_counter() - t0
     dev = jax.devices()[0]
+    devices = min(jax.local_device_count(), cfg.ppo.max_devices_per_host or jax.local_device_count())
     final_step = logger.history[-1]["step"] if logger.history else offset
     summary = {
         "variant": cfg.variant, "logdir": str(logdir), "env_steps": final_step,
         "wall_time_s_this_run": wall, "steps_this_run": final_step - offset,
         "wall_time_s_total": logger.history[-1]["wall_time_s"] if logger.history else None,
         "steps_per_s_this_run": (final_step - offset) / wall if wall > 0 else None,
-        "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "jax": jax.__version__,
+        "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "devices": devices, "jax": jax.__version__,
         "best": _best_or_none(logdir),
         "command": command, "stopped_early": stopped,
         "time_to_train": time_to_train(logger.history) if len(logger.history) >= 2 else None,

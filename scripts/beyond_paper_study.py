@@ -52,7 +52,18 @@ def main(argv=None) -> int:
     p.add_argument("--backend", choices=("mjx", "native"), default="native")
     p.add_argument("--policies", type=pathlib.Path, default=ROOT / "experiments" / "policies")
     p.add_argument("--out", type=pathlib.Path, default=ROOT / "experiments" / "beyond_paper")
+    p.add_argument("--retabulate", action="store_true",
+                   help="rewrite study.md and the figure from an existing --out/study.json (no simulation)")
     args = p.parse_args(argv)
+    if args.retabulate:
+        import json
+
+        study = json.loads((args.out / "study.json").read_text())
+        rows = study["rows"]
+        (args.out / "study.md").write_text(header(study) + table(rows))
+        figure(rows, args.out / "perception_curve.png")
+        print(f"wrote {args.out}/study.md, perception_curve.png")
+        return 0
     if any(level < 0 for level in args.levels) or args.episodes < 2:
         print("error: --levels must be >= 0 and --episodes >= 2", file=sys.stderr)
         return 2
@@ -106,20 +117,40 @@ def main(argv=None) -> int:
            "hydraulic": dataclasses.asdict(ActuatorConfig(model="hydraulic")), "rows": rows,
            "wall_s": time.perf_counter() - t0, "date": time.strftime("%Y-%m-%d", time.gmtime())}
     files.write_json(args.out / "study.json", out)
-    files.write_text(args.out / "study.md", table(rows))
+    files.write_text(args.out / "study.md", header(out) + table(rows))
     figure(rows, args.out / "perception_curve.png")
     print(f"wrote {args.out}/study.json, study.md, perception_curve.png ({out['wall_s'] / 60:.1f} min)")
     return 0
 
 
+def header(study: dict) -> str:
+    env = study.get("environment", {})
+    return (f"`{study['command']}` at commit `{str(study['git_commit'])[:7]}`, {study.get('date', '')}, "
+            f"{env.get('cpu', '')} ({env.get('cpu_count', '')} cores), {study['backend']} physics, "
+            f"{study['episodes']} episodes per row, {study['wall_s'] / 60:.0f} min.\n\n")
+
+
+NOMINAL_OF = {"tracking_antiswing_rrl": "tracking_antiswing", "tracking_rrl": "tracking"}
+
+
 def table(rows) -> str:
-    lines = ["| configuration | condition | success (95 % CI) | vs the paper's conditions: lost / gained (McNemar p) |",
-             "|---|---|---|---|"]
+    """Markdown table; a policy's row also pairs it with its nominal controller under the same condition."""
+    from crane_mjx.study.metrics import mcnemar_exact
+
+    by_key = {(r["configuration"], r["condition"]): r for r in rows}
+    lines = ["| configuration | condition | success (95 % CI) | vs the paper's conditions: lost / gained (McNemar p) "
+             "| policy vs its nominal controller, same condition: gained / lost (McNemar p) |",
+             "|---|---|---|---|---|"]
     for r in rows:
         lo, hi = r["success_ci95"]
         pair = "" if "lost" not in r else f"{r['lost']} / {r['gained']} ({r['p_value']:.2g})"
+        against = ""
+        nominal = by_key.get((NOMINAL_OF.get(r["configuration"]), r["condition"]))
+        if nominal is not None:
+            m = mcnemar_exact(nominal["success"], r["success"])
+            against = f"{m['b_only']} / {m['a_only']} ({m['p_value']:.2g})"
         lines.append(f"| {r['configuration']} | {r['condition']} | {100 * r['success_rate']:.1f} % "
-                     f"({100 * lo:.1f}–{100 * hi:.1f}) | {pair} |")
+                     f"({100 * lo:.1f}–{100 * hi:.1f}) | {pair} | {against} |")
     return "\n".join(lines) + "\n"
 
 

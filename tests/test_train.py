@@ -389,8 +389,9 @@ def test_training_on_two_host_devices_then_resume_and_load_on_one(tmp_path):
     assert summary["devices"] == 1 and [h["step"] for h in summary["history"]] == [0, 400, 800, 1200]
     from crane_mjx.learn import policy
 
-    pi = policy.load(logdir)
+    pi = policy.load(logdir, "latest")  # the run's last checkpoint, written by the one-device process
     assert pi.step == 1200 and pi.fn(jnp.zeros((3, 78))).shape == (3, 7)
+    assert policy.load(logdir).step in (0, 400, 800, 1200)  # its best, whichever process wrote it
     # a bad count is one line, before anything starts
     proc = run_train("--host-devices", "-1", "--logdir", str(tmp_path / "x"))
     assert proc.returncode == 2 and proc.stderr.strip() == "error: --host-devices must be >= 1, got -1"

@@ -29,8 +29,8 @@ import time
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import cli
 from crane_mjx.errors import UserError
+from crane_mjx.sim.config import BACKENDS  # loads neither mujoco nor jax
 
-BACKENDS = ("mjx", "native")  # crane_mjx.sim.config.BACKENDS, without importing the sim (and mujoco) yet
 PICKS = ("gained", "lost")
 MAX_SIZE = 4096
 

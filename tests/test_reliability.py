@@ -482,3 +482,35 @@ def test_kill_9_during_training_then_resume(tmp_path):
     history = json.loads((logdir / "train_summary.json").read_text())["history"]
     assert [h["step"] for h in history] == sorted({h["step"] for h in history})  # no step twice, in order
     assert checkpoint.best_step(logdir) in final
+
+
+@pytest.mark.slow
+def test_sigint_stops_a_native_training_at_its_next_evaluation(tmp_path):
+    """A real SIGINT (what Ctrl-C sends) to a tiny native-physics training after its first checkpoint: the
+    run stops at the following evaluation with exit status 130, the message, no traceback, a summary that
+    says where it stopped, before its configured end. (The default handler's KeyboardInterrupt used to be
+    lost inside the physics callback: the run went on.)"""
+    from crane_mjx.learn import interrupt
+
+    logdir = tmp_path / "run"
+    env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
+    argv = [sys.executable, "-m", "crane_mjx.train", *TINY, "--backend", "native", "--num-timesteps", "4000",
+            "--num-evals", "11", "--logdir", str(logdir)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env,
+                            start_new_session=True)
+    deadline = time.time() + 800
+    while time.time() < deadline and proc.poll() is None and not checkpoint.complete_steps(logdir):
+        time.sleep(0.01)
+    running = proc.poll() is None
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        out, err = proc.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail("the training did not stop within 300 s of SIGINT")
+    assert running, err[-3000:]
+    assert proc.returncode == 130, out[-2000:] + err[-3000:]
+    assert interrupt.FIRST_MESSAGE in err and "Traceback" not in err, err[-3000:]
+    summary = json.loads((logdir / "train_summary.json").read_text())
+    assert summary["stopped_early"].startswith("interrupted (Ctrl-C) after the evaluation at step")
+    assert summary["env_steps"] < 4000 and checkpoint.complete_steps(logdir)[-1] == summary["env_steps"]

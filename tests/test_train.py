@@ -422,6 +422,45 @@ def test_ctrl_c_stops_with_a_summary_and_no_traceback(tmp_path, monkeypatch, cap
     assert f"--resume --logdir {logdir}" in err and "Traceback" not in err
 
 
+def test_a_real_ctrl_c_stops_at_the_next_evaluation(tmp_path, capsys):
+    """A real SIGINT while the training loop runs (sent from inside a jitted loop's pure_callback, where
+    the native back-end's physics runs and where the default handler's KeyboardInterrupt was lost) only
+    sets the flag; the next evaluation saves its checkpoint and then stops the run: exit 130, both rows in
+    the summary, the handler restored afterwards."""
+    import signal as sig
+    from unittest import mock
+
+    import brax.training.agents.ppo.train as brax_ppo
+
+    from crane_mjx.learn import interrupt, train
+
+    def send_sigint(x):
+        os.kill(os.getpid(), sig.SIGINT)
+        return np.asarray(x)
+
+    @jax.jit
+    def physics_like(x):
+        return jax.pure_callback(send_sigint, jax.ShapeDtypeStruct(x.shape, x.dtype), x)
+
+    def train_with_ctrl_c(progress_fn, policy_params_fn, **_):
+        progress_fn(0, {train.SUCCESS_KEY: 0.25, train.RETURN_KEY: 3.0})
+        physics_like(jnp.zeros(3)).block_until_ready()  # the "epoch": Ctrl-C lands inside it
+        policy_params_fn(400, None, None)
+        progress_fn(400, {train.SUCCESS_KEY: 0.5, train.RETURN_KEY: 4.0})
+        pytest.fail("the evaluation after the Ctrl-C did not stop the run")
+
+    logdir = tmp_path / "run"
+    with mock.patch.object(brax_ppo, "train", train_with_ctrl_c):
+        rc = train.main([*TINY, "--num-timesteps", "1200", "--num-evals", "4", "--logdir", str(logdir)])
+    assert rc == 130
+    assert sig.getsignal(sig.SIGINT) is sig.default_int_handler
+    summary = json.loads((logdir / "train_summary.json").read_text())
+    assert summary["stopped_early"].startswith("interrupted (Ctrl-C) after the evaluation at step 400")
+    assert [h["success"] for h in summary["history"]] == [0.25, 0.5]
+    err = capsys.readouterr().err
+    assert interrupt.FIRST_MESSAGE in err and "Traceback" not in err
+
+
 def test_cpu_tcp_1s_preset_is_the_committed_run():
     """The preset reproduces the configs of the committed CPU runs that raised success (full system and
     tracking + RRL, 2026-12-14); a change to the preset or to the defaults below it would no longer train

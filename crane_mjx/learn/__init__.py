@@ -1,2 +1,2 @@
-"""Learning the residual policy: the Brax training wrapper, typed PPO presets, the training CLI, Orbax
-checkpoints, the policy loader, export of a small policy folder and learning-curve measures."""
+"""Learning the residual policy: the Brax training wrapper, typed PPO presets, the training CLI and its
+Ctrl-C handling, Orbax checkpoints, the policy loader, export of a small policy folder and learning-curve measures."""

@@ -25,6 +25,7 @@ from crane_mjx import _xla, cli, files
 from crane_mjx.errors import UserError
 from crane_mjx.learn import checkpoint
 from crane_mjx.learn.curves import time_to_train
+from crane_mjx.learn.interrupt import InterruptFlag, StopRequested
 from crane_mjx.learn.ppo_config import (
     RRL_VARIANTS,
     TRAIN_PRESETS,
@@ -309,6 +310,7 @@ class Logger:
         self.interval = eval_interval(cfg.ppo)
         self.previous_eval = None  # (step, perf_counter, XLA compile s so far) at the latest evaluation: for the ETA
         self.status = StatusLine(self.compilations).start() if progress else None
+        self.interrupt = InterruptFlag()  # main() arms it around ppo.train
 
     def policy_params_fn(self, step, make_policy, params):
         self.params = params
@@ -355,6 +357,8 @@ class Logger:
         if self.status is not None:
             nxt = step + self.interval
             self.status.evaluated(int(min(nxt, self.total)) if step < self.total else None)
+        if self.interrupt.is_set() and step < self.total:
+            raise StopRequested
         if self.time_budget_s is not None and elapsed > self.time_budget_s and step < self.total:
             raise TimeBudgetReached(f"time budget of {self.time_budget_s:.0f} s reached at step {step:,d}; "
                                     "continue with --resume")
@@ -523,14 +527,16 @@ def main(argv=None) -> int:
     try:
         wrap = functools.partial(wrap_for_brax_training, network=cfg.ppo.network)
         eval_env = FixedEpisodes(CraneLiftEnv(cfg.env), cfg.ppo.eval_seed) if cfg.ppo.fixed_eval_episodes else None
-        ppo.train(environment=env, eval_env=eval_env, wrap_env_fn=wrap, progress_fn=logger.progress_fn,
-                  policy_params_fn=logger.policy_params_fn, restore_params=restore_params, **kwargs)
+        with logger.interrupt.deferred():  # Ctrl-C: stop at the next evaluation (see learn/interrupt.py)
+            ppo.train(environment=env, eval_env=eval_env, wrap_env_fn=wrap, progress_fn=logger.progress_fn,
+                      policy_params_fn=logger.policy_params_fn, restore_params=restore_params, **kwargs)
     except TimeBudgetReached as err:
         stopped = str(err)
         print(stopped)
-    except KeyboardInterrupt:
-        # Ctrl-C lands once the jitted epoch or evaluation in flight returns; what the last evaluation saved
-        # (checkpoint, summary, curve) stays, and the summary says where the run stopped
+    except (StopRequested, KeyboardInterrupt):
+        # StopRequested: the first Ctrl-C, raised at the evaluation after it (its checkpoint saved);
+        # KeyboardInterrupt: a Ctrl-C outside the armed block (compilation set-up) or from a caller's handler.
+        # What the last evaluation saved (checkpoint, summary, curve) stays; the summary says where it stopped
         last = logger.history[-1]["step"] if logger.history else offset
         stopped = (f"interrupted (Ctrl-C) after the evaluation at step {last:,d}; continue with "
                    f"--resume --logdir {logdir}")

@@ -1,21 +1,28 @@
 """The study's episodes beyond the paper: under hydraulic actuation, and under perception noise of several levels.
 
     python scripts/beyond_paper_study.py [--levels 0 0.5 1 2 4] [--episodes 300] [--backend native]
-        [--policies experiments/policies] [--out experiments/beyond_paper]
+        [--policies experiments/policies] [--policy NAME=RUN ...] [--configurations NAME ...]
+        [--conditions paper hydraulic perception hydraulic-effects] [--out experiments/beyond_paper]
 
-For every configuration (the nominal controller with and without anti-swing, and each residual policy found
-under ``--policies``: trained with ideal actuators and the exact pose) the study's episodes (seed 0, training
-scale range, half left / half right) are run
+For every configuration (the nominal controller with and without anti-swing, each residual policy found
+under ``--policies`` (trained with ideal actuators and the exact pose) and each ``--policy NAME=RUN`` (a run or
+exported policy folder, e.g. one trained under hydraulics); ``--configurations`` keeps only the named ones) the
+study's episodes (seed 0, training scale range, half left / half right) are run under each condition group:
 
-* in the paper's conditions (ideal joint actuators, the exact container pose): the reference of the pairs;
-* with ``actuator.model=hydraulic`` (``crane_mjx.sim.hydraulics``, its documented defaults and ranges);
-* with perception on at each ``--levels`` value: every standard deviation of ``PerceptionConfig`` (bias and
-  per-step noise of position, height, yaw) multiplied by the level, the latency at its default 0.1 s. Level 1 is
-  the documented default; level 0 leaves only the latency and the re-planning.
+* ``paper``: ideal joint actuators, the exact container pose (the reference of the pairs; always run);
+* ``hydraulic``: ``actuator.model=hydraulic`` (``crane_mjx.sim.hydraulics``, its documented defaults and ranges);
+* ``perception``: perception on at each ``--levels`` value: every standard deviation of ``PerceptionConfig``
+  (bias and per-step noise of position, height, yaw) multiplied by the level, the latency at its default
+  0.1 s. Level 1 is the documented default; level 0 leaves only the latency and the re-planning;
+* ``hydraulic-effects``: the hydraulic model with one effect removed ("hydraulic without delay", ...) and with
+  only one effect left ("hydraulic: delay only", ...) (``hydraulics.EFFECT_OFF``), to see which effect costs.
 
-Each row: success with its Wilson interval and, against the same configuration in the paper's conditions, the
-episodes lost and gained with the exact McNemar p. Writes ``study.json``, ``study.md`` and ``perception_curve.png``
-into ``--out``; the commit recorded is the one the run started from.
+Every condition sets both the actuators and the perception, so a policy trained under hydraulics is run under
+each condition too. Each row: success with its Wilson interval and, against the same configuration in the
+paper's conditions, the episodes lost and gained with the exact McNemar p; a policy's row is also paired with
+its nominal controller (the one its variant wraps) under the same condition. Writes ``study.json``, ``study.md``
+and ``perception_curve.png`` (when perception levels ran) into ``--out``; the commit recorded is the one the run
+started from.
 """
 
 from __future__ import annotations
@@ -40,9 +47,38 @@ def level_overrides(level: float) -> dict:
     from crane_mjx.sim.config import PerceptionConfig
 
     default = PerceptionConfig()
-    out = {"perception.enabled": True}
+    out = {"actuator.model": "pid", "perception.enabled": True}
     out.update({f"perception.{name}": level * getattr(default, name) for name in STD_FIELDS})
     return out
+
+
+CONDITION_GROUPS = ("paper", "hydraulic", "perception", "hydraulic-effects")
+IDEAL = {"actuator.model": "pid", "perception.enabled": False}
+
+
+def conditions_for(groups, levels) -> list[tuple[str, float | None, dict]]:
+    """(name, perception level or None, overrides) of every condition of the groups; "paper" first."""
+    from crane_mjx.sim import hydraulics
+
+    out = [("paper", None, dict(IDEAL))]
+    if "hydraulic" in groups:
+        out.append(("hydraulic", None, {**IDEAL, **hydraulics.effect_overrides()}))
+    if "hydraulic-effects" in groups:
+        for effect in hydraulics.EFFECT_OFF:
+            out.append((f"hydraulic without {effect}", None,
+                        {**IDEAL, **hydraulics.effect_overrides(without=(effect,))}))
+        for effect in hydraulics.EFFECT_OFF:
+            out.append((f"hydraulic: {effect} only", None, {**IDEAL, **hydraulics.effect_overrides(only=effect)}))
+    if "perception" in groups:
+        out += [(f"perception level {level:g}", level, level_overrides(level)) for level in levels]
+    return out
+
+
+def parse_policy(item: str) -> tuple[str, pathlib.Path]:
+    name, sep, path = item.partition("=")
+    if not sep or not name or not path:
+        raise ValueError(f"--policy needs NAME=RUN, got {item!r}")
+    return name, pathlib.Path(path)
 
 
 def main(argv=None) -> int:
@@ -51,6 +87,11 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=300)
     p.add_argument("--backend", choices=("mjx", "native"), default="native")
     p.add_argument("--policies", type=pathlib.Path, default=ROOT / "experiments" / "policies")
+    p.add_argument("--policy", action="append", default=[], metavar="NAME=RUN",
+                   help="one more residual policy (a run or exported folder) under the name NAME; repeatable")
+    p.add_argument("--configurations", nargs="+", default=None, metavar="NAME",
+                   help="run only these configurations (default: all)")
+    p.add_argument("--conditions", nargs="+", choices=CONDITION_GROUPS, default=["paper", "hydraulic", "perception"])
     p.add_argument("--out", type=pathlib.Path, default=ROOT / "experiments" / "beyond_paper")
     p.add_argument("--retabulate", action="store_true",
                    help="rewrite study.md and the figure from an existing --out/study.json (no simulation)")
@@ -60,12 +101,21 @@ def main(argv=None) -> int:
 
         study = json.loads((args.out / "study.json").read_text())
         rows = study["rows"]
-        (args.out / "study.md").write_text(header(study) + table(rows))
+        files_write(args.out / "study.md", header(study) + table(rows))
         figure(rows, args.out / "perception_curve.png")
-        print(f"wrote {args.out}/study.md, perception_curve.png")
+        print(f"wrote {args.out}/study.md and the figure, if any")
         return 0
+    try:
+        extra = [parse_policy(item) for item in args.policy]
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     if any(level < 0 for level in args.levels) or args.episodes < 2:
         print("error: --levels must be >= 0 and --episodes >= 2", file=sys.stderr)
+        return 2
+    missing = [str(path) for _, path in extra if not path.exists()]
+    if missing:
+        print(f"error: --policy: no such run or policy folder: {', '.join(missing)}", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
 
@@ -81,18 +131,29 @@ def main(argv=None) -> int:
     for name in ("tracking_antiswing_rrl", "tracking_rrl"):
         if (args.policies / name).is_dir():
             controllers.append((name, args.policies / name, None))
+    controllers += [(name, path, None) for name, path in extra]
+    if args.configurations is not None:
+        unknown = sorted(set(args.configurations) - {c[0] for c in controllers})
+        if unknown:
+            print(f"error: --configurations: unknown {unknown}; known: {[c[0] for c in controllers]}", file=sys.stderr)
+            return 2
+        controllers = [c for c in controllers if c[0] in args.configurations]
+    conditions = conditions_for(args.conditions, args.levels)
     rows = []
     t0 = time.perf_counter()
     for name, path, antiswing in controllers:
         policy = None if path is None else load_policy(path)
+        nominal = None
+        if policy is not None:
+            nominal = "tracking_antiswing" if policy.env_config.antiswing.enabled else "tracking"
         paper = None
-        conditions = [("paper", None, {}), ("hydraulic", None, {"actuator.model": "hydraulic"})]
-        conditions += [(f"perception level {level:g}", level, level_overrides(level)) for level in args.levels]
         for condition, level, overrides in conditions:
             cfg = eval_env_config(policy, antiswing, (0.5, 1.5), None, args.backend, overrides)
             result, _ = evaluate(cfg, policy, args.episodes, seed=0, progress=False)
             m = result["metrics"]
-            row = {"configuration": name, "policy": None if path is None else str(path.relative_to(ROOT)),
+            row = {"configuration": name, "policy": None if path is None else _relative(path), "nominal": nominal,
+                   "trained_under": None if policy is None else {"actuator": policy.env_config.actuator.model,
+                                                                 "perception": policy.env_config.perception.enabled},
                    "condition": condition, "level": level, "overrides": overrides,
                    "success_rate": m["success_rate"], "success_ci95": m["success_ci95"],
                    "termination_causes": result["termination_causes"], "success": result["success"],
@@ -110,17 +171,29 @@ def main(argv=None) -> int:
 
     from crane_mjx.sim.config import ActuatorConfig
 
-    out = {"command": "python scripts/beyond_paper_study.py " + shlex.join(sys.argv[1:] if argv is None else argv),
+    out = {"command": shlex.join(["python", "scripts/beyond_paper_study.py",
+                                  *(sys.argv[1:] if argv is None else argv)]),
            "git_commit": commit, "environment": environment_info(), "backend": args.backend,
-           "episodes": args.episodes, "levels": args.levels,
+           "episodes": args.episodes, "levels": args.levels, "conditions": args.conditions,
            "perception_level_1": dataclasses.asdict(PerceptionConfig()),
            "hydraulic": dataclasses.asdict(ActuatorConfig(model="hydraulic")), "rows": rows,
            "wall_s": time.perf_counter() - t0, "date": time.strftime("%Y-%m-%d", time.gmtime())}
     files.write_json(args.out / "study.json", out)
     files.write_text(args.out / "study.md", header(out) + table(rows))
     figure(rows, args.out / "perception_curve.png")
-    print(f"wrote {args.out}/study.json, study.md, perception_curve.png ({out['wall_s'] / 60:.1f} min)")
+    print(f"wrote {args.out}/study.json, study.md and the figure, if any ({out['wall_s'] / 60:.1f} min)")
     return 0
+
+
+def files_write(path: pathlib.Path, text: str) -> None:
+    from crane_mjx import files
+
+    files.write_text(path, text)
+
+
+def _relative(path: pathlib.Path) -> str:
+    path = path.resolve()
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
 
 
 def header(study: dict) -> str:
@@ -145,7 +218,7 @@ def table(rows) -> str:
         lo, hi = r["success_ci95"]
         pair = "" if "lost" not in r else f"{r['lost']} / {r['gained']} ({r['p_value']:.2g})"
         against = ""
-        nominal = by_key.get((NOMINAL_OF.get(r["configuration"]), r["condition"]))
+        nominal = by_key.get((r.get("nominal") or NOMINAL_OF.get(r["configuration"]), r["condition"]))
         if nominal is not None:
             m = mcnemar_exact(nominal["success"], r["success"])
             against = f"{m['b_only']} / {m['a_only']} ({m['p_value']:.2g})"
@@ -160,6 +233,8 @@ def figure(rows, path: pathlib.Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    if not any(r["level"] is not None for r in rows):
+        return
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     for name in dict.fromkeys(r["configuration"] for r in rows):
         mine = [r for r in rows if r["configuration"] == name and r["level"] is not None]

@@ -110,6 +110,19 @@ def test_bad_values_give_one_clear_error(tmp_path, capsys):
         evaluate.eval_env_config(FakePolicy(), antiswing=False)
 
 
+def test_a_policy_is_evaluated_under_the_conditions_it_was_trained_under_unless_set():
+    from crane_mjx.sim.config import replace
+
+    class HydraulicPolicy:
+        train_config = paper("tracking_antiswing_rrl")
+        env_config = replace(train_config.env, **{"actuator.model": "hydraulic", "perception.enabled": True})
+
+    cfg = evaluate.eval_env_config(HydraulicPolicy())
+    assert cfg.actuator.model == "hydraulic" and cfg.perception.enabled and cfg.residual.enabled
+    cfg = evaluate.eval_env_config(HydraulicPolicy(), overrides={"actuator.model": "pid"})
+    assert cfg.actuator.model == "pid" and cfg.perception.enabled
+
+
 def test_set_changes_the_evaluated_env_and_bad_items_give_one_line(capsys):
     cfg = evaluate.eval_env_config(None, True, overrides=evaluate.parse_overrides(
         ["perception.enabled=true", "perception.latency_steps=2"]))

@@ -116,3 +116,68 @@ def test_env_with_hydraulics_steps_and_starts_like_the_ideal_one():
     # the valves' lag and delay make the crane follow its command later: the TCP lags the ideal crane's
     lag = np.linalg.norm(np.asarray(s_h.task.kin.tcp - s_i.task.kin.tcp), axis=-1)
     assert np.all(lag > 1e-4)
+
+
+def test_the_ablation_switches_remove_each_effect_and_all_of_them_the_whole_model():
+    """effect_overrides: with all five effects removed the valve chain passes the command through exactly
+    (the ablation rows measure what they say); with one left on, that effect alone shows."""
+    from crane_mjx.sim.config import EnvConfig, replace
+
+    def actuator(**kw):
+        return replace(EnvConfig(), **hydraulics.effect_overrides(**kw)).actuator
+
+    u = jnp.array([0.3, -0.1, 0.25, 0.2, -0.3, 0.01, 0.3])  # several functions at once, one inside the deadband
+    load = 0.6 * TORQUE_MAX  # against every lifting function
+    none_left = actuator(without=tuple(hydraulics.EFFECT_OFF))
+    for randomize in (False, True):
+        state = hydraulics.init(jax.random.PRNGKey(3), none_left, randomize)
+        for _ in range(3):
+            state, v = hydraulics.step(state, u, V_MAX, load, TORQUE_MAX, none_left, DT)
+            np.testing.assert_array_equal(np.asarray(v), np.asarray(jnp.clip(u, -V_MAX, V_MAX)))
+    v, _ = response(u, 4, cfg=actuator(only="delay"), load=load)
+    assert np.all(v[:2] == 0) and np.allclose(v[2:], np.asarray(jnp.clip(u, -V_MAX, V_MAX)))
+    v, _ = response(u, 2, cfg=actuator(only="load drop"), load=load)
+    assert v[0, 0] == pytest.approx(math.sqrt(0.4) * 0.3, rel=1e-5) and v[0, 1] == pytest.approx(-0.1, rel=1e-5)
+    v, _ = response(u, 2, cfg=actuator(only="deadband"), load=load)
+    assert v[0, 5] == 0 and v[0, 0] == pytest.approx(0.3, rel=1e-5)
+    v, _ = response(u, 2, cfg=actuator(only="flow sharing"), load=load)
+    assert 0 < v[0, 0] < 0.3 and np.allclose(v[0] / np.asarray(u), v[0, 0] / 0.3)
+    v, _ = response(u, 1, cfg=actuator(only="spool lag"), load=load)
+    assert v[0, 0] == pytest.approx(0.3 * (1 - math.exp(-DT / CFG.spool_time_constant)), rel=1e-5)
+    with pytest.raises(ValueError, match="unknown hydraulic effect"):
+        hydraulics.effect_overrides(without=("friction",))
+
+
+def _study_script():
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "scripts" / "beyond_paper_study.py"
+    spec = importlib.util.spec_from_file_location("beyond_paper_study", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_study_conditions_are_valid_configs_and_its_committed_table_is_reproduced(tmp_path):
+    """scripts/beyond_paper_study.py: every condition (effects removed one at a time and all but one) is a
+    valid env config that sets both actuators and perception; --retabulate rewrites the committed table from
+    the committed study.json byte for byte."""
+    import shutil
+
+    from crane_mjx.sim.config import EnvConfig, replace, validate
+
+    study = _study_script()
+    conditions = study.conditions_for(["paper", "hydraulic", "hydraulic-effects", "perception"], [0.0, 1.0])
+    names = [c[0] for c in conditions]
+    assert names[:2] == ["paper", "hydraulic"] and len(names) == len(set(names)) == 2 + 2 * 5 + 2
+    for name, _, overrides in conditions:
+        cfg = validate(replace(EnvConfig(), **overrides))
+        assert {"actuator.model", "perception.enabled"} <= set(overrides)
+        assert (cfg.actuator.model == "hydraulic") == name.startswith("hydraulic")
+    committed = study.ROOT / "experiments" / "beyond_paper"
+    for name in ("study.json", "study.md"):
+        shutil.copy(committed / name, tmp_path / name)
+    assert study.main(["--retabulate", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "study.md").read_text() == (committed / "study.md").read_text()
+    assert study.main(["--policy", "no-equals-sign"]) == 2

@@ -230,6 +230,9 @@ class ActuatorConfig:
     spool_time_constant_range: tuple[float, float] = spec((0.75, 1.5), gt=0, ordered=True)  # x the above, per episode
     deadband: float = spec(0.05, ge=0, lt=1)  # fraction of the spool stroke without flow (no randomisation)
     deadband_range: tuple[float, float] = spec((0.03, 0.08), ge=0, lt=1, ordered=True)  # per episode and joint
+    # False: the load takes nothing from the speed (an ablation switch; the other effects are turned off by
+    # their values: delay_steps 0, a spool time constant far below the control step, deadband 0, a large pump)
+    load_dependent_speed: bool = True
     pump_flow: float = spec(90.0, gt=0)  # L/min (no randomisation)
     pump_flow_range: tuple[float, float] = spec((70.0, 110.0), gt=0, ordered=True)  # L/min, per episode
     # L/min each function takes at full speed: together 250 L/min, so the pump drives about a third of them at once

@@ -82,7 +82,10 @@ def eval_env_config(policy=None, antiswing: bool | None = None, scale_range=(0.5
     else:
         variant = policy.train_config.variant
         check_antiswing(variant, antiswing)
-        cfg = replace(PRESETS[variant](), residual=policy.env_config.residual, model_path=policy.env_config.model_path)
+        # the policy's residual and the conditions it was trained under (actuators, perception); overrides
+        # change the conditions (the study runs every policy under each)
+        cfg = replace(PRESETS[variant](), residual=policy.env_config.residual, model_path=policy.env_config.model_path,
+                      actuator=policy.env_config.actuator, perception=policy.env_config.perception)
     changes = {"randomization.scale_range": tuple(scale_range), "backend": backend}
     if episode_steps is not None:
         changes["termination.episode_steps"] = episode_steps
@@ -163,7 +166,7 @@ def evaluate(cfg: EnvConfig, policy=None, episodes: int = 300, seed: int = 0, si
         "antiswing": cfg.antiswing.enabled, "residual": cfg.residual.enabled,
         "policy": None if policy is None else {"path": str(policy.path), "step": policy.step,
                                                "variant": policy.train_config.variant},
-        "backend": cfg.backend,
+        "backend": cfg.backend, "actuator": cfg.actuator.model, "perception": cfg.perception.enabled,
         "scale_range": list(cfg.randomization.scale_range), "episodes": episodes, "side": side, "seed": seed,
         "episode_steps": cfg.termination.episode_steps,
         "metrics": batch_metrics(batch),
@@ -239,6 +242,7 @@ def format_result(result: dict) -> str:
 
     return "\n".join([
         f"{result['configuration']}  scale {result['scale_range']}  {result.get('backend', 'mjx')} physics  "
+        f"{result.get('actuator', 'pid')} actuators  perception {'on' if result.get('perception') else 'off'}  "
         f"{m['episodes']} episodes "
         f"({m['episodes_left']} left / {m['episodes_right']} right), seed {result['seed']}",
         f"  success         {100 * m['success_rate']:.1f} %  (95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)",

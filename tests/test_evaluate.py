@@ -123,6 +123,21 @@ def test_a_policy_is_evaluated_under_the_conditions_it_was_trained_under_unless_
     assert cfg.actuator.model == "pid" and cfg.perception.enabled
 
 
+def test_the_sweep_refuses_a_policy_trained_beyond_the_papers_conditions(tmp_path, capsys):
+    import shutil
+
+    src = pathlib.Path(__file__).resolve().parents[1] / "experiments" / "policies" / "tracking_antiswing_rrl"
+    dst = tmp_path / "policies" / "tracking_antiswing_rrl"
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("tb", "*.png", "eval_*"))
+    cfg = json.loads((dst / "config.json").read_text())
+    cfg["env"]["actuator"] = {"model": "hydraulic"}
+    (dst / "config.json").write_text(json.dumps(cfg))
+    assert sweep.main(["--policies", str(tmp_path / "policies"), "--out", str(tmp_path / "o"), "--paper-only",
+                       "--skip-missing-policies"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "trained with actuator.model=hydraulic" in err
+
+
 def test_set_changes_the_evaluated_env_and_bad_items_give_one_line(capsys):
     cfg = evaluate.eval_env_config(None, True, overrides=evaluate.parse_overrides(
         ["perception.enabled=true", "perception.latency_steps=2"]))

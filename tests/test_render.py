@@ -41,6 +41,7 @@ POLICY = os.path.join(ROOT, "experiments", "policies", "tracking_antiswing_rrl")
     (["--out", "no/such/folder/v.mp4"], "--out"),
     (["--view", "top"], "--view"),
     (["--backend", "gpu"], "--backend"),
+    (["--set", "perception"], "--set needs KEY=VALUE"),
 ])
 def test_bad_flags_give_one_line(argv, flag, capsys):
     try:
@@ -51,6 +52,25 @@ def test_bad_flags_give_one_line(argv, flag, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("error:")
     assert flag in err
+
+
+def test_compare_runs_the_nominal_under_the_policys_conditions():
+    """--compare with a policy trained under hydraulics: the nominal row runs under hydraulics too (a pair
+    under different conditions would say nothing), and --set changes both rows."""
+    from crane_mjx.learn.ppo_config import paper
+    from crane_mjx.sim.config import replace
+
+    class HydraulicPolicy:
+        train_config = paper("tracking_antiswing_rrl")
+        env_config = replace(train_config.env, **{"actuator.model": "hydraulic"})
+        fn = None
+
+    args = render_cli.parse_args(["--compare", "--set", "perception.enabled=true", "--policy", "p"])
+    rows = render_cli.build_rows(args, HydraulicPolicy())
+    assert [r["name"] for r in rows] == ["nominal", "policy"]
+    for row in rows:
+        assert row["env"].cfg.actuator.model == "hydraulic" and row["env"].cfg.perception.enabled
+    assert not rows[0]["env"].cfg.residual.enabled and rows[1]["env"].cfg.residual.enabled
 
 
 def test_missing_egl_library_names_the_packages(monkeypatch):

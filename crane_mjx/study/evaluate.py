@@ -25,7 +25,6 @@ from crane_mjx import _xla, cli, files
 from crane_mjx.errors import UserError
 from crane_mjx.provenance import command_line, git_commit
 from crane_mjx.sim.config import (
-    BACKENDS,
     PRESETS,
     ConfigError,
     EnvConfig,
@@ -41,28 +40,15 @@ TRACE_KEYS = ("tcp", "ref", "tracking_error", "tube_delta", "swing_angle", "cont
 def parse_args(argv=None) -> argparse.Namespace:
     p = cli.ArgumentParser(prog="python -m crane_mjx.evaluate", description=__doc__,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--policy", type=pathlib.Path, default=None,
-                   help="trained run directory or checkpoint (default: none, the nominal controller alone)")
-    p.add_argument("--checkpoint", default="best", help="'best' (default), 'latest' or a step number")
-    p.add_argument("--antiswing", choices=("on", "off"), default=None,
-                   help="anti-swing term (default: on, or the policy's variant)")
-    p.add_argument("--scale-range", type=float, nargs=2, default=(0.5, 1.5), metavar=("LO", "HI"),
-                   help="domain-randomisation scale range (default 0.5 1.5, the training range)")
-    p.add_argument("--episodes", type=int, default=300, help="episodes, half left, half right (default 300)")
-    p.add_argument("--side", choices=("left", "right", "both"), default="both")
-    p.add_argument("--seed", type=int, default=0)
+    cli.add_episode_flags(p, episodes_help="episodes, half left, half right (default 300)",
+                          antiswing_help="anti-swing term (default: on, or the policy's variant)",
+                          backend_help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, "
+                                       "several times faster on CPU; docs/task.md)")
     p.add_argument("--batch-size", type=int, default=None,
                    help="envs simulated at once (default: the episodes in the fewest batches of at most 150)")
-    p.add_argument("--episode-steps", type=int, default=None, help="time limit (default: the paper's 1300)")
     p.add_argument("--json", type=pathlib.Path, default=None, help="write the result here")
     p.add_argument("--traces", type=pathlib.Path, default=None,
                    help="write per-step traces of the first 3 left and first 3 right episodes here (.npz)")
-    p.add_argument("--backend", choices=BACKENDS, default="mjx",
-                   help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, several times "
-                        "faster on CPU; docs/task.md)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="change the evaluated env beyond the paper's task, e.g. --set perception.enabled=true "
-                        "(dotted EnvConfig names, JSON values; recorded in the result as env_overrides)")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
@@ -91,6 +77,12 @@ def eval_env_config(policy=None, antiswing: bool | None = None, scale_range=(0.5
         changes["termination.episode_steps"] = episode_steps
     changes.update(overrides or {})
     return validate(replace(cfg, **changes))
+
+
+def conditions_of(cfg: EnvConfig) -> dict:
+    """The conditions of an env beyond the paper's task (actuators, perception), as overrides for another env
+    config: a nominal controller compared with a policy runs under the policy's conditions."""
+    return {"actuator": cfg.actuator, "perception": cfg.perception}
 
 
 def check_antiswing(variant: str, antiswing: bool | None) -> None:

@@ -182,6 +182,13 @@ def main(argv=None) -> int:
             if policies[(variant, tag)].train_config.variant != variant:
                 raise ConfigError(f"{path} holds a {policies[(variant, tag)].train_config.variant} policy, not "
                                   f"{variant}")
+            trained = policies[(variant, tag)].env_config
+            if trained.actuator.model != "pid" or trained.perception.enabled:
+                # the sweep is the paper's study (ideal joints, exact pose) and pairs every policy with a nominal
+                # controller under those conditions
+                raise ConfigError(f"{path} was trained with actuator.model={trained.actuator.model} and perception "
+                                  f"{'on' if trained.perception.enabled else 'off'}; the sweep runs the paper's "
+                                  "conditions only (compare it under its own: scripts/beyond_paper_study.py --policy)")
         runs = [r for r in runs if not r.uses_policy or (r.configuration, r.policy_tag) in policies]
         args.out.mkdir(parents=True, exist_ok=True)
     except UserError as err:

@@ -29,7 +29,6 @@ import time
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import cli
 from crane_mjx.errors import UserError
-from crane_mjx.sim.config import BACKENDS  # loads neither mujoco nor jax
 
 PICKS = ("gained", "lost")
 MAX_SIZE = 4096
@@ -38,23 +37,15 @@ MAX_SIZE = 4096
 def parse_args(argv=None) -> argparse.Namespace:
     p = cli.ArgumentParser(prog="python -m crane_mjx.render", description=__doc__,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--policy", type=pathlib.Path, default=None,
-                   help="trained run directory or checkpoint (default: none, the nominal controller alone)")
-    p.add_argument("--checkpoint", default="best", help="'best' (default), 'latest' or a step number")
+    cli.add_episode_flags(p, episodes_help="episodes of the study the index refers to: sets the side of each "
+                                        "(default 300)",
+                          antiswing_help="anti-swing of the nominal controller (default: on, or the policy's variant)",
+                          backend_help="physics engine of the rollout (default mjx)")
     p.add_argument("--compare", action="store_true",
-                   help="the policy's nominal controller (top) and the policy (bottom) on the same episode")
-    p.add_argument("--antiswing", choices=("on", "off"), default=None,
-                   help="anti-swing of the nominal controller (default: on, or the policy's variant)")
+                   help="the policy's nominal controller (top) and the policy (bottom) on the same episode, under "
+                        "the same conditions")
     p.add_argument("--episode", default="0",
                    help="episode index of the study (default 0), or 'gained' / 'lost' with --compare")
-    p.add_argument("--episodes", type=int, default=300,
-                   help="episodes of the study the index refers to: sets the side of each (default 300)")
-    p.add_argument("--side", choices=("left", "right", "both"), default="both")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--scale-range", type=float, nargs=2, default=(0.5, 1.5), metavar=("LO", "HI"),
-                   help="domain-randomisation scale range (default 0.5 1.5, the training range)")
-    p.add_argument("--episode-steps", type=int, default=None, help="time limit (default: the paper's 1300)")
-    p.add_argument("--backend", choices=BACKENDS, default="mjx", help="physics engine of the rollout (default mjx)")
     p.add_argument("--view", choices=("wide", "close", "both"), default="both",
                    help="wide camera, close camera on hooks and rings, or both side by side (default)")
     p.add_argument("--width", type=int, default=480, help="pixels per view (default 480)")
@@ -104,6 +95,14 @@ def check_args(args) -> None:
     lo, hi = args.scale_range
     if not 0 < lo <= hi:
         raise UserError(f"--scale-range must be 0 < LO <= HI, got {lo} {hi}")
+    env_overrides(args)  # a malformed --set item: one line before anything is imported
+
+
+def env_overrides(args) -> dict:
+    """``--set`` items as {dotted key: value} (ConfigError naming a bad one; imports neither mujoco nor jax)."""
+    from crane_mjx.sim.config import parse_set  # noqa: PLC0415
+
+    return dict(parse_set(item) for item in args.set)
 
 
 def default_out(args) -> pathlib.Path:
@@ -138,18 +137,23 @@ def build_rows(args, policy) -> list[dict]:
     """One row per controller shown: its env (the paper's task, like evaluate), its policy function, its title."""
     from crane_mjx.sim.config import PRESETS  # noqa: PLC0415
     from crane_mjx.sim.env import CraneLiftEnv  # noqa: PLC0415
-    from crane_mjx.study.evaluate import eval_env_config  # noqa: PLC0415
+    from crane_mjx.study.evaluate import conditions_of, eval_env_config  # noqa: PLC0415
 
     antiswing = None if args.antiswing is None else args.antiswing == "on"
+    overrides = env_overrides(args)
     rows = []
     if policy is None or args.compare:
+        nominal_overrides = overrides
         if policy is not None:
             antiswing = PRESETS[policy.train_config.variant]().antiswing.enabled
-        cfg = eval_env_config(None, antiswing, tuple(args.scale_range), args.episode_steps, args.backend)
+            nominal_overrides = {**conditions_of(policy.env_config), **overrides}  # the policy's conditions
+        cfg = eval_env_config(None, antiswing, tuple(args.scale_range), args.episode_steps, args.backend,
+                              nominal_overrides)
         rows.append({"name": "nominal", "env": CraneLiftEnv(cfg), "fn": None,
                      "title": "nominal: tracking" + (" + anti-swing" if cfg.antiswing.enabled else "")})
     if policy is not None:
-        cfg = eval_env_config(policy, antiswing, tuple(args.scale_range), args.episode_steps, args.backend)
+        cfg = eval_env_config(policy, antiswing, tuple(args.scale_range), args.episode_steps, args.backend,
+                              overrides)
         rows.append({"name": "policy", "env": CraneLiftEnv(cfg), "fn": policy.fn,
                      "title": "RRL: tracking" + (" + anti-swing" if cfg.antiswing.enabled else "") + " + residual"})
     return rows
@@ -267,7 +271,8 @@ def _render(args, rows, renderer, out: pathlib.Path, policy, argv) -> int:
                for row, length in zip(rows, lengths)}
     record = {
         "video": out.name, "episode": episode, "side": side, "seed": args.seed, "episodes": args.episodes,
-        "scale_range": list(args.scale_range), "backend": args.backend,
+        "scale_range": list(args.scale_range), "backend": args.backend, "env_overrides": env_overrides(args),
+        "actuator": rows[-1]["env"].cfg.actuator.model, "perception": rows[-1]["env"].cfg.perception.enabled,
         "policy": None if policy is None else {"path": str(policy.path), "step": policy.step},
         "outcome": outcome, "search": search,
         "frames": len(steps), "fps": args.fps, "view": args.view,

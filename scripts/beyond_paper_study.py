@@ -2,7 +2,7 @@
 
     python scripts/beyond_paper_study.py [--levels 0 0.5 1 2 4] [--episodes 300] [--backend native]
         [--policies experiments/policies] [--policy NAME=RUN ...] [--configurations NAME ...]
-        [--conditions paper hydraulic perception hydraulic-effects] [--out experiments/beyond_paper]
+        [--conditions paper hydraulic perception hydraulic-effects] [--out experiments/beyond_paper] [--resume]
 
 For every configuration (the nominal controller with and without anti-swing, each residual policy found
 under ``--policies`` (trained with ideal actuators and the exact pose) and each ``--policy NAME=RUN`` (a run or
@@ -93,6 +93,8 @@ def main(argv=None) -> int:
                    help="run only these configurations (default: all)")
     p.add_argument("--conditions", nargs="+", choices=CONDITION_GROUPS, default=["paper", "hydraulic", "perception"])
     p.add_argument("--out", type=pathlib.Path, default=ROOT / "experiments" / "beyond_paper")
+    p.add_argument("--resume", action="store_true",
+                   help="continue a killed study in --out (same commit and settings): skip the rows it has")
     p.add_argument("--retabulate", action="store_true",
                    help="rewrite study.md and the figure from an existing --out/study.json (no simulation)")
     args = p.parse_args(argv)
@@ -139,15 +141,44 @@ def main(argv=None) -> int:
             return 2
         controllers = [c for c in controllers if c[0] in args.configurations]
     conditions = conditions_for(args.conditions, args.levels)
-    rows = []
+    from crane_mjx.sim.config import ActuatorConfig, PerceptionConfig
+
     t0 = time.perf_counter()
+    command = shlex.join(["python", "scripts/beyond_paper_study.py", *(sys.argv[1:] if argv is None else argv)])
+    setting = {"git_commit": commit, "backend": args.backend, "episodes": args.episodes, "levels": args.levels,
+               "conditions": args.conditions}
+    rows, wall_before = [], 0.0
+    previous = args.out / "study.json"
+    if args.resume and previous.exists():
+        import json
+
+        old = json.loads(previous.read_text())
+        if old.get("complete", True) or any(old.get(k) != v for k, v in setting.items()):
+            print(f"error: --resume: {previous} is complete or from another commit or setting", file=sys.stderr)
+            return 2
+        rows, wall_before = old["rows"], old["wall_s"]
+        print(f"resuming {previous}: {len(rows)} rows done", flush=True)
+    done = {(r["configuration"], r["condition"]) for r in rows}
+
+    def record(rows, complete: bool) -> dict:
+        # study.json after every row (atomic): a killed study keeps its rows and continues with --resume
+        out = {"command": command, **setting, "environment": environment_info(),
+               "perception_level_1": dataclasses.asdict(PerceptionConfig()),
+               "hydraulic": dataclasses.asdict(ActuatorConfig(model="hydraulic")), "rows": rows,
+               "wall_s": wall_before + time.perf_counter() - t0, "date": time.strftime("%Y-%m-%d", time.gmtime()),
+               "complete": complete}
+        files.write_json(args.out / "study.json", out)
+        return out
+
     for name, path, antiswing in controllers:
         policy = None if path is None else load_policy(path)
         nominal = None
         if policy is not None:
             nominal = "tracking_antiswing" if policy.env_config.antiswing.enabled else "tracking"
-        paper = None
+        paper = next((r["success"] for r in rows if r["configuration"] == name and r["condition"] == "paper"), None)
         for condition, level, overrides in conditions:
+            if (name, condition) in done:
+                continue
             cfg = eval_env_config(policy, antiswing, (0.5, 1.5), None, args.backend, overrides)
             result, _ = evaluate(cfg, policy, args.episodes, seed=0, progress=False)
             m = result["metrics"]
@@ -164,21 +195,11 @@ def main(argv=None) -> int:
                 pair = mcnemar_exact(paper, result["success"])
                 row.update(lost=pair["a_only"], gained=pair["b_only"], p_value=pair["p_value"])
             rows.append(row)
+            record(rows, False)
             extra = "" if "lost" not in row else f"  lost {row['lost']:3d} gained {row['gained']:3d} p {row['p_value']:.2g}"
             print(f"{name:24s} {condition:22s} success {100 * row['success_rate']:5.1f} % "
                   f"({100 * m['success_ci95'][0]:.1f}-{100 * m['success_ci95'][1]:.1f}){extra}", flush=True)
-    from crane_mjx.sim.config import PerceptionConfig
-
-    from crane_mjx.sim.config import ActuatorConfig
-
-    out = {"command": shlex.join(["python", "scripts/beyond_paper_study.py",
-                                  *(sys.argv[1:] if argv is None else argv)]),
-           "git_commit": commit, "environment": environment_info(), "backend": args.backend,
-           "episodes": args.episodes, "levels": args.levels, "conditions": args.conditions,
-           "perception_level_1": dataclasses.asdict(PerceptionConfig()),
-           "hydraulic": dataclasses.asdict(ActuatorConfig(model="hydraulic")), "rows": rows,
-           "wall_s": time.perf_counter() - t0, "date": time.strftime("%Y-%m-%d", time.gmtime())}
-    files.write_json(args.out / "study.json", out)
+    out = record(rows, True)
     files.write_text(args.out / "study.md", header(out) + table(rows))
     figure(rows, args.out / "perception_curve.png")
     print(f"wrote {args.out}/study.json, study.md and the figure, if any ({out['wall_s'] / 60:.1f} min)")
@@ -200,7 +221,9 @@ def header(study: dict) -> str:
     env = study.get("environment", {})
     return (f"`{study['command']}` at commit `{str(study['git_commit'])[:7]}`, {study.get('date', '')}, "
             f"{env.get('cpu', '')} ({env.get('cpu_count', '')} cores), {study['backend']} physics, "
-            f"{study['episodes']} episodes per row, {study['wall_s'] / 60:.0f} min.\n\n")
+            f"{study['episodes']} episodes per row, {study['wall_s'] / 60:.0f} min"
+            + ("" if study.get("complete", True) else f"; stopped after {len(study['rows'])} rows (continue with "
+               "--resume)") + ".\n\n")
 
 
 NOMINAL_OF = {"tracking_antiswing_rrl": "tracking_antiswing", "tracking_rrl": "tracking"}

@@ -1,0 +1,106 @@
+"""Training throughput with 1 and with 2 XLA host devices on this CPU: the same recipe, one run after the other.
+
+    python scripts/host_devices_throughput.py [--devices 1 2] [--out experiments/bench/host_devices]
+        [-- <crane_mjx.train flags>]        (default: --preset cpu_tcp_1s --num-timesteps 2048000 --num-evals 5)
+
+Each count runs ``python -m crane_mjx.train ... --host-devices N --logdir <out>/devices_<N>`` in its own process
+(the device count is fixed when JAX starts), same seed, same flags. From each run's ``train_summary.json``:
+env steps/s over the whole process (compilation included) and in steady state (from the second evaluation on,
+after the first training epoch has compiled), the eval success curve, and the ratio against the first count.
+Writes ``<out>/throughput.json`` and ``throughput.md``; the run folders keep their metrics. Run it on an idle
+machine: the ratio is what it measures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import platform
+import shlex
+import subprocess
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+DEFAULT_TRAIN = ["--preset", "cpu_tcp_1s", "--num-timesteps", "2048000", "--num-evals", "5"]
+
+
+def steady_sps(history: list[dict]) -> float | None:
+    """Env steps per second between the second and the last evaluation (the first epoch's compile excluded)."""
+    if len(history) < 3:
+        return None
+    a, b = history[1], history[-1]
+    return (b["step"] - a["step"]) / (b["wall_time_s"] - a["wall_time_s"])
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    own, sep, train = (argv[: argv.index("--")], True, argv[argv.index("--") + 1:]) if "--" in argv else (argv, False, [])
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--devices", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--out", type=pathlib.Path, default=ROOT / "experiments" / "bench" / "host_devices")
+    args = p.parse_args(own)
+    if any(n < 1 for n in args.devices):
+        print("error: --devices must be >= 1", file=sys.stderr)
+        return 2
+    train = train if sep else DEFAULT_TRAIN
+    args.out.mkdir(parents=True, exist_ok=True)
+    from crane_mjx.provenance import git_commit
+    from crane_mjx.study.rollout import environment_info
+
+    commit = git_commit()
+    runs = []
+    for n in args.devices:
+        logdir = args.out / f"devices_{n}"
+        cmd = [sys.executable, "-m", "crane_mjx.train", *train, "--host-devices", str(n), "--logdir", str(logdir),
+               "--no-progress"]
+        print("$", shlex.join(cmd[1:]), flush=True)
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, cwd=ROOT)
+        wall = time.perf_counter() - t0
+        if proc.returncode != 0:
+            print(f"error: the run with {n} device(s) exited with {proc.returncode}", file=sys.stderr)
+            return 1
+        summary = json.loads((logdir / "train_summary.json").read_text())
+        history = summary["history"]
+        runs.append({"devices": n, "recorded_devices": summary.get("devices"), "logdir": str(logdir.relative_to(ROOT))
+                     if logdir.resolve().is_relative_to(ROOT) else str(logdir),
+                     "process_wall_s": wall, "env_steps": summary["env_steps"],
+                     "sps_whole_run": summary["steps_per_s_this_run"], "sps_steady": steady_sps(history),
+                     "success": [(h["step"], h["success"]) for h in history],
+                     "compile_s_total": history[-1].get("compile_s_total")})
+    base = runs[0]
+    for r in runs:
+        r["ratio_whole_run"] = r["sps_whole_run"] / base["sps_whole_run"]
+        r["ratio_steady"] = (None if r["sps_steady"] is None or base["sps_steady"] is None
+                             else r["sps_steady"] / base["sps_steady"])
+    out = {"command": shlex.join(["python", "scripts/host_devices_throughput.py", *argv]), "git_commit": commit,
+           "date": time.strftime("%Y-%m-%d", time.gmtime()), "environment": environment_info(),
+           "machine": platform.processor() or platform.machine(), "train_flags": train, "runs": runs}
+    from crane_mjx import files
+
+    files.write_json(args.out / "throughput.json", out)
+    files.write_text(args.out / "throughput.md", table(out))
+    print(table(out))
+    return 0
+
+
+def table(out: dict) -> str:
+    env = out["environment"]
+    lines = [f"`{out['command']}` at commit `{str(out['git_commit'])[:7]}`, {out['date']}, {env.get('cpu', '')} "
+             f"({env.get('cpu_count', '')} cores); training flags `{shlex.join(out['train_flags'])}`.", "",
+             "| host devices | env steps/s, whole run | steady (2nd to last evaluation) | ratio (steady) | "
+             "XLA compile s | eval success by step (%) |", "|---|---|---|---|---|---|"]
+    for r in out["runs"]:
+        curve = ", ".join(f"{s / 1e6:.2f}M {100 * (v or 0):.1f}" for s, v in r["success"])
+        steady = "n/a" if r["sps_steady"] is None else f"{r['sps_steady']:,.0f}"
+        ratio = "n/a" if r["ratio_steady"] is None else f"{r['ratio_steady']:.2f}x"
+        compile_s = "n/a" if r["compile_s_total"] is None else f"{r['compile_s_total']:.0f}"
+        lines.append(f"| {r['devices']} | {r['sps_whole_run']:,.0f} | {steady} | {ratio} | {compile_s} | {curve} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

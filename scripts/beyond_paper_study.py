@@ -74,6 +74,20 @@ def conditions_for(groups, levels) -> list[tuple[str, float | None, dict]]:
     return out
 
 
+def same_code(a: str | None, b: str | None) -> bool:
+    """Whether two commits (``-dirty`` refused) run the same code: no change to the package, the models, the
+    scripts or the pins between them (committed results, policies and prose may differ)."""
+    import subprocess
+
+    if not a or not b or a.endswith("-dirty") or b.endswith("-dirty"):
+        return False
+    if a == b:
+        return True
+    diff = subprocess.run(["git", "diff", "--quiet", a, b, "--", "crane_mjx", "models", "scripts", "pyproject.toml",
+                           "constraints-cpu.txt"], cwd=ROOT, capture_output=True)
+    return diff.returncode == 0
+
+
 def parse_policy(item: str) -> tuple[str, pathlib.Path]:
     name, sep, path = item.partition("=")
     if not sep or not name or not path:
@@ -153,10 +167,14 @@ def main(argv=None) -> int:
         import json
 
         old = json.loads(previous.read_text())
-        if old.get("complete", True) or any(old.get(k) != v for k, v in setting.items()):
-            print(f"error: --resume: {previous} is complete or from another commit or setting", file=sys.stderr)
+        if (old.get("complete", True) or any(old.get(k) != v for k, v in setting.items() if k != "git_commit")
+                or not same_code(old.get("git_commit"), commit)):
+            print(f"error: --resume: {previous} is complete, or its settings or code differ from this run's",
+                  file=sys.stderr)
             return 2
         rows, wall_before = old["rows"], old["wall_s"]
+        setting["resumed_at"] = [*old.get("resumed_at", []), commit]
+        setting["git_commit"] = old["git_commit"]  # the code of every row (same_code checked that)
         print(f"resuming {previous}: {len(rows)} rows done", flush=True)
     done = {(r["configuration"], r["condition"]) for r in rows}
 

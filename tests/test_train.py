@@ -484,6 +484,20 @@ def test_cpu_tcp_1s_preset_is_the_committed_run():
     assert extend_run(cpu_tcp_1s(), 6_000_000) == cpu_tcp_1s()
 
 
+def test_the_beyond_paper_presets_are_the_committed_runs():
+    """--preset cpu_tcp_1s_hydraulic / _perception reproduce the configs of the runs trained with --set."""
+    from crane_mjx.learn.ppo_config import TRAIN_PRESETS
+    from crane_mjx.sim.config import replace
+
+    for name in ("hydraulic", "perception"):
+        run = checkpoint.read_config(ROOT / "experiments" / "training_cpu" / f"native_cpu_tcp_1s_{name}")
+        preset = TRAIN_PRESETS[f"cpu_tcp_1s_{name}"]("tracking_antiswing_rrl")
+        preset = dataclasses.replace(preset, env=replace(preset.env, model_path=run.env.model_path, backend="native"))
+        assert preset == run, name
+    assert TRAIN_PRESETS["cpu_tcp_1s_hydraulic"]().env.actuator.model == "hydraulic"
+    assert TRAIN_PRESETS["cpu_tcp_1s_perception"]().env.perception.enabled
+
+
 def test_config_names_the_packaged_model_relative_to_the_checkout(tmp_path):
     # a run directory copied to another clone or machine must name that clone's MJCF, not the trainer's path
     from crane_mjx.sim.config import DEFAULT_MODEL, replace  # noqa: PLC0415

@@ -130,7 +130,21 @@ def cpu_tcp_1s(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     return TrainConfig(variant=variant, env=env, ppo=ppo)
 
 
-TRAIN_PRESETS = {"smoke": smoke, "paper": paper, "cpu": cpu, "cpu_tcp_1s": cpu_tcp_1s}
+def cpu_tcp_1s_hydraulic(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    """``cpu_tcp_1s`` with the hydraulic actuators on (experiments/training_cpu/native_cpu_tcp_1s_hydraulic)."""
+    base = cpu_tcp_1s(variant)
+    return dataclasses.replace(base, env=replace(base.env, **{"actuator.model": "hydraulic"}))
+
+
+def cpu_tcp_1s_perception(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    """``cpu_tcp_1s`` with the perception model on at its documented level
+    (experiments/training_cpu/native_cpu_tcp_1s_perception)."""
+    base = cpu_tcp_1s(variant)
+    return dataclasses.replace(base, env=replace(base.env, **{"perception.enabled": True}))
+
+
+TRAIN_PRESETS = {"smoke": smoke, "paper": paper, "cpu": cpu, "cpu_tcp_1s": cpu_tcp_1s,
+                 "cpu_tcp_1s_hydraulic": cpu_tcp_1s_hydraulic, "cpu_tcp_1s_perception": cpu_tcp_1s_perception}
 RRL_VARIANTS = ("tracking_rrl", "tracking_antiswing_rrl")
 
 

@@ -108,7 +108,7 @@ def main(argv=None) -> int:
     p.add_argument("--conditions", nargs="+", choices=CONDITION_GROUPS, default=["paper", "hydraulic", "perception"])
     p.add_argument("--out", type=pathlib.Path, default=ROOT / "experiments" / "beyond_paper")
     p.add_argument("--resume", action="store_true",
-                   help="continue a killed study in --out (same commit and settings): skip the rows it has")
+                   help="continue a killed study in --out (same code and settings): skip the rows it has")
     p.add_argument("--retabulate", action="store_true",
                    help="rewrite study.md and the figure from an existing --out/study.json (no simulation)")
     args = p.parse_args(argv)
@@ -117,7 +117,9 @@ def main(argv=None) -> int:
 
         study = json.loads((args.out / "study.json").read_text())
         rows = study["rows"]
-        files_write(args.out / "study.md", header(study) + table(rows))
+        from crane_mjx import files
+
+        files.write_text(args.out / "study.md", header(study) + table(rows))
         figure(rows, args.out / "perception_curve.png")
         print(f"wrote {args.out}/study.md and the figure, if any")
         return 0
@@ -222,12 +224,6 @@ def main(argv=None) -> int:
     figure(rows, args.out / "perception_curve.png")
     print(f"wrote {args.out}/study.json, study.md and the figure, if any ({out['wall_s'] / 60:.1f} min)")
     return 0
-
-
-def files_write(path: pathlib.Path, text: str) -> None:
-    from crane_mjx import files
-
-    files.write_text(path, text)
 
 
 def _relative(path: pathlib.Path) -> str:

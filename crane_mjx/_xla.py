@@ -91,6 +91,25 @@ def backends_initialized() -> bool:
         return False
 
 
+def host_local_pmap_outputs() -> bool:
+    """Multi-process runs: make ``pmap`` return host-local arrays as it did before jax 0.9 merged it into
+    ``shard_map``. With the merge (jax 0.9.2, two processes on gloo) Brax's ``jnp.mean`` of a training epoch's
+    metrics fails: "CopyArrays only supports destination device list of the same size as the array device
+    lists" (a pmap and a jnp.mean of its output in two processes reproduce it; with jax 0.10.2 the same
+    script works and the setting no longer exists). True if the setting exists here and was turned off."""
+    import warnings  # noqa: PLC0415
+
+    import jax  # noqa: PLC0415
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            jax.config.update("jax_pmap_shmap_merge", False)
+    except (AttributeError, KeyError, ValueError):  # pragma: no cover - a JAX without the setting
+        return False
+    return True
+
+
 def request_host_devices(n: int) -> None:
     """Split the CPU into ``n`` XLA devices for this process; must come before JAX starts its backends.
 

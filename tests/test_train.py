@@ -397,6 +397,44 @@ def test_training_on_two_host_devices_then_resume_and_load_on_one(tmp_path):
     assert proc.returncode == 2 and proc.stderr.strip() == "error: --host-devices must be >= 1, got -1"
 
 
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("localhost", 0))
+        return sock.getsockname()[1]
+
+
+def test_training_across_two_processes_then_resume_in_one(tmp_path):
+    """A multi-host run on one machine (jax.distributed over gloo, two processes of one CPU device each, one
+    shared --logdir): both train, process 0 alone writes the run's files and records both processes; the run
+    resumes in a single process. Fails on jax 0.9.2 without the host-local pmap outputs (Brax's epoch
+    metrics) and without process-local checkpointers (orbax's barrier: a deadlock, caught by timeout)."""
+    logdir = tmp_path / "run"
+    hosts = ["--coordinator", f"localhost:{free_port()}", "--num-processes", "2"]
+    args = [*TINY, "--backend", "native", "--num-timesteps", "400", "--num-evals", "2", "--logdir", str(logdir), *hosts]
+    env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
+    cmd = ["timeout", "600", sys.executable, "-m", "crane_mjx.train", *args, "--process-id"]
+    other = subprocess.Popen([*cmd, "1"], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    first = subprocess.run([*cmd, "0"], cwd=ROOT, env=env, capture_output=True, text=True)
+    other_out, _ = other.communicate(timeout=600)
+    assert first.returncode == 0, first.stderr[-3000:]
+    assert other.returncode == 0 and "process 1 of 2: done" in other_out, other_out[-3000:]
+    summary = json.loads((logdir / "train_summary.json").read_text())
+    assert (summary["processes"], summary["devices"], summary["env_steps"]) == (2, 1, 400)
+    assert len(list((logdir / "tb").iterdir())) == 1  # process 1 wrote no events file beside process 0's
+    proc = run_train("--logdir", str(logdir), "--resume", "--num-timesteps", "800", "--no-progress")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads((logdir / "train_summary.json").read_text())
+    assert summary["processes"] == 1 and [h["step"] for h in summary["history"]] == [0, 400, 800]
+    # the three flags go together, and the process index must be in range: one line each, before JAX starts
+    proc = run_train("--coordinator", "localhost:1", "--logdir", str(tmp_path / "x"))
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "error: --coordinator, --num-processes and --process-id go together (a multi-host run)"
+    proc = run_train(*hosts, "--process-id", "2", "--logdir", str(tmp_path / "x"))
+    assert proc.returncode == 2 and proc.stderr.strip() == "error: --process-id must be in [0, --num-processes=2), got 2"
+
+
 def test_ctrl_c_stops_with_a_summary_and_no_traceback(tmp_path, monkeypatch, capsys):
     """Ctrl-C (KeyboardInterrupt out of brax's loop, here raised by a stand-in for ppo.train after one
     evaluation) ends the CLI with exit code 130, the summary of what was done and how to resume."""

@@ -168,14 +168,26 @@ def params_to_tree(params) -> dict:
     return jax.tree.map(np.asarray, serialization.to_state_dict(tree))
 
 
+def _checkpointer():
+    """An orbax StandardCheckpointer of this process alone. In a multi-host training only process 0 saves (Brax
+    calls the progress function, which saves, there only) and every process restores for itself; orbax's
+    default waits for all processes at a barrier, which the others never reach (a deadlock)."""
+    import jax  # noqa: PLC0415
+    import orbax.checkpoint as ocp  # noqa: PLC0415
+
+    if jax.process_count() == 1:
+        return ocp.StandardCheckpointer()
+    me = jax.process_index()
+    return ocp.StandardCheckpointer(
+        multiprocessing_options=ocp.options.MultiprocessingOptions(primary_host=me, active_processes={me}))
+
+
 def save(logdir: pathlib.Path, step: int, params, metrics: dict[str, float], wall_time: float,
          selection_metric: str = "eval/episode_success_at_done") -> pathlib.Path:
     """Write checkpoint ``step``; update best.json if ``selection_metric`` improved."""
-    import orbax.checkpoint as ocp  # noqa: PLC0415
-
     target = checkpoint_dir(logdir) / str(step)
     target.mkdir(parents=True, exist_ok=True)
-    with ocp.StandardCheckpointer() as ckptr:
+    with _checkpointer() as ckptr:
         ckptr.save((target / "params").absolute(), params_to_tree(params), force=True)
         ckptr.wait_until_finished()
     meta = {"step": int(step), "wall_time_s": float(wall_time),
@@ -257,13 +269,12 @@ def _quiet_closed_event_loop() -> None:
 def restore(logdir: pathlib.Path, step: int, template) -> tuple[Any, dict]:
     """Restore (normalizer, policy, value) into the structure of ``template``; returns (params, meta)."""
     import jax  # noqa: PLC0415
-    import orbax.checkpoint as ocp  # noqa: PLC0415
     from flax import serialization  # noqa: PLC0415
 
     target = checkpoint_dir(logdir) / str(step)
     try:
         meta = files.read_json_dict(target / META_FILE, "checkpoint metadata")
-        with ocp.StandardCheckpointer() as ckptr:
+        with _checkpointer() as ckptr:
             tree = ckptr.restore((target / "params").absolute())
     except Exception as err:  # orbax raises many types for damaged files
         _quiet_closed_event_loop()

@@ -128,6 +128,11 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--host-devices", type=int, default=None, metavar="N",
                    help="CPU: split this machine into N XLA devices and train data-parallel over them (default: "
                         "$CRANE_MJX_HOST_DEVICES, else 1); a process setting, not part of the run's config")
+    g_hosts = p.add_argument_group("several hosts (jax.distributed; docs/devices.md)")
+    g_hosts.add_argument("--coordinator", default=None, metavar="HOST:PORT",
+                         help="address of process 0: this process joins a training of --num-processes processes")
+    g_hosts.add_argument("--num-processes", type=int, default=None, metavar="N", help="processes in all (with --coordinator)")
+    g_hosts.add_argument("--process-id", type=int, default=None, metavar="I", help="this process's index, 0..N-1")
     p.add_argument("--no-progress", action="store_true",
                    help="no status lines between evaluations (compiling, training); the line per evaluation stays")
     g = p.add_argument_group("PPO hyper-parameters", "default: the chosen preset's value, listed per preset for "
@@ -159,6 +164,40 @@ def parse_args(argv=None) -> argparse.Namespace:
             g.add_argument(_flag(name), type=type(default), default=None, metavar=type(default).__name__.upper(),
                            help=f"{network_help[name]} ({defaults})")
     return p.parse_args(argv)
+
+
+def join_hosts(args) -> bool:
+    """``jax.distributed.initialize`` for a multi-host run (before JAX starts its backends); False, and nothing
+    done, without ``--coordinator``. Brax then splits the envs over every device of every process and averages
+    the gradients across all of them; process 0 evaluates, checkpoints and writes the run's files."""
+    given = [args.coordinator is not None, args.num_processes is not None, args.process_id is not None]
+    if not any(given):
+        return False
+    if not all(given):
+        raise ConfigError("--coordinator, --num-processes and --process-id go together (a multi-host run)")
+    if args.num_processes < 1 or not 0 <= args.process_id < args.num_processes:
+        raise ConfigError(f"--process-id must be in [0, --num-processes={args.num_processes}), got {args.process_id}")
+    if args.time_budget_min is not None:  # process 0 alone would stop; the others would wait for it
+        raise ConfigError("--time-budget-min stops process 0 alone; it is not available in a multi-host run")
+    if _xla.backends_initialized():
+        raise ConfigError("--coordinator: JAX already started in this process; the hosts join before anything else")
+    import jax  # noqa: PLC0415
+
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")  # CPU devices across processes; GPUs use NCCL
+    _xla.host_local_pmap_outputs()
+    jax.distributed.initialize(coordinator_address=args.coordinator, num_processes=args.num_processes,
+                               process_id=args.process_id)
+    return True
+
+
+def primary_process(multi_host: bool) -> bool:
+    """Whether this process writes the run's files: always on one host, process 0 of a multi-host run (a
+    shared --logdir would otherwise race; the others' parameters are the same, Brax keeps them replicated)."""
+    if not multi_host:
+        return True
+    import jax  # noqa: PLC0415
+
+    return jax.process_index() == 0
 
 
 def config_overrides(args) -> list[str]:
@@ -430,6 +469,7 @@ def main(argv=None) -> int:
     try:
         if args.time_budget_min is not None and not args.time_budget_min > 0:
             raise ConfigError(f"--time-budget-min must be > 0, got {args.time_budget_min}")
+        multi_host = join_hosts(args)
         if args.host_devices is not None:
             if args.host_devices < 1:
                 raise ConfigError(f"--host-devices must be >= 1, got {args.host_devices}")
@@ -454,10 +494,10 @@ def main(argv=None) -> int:
             previous = [] if fresh_resume else read_history(logdir, offset)
         else:
             cfg = build_config(args)
-            if checkpoint.latest_step(logdir) is not None:
+            if primary_process(multi_host) and checkpoint.latest_step(logdir) is not None:
                 raise ConfigError(f"{logdir} already holds checkpoints: pass --resume to continue it, "
                                   "or choose another --logdir")
-            if (logdir / checkpoint.CONFIG_FILE).is_file():
+            if primary_process(multi_host) and (logdir / checkpoint.CONFIG_FILE).is_file():
                 raise ConfigError(f"{logdir} holds the {checkpoint.CONFIG_FILE} of a run that has no checkpoint yet "
                                   "(killed before its first evaluation?): pass --resume to start it with that config, "
                                   "or choose another --logdir")
@@ -507,9 +547,11 @@ def main(argv=None) -> int:
     except UserError as err:
         print(error_line(err), file=sys.stderr)
         return 2
-    checkpoint.write_config(logdir, cfg)  # creates logdir
-    if args.init_from is not None:
-        files.write_json(logdir / checkpoint.INIT_FROM_FILE, {"run": str(init_dir), "step": init_step})
+    primary = primary_process(multi_host)  # the one that writes the run's files (all of them on one host)
+    if primary:
+        checkpoint.write_config(logdir, cfg)  # creates logdir
+        if args.init_from is not None:
+            files.write_json(logdir / checkpoint.INIT_FROM_FILE, {"run": str(init_dir), "step": init_step})
     env = CraneLiftEnv(cfg.env)
     budget = None if args.time_budget_min is None else 60.0 * args.time_budget_min
     logger = Logger(logdir, dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_timesteps=remaining)),
@@ -544,6 +586,9 @@ def main(argv=None) -> int:
         interrupted = True
     finally:
         logger.close()
+    if not primary:  # Brax evaluated, checkpointed and reported on process 0 only
+        print(f"process {jax.process_index()} of {jax.process_count()}: done")
+        return 130 if interrupted else 0
     summary = write_summary(logdir, cfg, logger, offset, t0, command, stopped)
     print(f"done: {summary['env_steps']:,d} env steps, {summary['wall_time_s_this_run']:.0f} s this run; "
           f"best {summary['best'] and summary['best']['score']}")
@@ -573,7 +618,8 @@ def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset
         "wall_time_s_this_run": wall, "steps_this_run": final_step - offset,
         "wall_time_s_total": logger.history[-1]["wall_time_s"] if logger.history else None,
         "steps_per_s_this_run": (final_step - offset) / wall if wall > 0 else None,
-        "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "devices": devices, "jax": jax.__version__,
+        "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "devices": devices,
+        "processes": jax.process_count(), "jax": jax.__version__,
         "best": _best_or_none(logdir),
         "command": command, "stopped_early": stopped,
         "time_to_train": time_to_train(logger.history) if len(logger.history) >= 2 else None,

@@ -183,7 +183,10 @@ def join_hosts(args) -> bool:
         raise ConfigError("--coordinator: JAX already started in this process; the hosts join before anything else")
     import jax  # noqa: PLC0415
 
-    jax.config.update("jax_cpu_collectives_implementation", "gloo")  # CPU devices across processes; GPUs use NCCL
+    try:  # collectives of CPU devices across processes (GPUs use NCCL whatever this says)
+        jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    except AttributeError:  # pragma: no cover - a JAX where the option is gone (gloo being its only choice)
+        pass
     _xla.host_local_pmap_outputs()
     jax.distributed.initialize(coordinator_address=args.coordinator, num_processes=args.num_processes,
                                process_id=args.process_id)

@@ -188,8 +188,12 @@ def join_hosts(args) -> bool:
     except AttributeError:  # pragma: no cover - a JAX where the option is gone (gloo being its only choice)
         pass
     _xla.host_local_pmap_outputs()
-    jax.distributed.initialize(coordinator_address=args.coordinator, num_processes=args.num_processes,
-                               process_id=args.process_id)
+    try:
+        jax.distributed.initialize(coordinator_address=args.coordinator, num_processes=args.num_processes,
+                                   process_id=args.process_id)
+    except Exception as err:  # an unreachable coordinator, a port in use, a second process 0: one line
+        raise ConfigError(f"--coordinator {args.coordinator}: could not join the run ({type(err).__name__}: "
+                          f"{str(err).splitlines()[0] if str(err) else ''})") from None
     return True
 
 
@@ -513,7 +517,7 @@ def main(argv=None) -> int:
         import jax  # noqa: PLC0415
 
         devices = min(jax.local_device_count(), cfg.ppo.max_devices_per_host or jax.local_device_count())
-        validate_train(cfg, device_count=devices)
+        validate_train(cfg, device_count=devices * jax.process_count())  # Brax splits over every process's devices
         remaining = cfg.ppo.num_timesteps - offset
         if remaining <= 0:
             print(f"{logdir}: already trained for {offset:,d} >= {cfg.ppo.num_timesteps:,d} steps; nothing to do")

@@ -1,10 +1,12 @@
 """Training throughput with 1 and with 2 XLA host devices on this CPU: the same recipe, one run after the other.
 
     python scripts/host_devices_throughput.py [--devices 1 2] [--out experiments/bench/host_devices]
+        [--device-flag max-devices-per-host]   (GPUs: train on 1, 2, ... of the host's GPUs instead)
         [-- <crane_mjx.train flags>]        (default: --preset cpu_tcp_1s --num-timesteps 2048000 --num-evals 5)
     python scripts/host_devices_throughput.py --table-only    (rewrite throughput.md from the committed json)
 
 Each count runs ``python -m crane_mjx.train ... --host-devices N --logdir <out>/devices_<N>`` in its own process
+(``--max-devices-per-host N`` with ``--device-flag max-devices-per-host``, for the GPUs of one host)
 (the device count is fixed when JAX starts), same seed, same flags. From each run's ``train_summary.json``:
 env steps/s over the whole process (compilation included) and in steady state (from the second evaluation on,
 after the first training epoch has compiled), the eval success curve, and the ratio against the first count.
@@ -44,6 +46,8 @@ def main(argv=None) -> int:
     own, sep, train = (argv[: argv.index("--")], True, argv[argv.index("--") + 1:]) if "--" in argv else (argv, False, [])
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--devices", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--device-flag", choices=["host-devices", "max-devices-per-host"], default="host-devices",
+                   help="how each count is set: CPU host devices (default) or at most N of the host's GPUs")
     p.add_argument("--out", type=pathlib.Path, default=ROOT / "experiments" / "bench" / "host_devices")
     p.add_argument("--table-only", action="store_true",
                    help="rewrite <out>/throughput.md from <out>/throughput.json and the run folders; train nothing")
@@ -67,7 +71,7 @@ def main(argv=None) -> int:
     runs = []
     for n in args.devices:
         logdir = args.out / f"devices_{n}"
-        cmd = [sys.executable, "-m", "crane_mjx.train", *train, "--host-devices", str(n), "--logdir", str(logdir),
+        cmd = [sys.executable, "-m", "crane_mjx.train", *train, f"--{args.device_flag}", str(n), "--logdir", str(logdir),
                "--no-progress"]
         print("$", shlex.join(cmd[1:]), flush=True)
         t0 = time.perf_counter()
@@ -92,7 +96,8 @@ def main(argv=None) -> int:
                              else r["sps_steady"] / base["sps_steady"])
     out = {"command": shlex.join(["python", "scripts/host_devices_throughput.py", *argv]), "git_commit": commit,
            "date": time.strftime("%Y-%m-%d", time.gmtime()), "environment": environment_info(),
-           "machine": platform.processor() or platform.machine(), "train_flags": train, "runs": runs}
+           "machine": platform.processor() or platform.machine(), "train_flags": train,
+           "device_flag": args.device_flag, "runs": runs}
     files.write_json(args.out / "throughput.json", out)
     files.write_text(args.out / "throughput.md", table(out))
     print(table(out))
@@ -102,8 +107,8 @@ def main(argv=None) -> int:
 def table(out: dict) -> str:
     env = out["environment"]
     lines = [f"`{out['command']}` at commit `{str(out['git_commit'])[:7]}`, {out['date']}, {env.get('cpu', '')} "
-             f"({env.get('cpu_count', '')} cores); training flags `{shlex.join(out['train_flags'])}`.", "",
-             "| host devices | env steps/s, whole run (ratio) | steady (2nd to last evaluation) | ratio (steady) | "
+             f"({env.get('cpu_count', '')} cores), JAX device {env.get('device', '')}; training flags `{shlex.join(out['train_flags'])}`.", "",
+             f"| {'host devices' if out.get('device_flag', 'host-devices') == 'host-devices' else 'devices'} | env steps/s, whole run (ratio) | steady (2nd to last evaluation) | ratio (steady) | "
              "XLA compile s | eval success by step (%) |", "|---|---|---|---|---|---|"]
     for r in out["runs"]:
         curve = ", ".join(f"{s / 1e6:.2f}M {100 * (v or 0):.1f}" for s, v in r["success"])

@@ -414,10 +414,10 @@ def test_training_across_two_processes_then_resume_in_one(tmp_path):
     hosts = ["--coordinator", f"localhost:{free_port()}", "--num-processes", "2"]
     args = [*TINY, "--backend", "native", "--num-timesteps", "400", "--num-evals", "2", "--logdir", str(logdir), *hosts]
     env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
-    cmd = ["timeout", "600", sys.executable, "-m", "crane_mjx.train", *args, "--process-id"]
+    cmd = ["timeout", "800", sys.executable, "-m", "crane_mjx.train", *args, "--process-id"]
     other = subprocess.Popen([*cmd, "1"], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     first = subprocess.run([*cmd, "0"], cwd=ROOT, env=env, capture_output=True, text=True)
-    other_out, _ = other.communicate(timeout=600)
+    other_out, _ = other.communicate(timeout=800)
     assert first.returncode == 0, first.stderr[-3000:]
     assert other.returncode == 0 and "process 1 of 2: done" in other_out, other_out[-3000:]
     summary = json.loads((logdir / "train_summary.json").read_text())

@@ -484,6 +484,8 @@ def main(argv=None) -> int:
                 _xla.request_host_devices(args.host_devices)  # before JAX starts its backends
             except RuntimeError as err:
                 raise ConfigError(f"--host-devices: {err}") from None
+        # the process that writes the run's files (all of them on one host); after the device count is set
+        primary = primary_process(multi_host)
         if args.resume:
             ignored = [f for f in config_overrides(args) if f != "--num-timesteps"]
             if ignored:
@@ -501,10 +503,10 @@ def main(argv=None) -> int:
             previous = [] if fresh_resume else read_history(logdir, offset)
         else:
             cfg = build_config(args)
-            if primary_process(multi_host) and checkpoint.latest_step(logdir) is not None:
+            if primary and checkpoint.latest_step(logdir) is not None:
                 raise ConfigError(f"{logdir} already holds checkpoints: pass --resume to continue it, "
                                   "or choose another --logdir")
-            if primary_process(multi_host) and (logdir / checkpoint.CONFIG_FILE).is_file():
+            if primary and (logdir / checkpoint.CONFIG_FILE).is_file():
                 raise ConfigError(f"{logdir} holds the {checkpoint.CONFIG_FILE} of a run that has no checkpoint yet "
                                   "(killed before its first evaluation?): pass --resume to start it with that config, "
                                   "or choose another --logdir")
@@ -554,7 +556,6 @@ def main(argv=None) -> int:
     except UserError as err:
         print(error_line(err), file=sys.stderr)
         return 2
-    primary = primary_process(multi_host)  # the one that writes the run's files (all of them on one host)
     if primary:
         checkpoint.write_config(logdir, cfg)  # creates logdir
         if args.init_from is not None:

@@ -197,6 +197,13 @@ def join_hosts(args) -> bool:
     return True
 
 
+def local_devices_used(ppo: PPOConfig) -> int:
+    """The local devices Brax trains on: all of the process's, at most ``ppo.max_devices_per_host``."""
+    import jax  # noqa: PLC0415
+
+    return min(jax.local_device_count(), ppo.max_devices_per_host or jax.local_device_count())
+
+
 def primary_process(multi_host: bool) -> bool:
     """Whether this process writes the run's files: always on one host, process 0 of a multi-host run (a
     shared --logdir would otherwise race; the others' parameters are the same, Brax keeps them replicated)."""
@@ -518,7 +525,7 @@ def main(argv=None) -> int:
                                       "this run's (the parameters would not fit)")
         import jax  # noqa: PLC0415
 
-        devices = min(jax.local_device_count(), cfg.ppo.max_devices_per_host or jax.local_device_count())
+        devices = local_devices_used(cfg.ppo)
         validate_train(cfg, device_count=devices * jax.process_count())  # Brax splits over every process's devices
         remaining = cfg.ppo.num_timesteps - offset
         if remaining <= 0:
@@ -619,7 +626,7 @@ def write_summary(logdir: pathlib.Path, cfg: TrainConfig, logger: Logger, offset
 
     wall = time.perf_counter() - t0
     dev = jax.devices()[0]
-    devices = min(jax.local_device_count(), cfg.ppo.max_devices_per_host or jax.local_device_count())
+    devices = local_devices_used(cfg.ppo)
     final_step = logger.history[-1]["step"] if logger.history else offset
     summary = {
         "variant": cfg.variant, "logdir": str(logdir), "env_steps": final_step,

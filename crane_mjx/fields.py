@@ -47,9 +47,20 @@ class Bounds:
 
 
 def spec(default: Any, *, ge: float | None = None, gt: float | None = None, le: float | None = None,
-         lt: float | None = None, length: int | None = None, ordered: bool = False, why: str = "") -> Any:
-    """A dataclass field with ``default`` whose value(s) must lie in the given bounds (see ``Bounds``)."""
-    return dataclasses.field(default=default, metadata={"bounds": Bounds(ge, gt, le, lt, length, ordered, why)})
+         lt: float | None = None, length: int | None = None, ordered: bool = False, why: str = "",
+         help: str | None = None) -> Any:  # noqa: A002  (argparse's word for it)
+    """A dataclass field with ``default`` whose value(s) must lie in the given bounds (see ``Bounds``);
+    ``help`` says what the value means, for the command-line flag generated from the field
+    (``crane_mjx.learn.flags``)."""
+    metadata = {"bounds": Bounds(ge, gt, le, lt, length, ordered, why)}
+    if help is not None:
+        metadata["help"] = help
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def help_of(f: dataclasses.Field) -> str | None:
+    """The ``help`` a field was declared with (``spec(..., help=...)``), None without one."""
+    return f.metadata.get("help")
 
 
 # numpy scalars count as numbers (a value from np.arange or np.linspace in a notebook); booleans never do

@@ -50,11 +50,12 @@ def main(argv=None) -> int:
         print("error: --epochs must be >= 2 (the first one compiles), --epoch-steps and --repeats >= 1", file=sys.stderr)
         return 2
 
+    from crane_mjx.learn import progress
     from crane_mjx.learn import train as train_cli
 
     # --- 1. a real training run, its callbacks timed --------------------------------------------------------
     calls = []  # (kind, seconds, metrics)
-    original = train_cli.Logger.progress_fn
+    original = progress.Logger.progress_fn
 
     def timed_progress_fn(self, step, metrics):
         t = time.perf_counter()
@@ -66,7 +67,7 @@ def main(argv=None) -> int:
                           {k: float(v) for k, v in metrics.items() if k in ("training/walltime", "eval/walltime",
                                                                            "training/sps", "eval/sps")}))
 
-    train_cli.Logger.progress_fn = timed_progress_fn
+    progress.Logger.progress_fn = timed_progress_fn
     logdir = pathlib.Path(tempfile.mkdtemp(prefix="train_loop_parts_"))
     train_argv = ["--preset", args.preset, "--variant", args.variant, "--backend", args.backend,
                   "--logdir", str(logdir / "run"), "--num-timesteps", str(args.epochs * args.epoch_steps),
@@ -77,7 +78,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     code = train_cli.main(train_argv)
     run_wall = time.perf_counter() - t0
-    train_cli.Logger.progress_fn = original
+    progress.Logger.progress_fn = original
     if code != 0:
         print(f"error: the training run failed (exit {code})", file=sys.stderr)
         return 1

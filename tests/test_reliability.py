@@ -27,7 +27,7 @@ from hypothesis import strategies as st
 
 from crane_mjx import fields, files
 from crane_mjx.errors import ConfigError, FileContentError
-from crane_mjx.learn import checkpoint, train
+from crane_mjx.learn import checkpoint, flags, progress, train
 from crane_mjx.learn.ppo_config import NetworkConfig, PPOConfig
 from crane_mjx.sim.config import EnvConfig, TerminationConfig
 
@@ -41,24 +41,14 @@ FUZZ = settings(max_examples=300, deadline=None, derandomize=True, database=None
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 
-class ValidationPassed(Exception):
-    """Raised where train.main would start compiling: a value that should have been refused was not."""
-
-
-@pytest.fixture
-def no_compilation(monkeypatch):
-    def reached():
-        raise ValidationPassed("train.main got past validation")
-
-    monkeypatch.setattr(train._xla, "enable_compilation_cache", reached)
-
-
 def train_cli(argv: list[str]) -> tuple[int, str]:
-    """(exit code, stderr) of ``python -m crane_mjx.train`` in this process (argparse errors included)."""
+    """(exit code, stderr) of ``python -m crane_mjx.train ... --dry-run`` in this process (argparse errors
+    included): a value that should be refused but is not ends with exit 0 and the plan, before JAX compiles
+    anything."""
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
         try:
-            rc = train.main(argv)
+            rc = train.main([*argv, "--dry-run"])
         except SystemExit as exit_:  # argparse
             rc = exit_.code
     return rc, err.getvalue()
@@ -137,14 +127,14 @@ def invalid_json(key: str, hint, f) -> st.SearchStrategy[str]:
 
 
 @pytest.mark.parametrize("key,hint,f", ENV_FIELDS, ids=[k for k, _, _ in ENV_FIELDS])
-def test_every_env_field_refuses_a_wrong_type_in_one_line(key, hint, f, no_compilation):
+def test_every_env_field_refuses_a_wrong_type_in_one_line(key, hint, f):
     for raw in ('"abc"', "[[1]]") if hint is not str else ("1", "[]"):
         assert_one_line(*train_cli(["--set", f"{key}={raw}", "--logdir", "/nonexistent/x"]), key)
 
 
 @FUZZ
 @given(data=st.data())
-def test_fuzzed_set_values_give_one_line_naming_the_key(data, no_compilation):
+def test_fuzzed_set_values_give_one_line_naming_the_key(data):
     """Hypothesis: for every EnvConfig field, wrong types, NaN/inf, empty and wrong-length lists, reversed
     ranges and values just out of range, through ``--set KEY=VALUE``."""
     key, hint, f = data.draw(st.sampled_from(ENV_FIELDS), label="field")
@@ -155,7 +145,7 @@ def test_fuzzed_set_values_give_one_line_naming_the_key(data, no_compilation):
 
 def ppo_flag_invalid(key, hint, f) -> st.SearchStrategy[list[str]]:
     name = key.removeprefix("ppo.").removeprefix("network.")
-    flag = train._flag(name)
+    flag = flags.flag(name)
     b = _bounds(f)
     if hint is bool:
         values = st.sampled_from(["maybe", "2", "", "nan"]).map(lambda v: [v])
@@ -170,12 +160,12 @@ def ppo_flag_invalid(key, hint, f) -> st.SearchStrategy[list[str]]:
 
 
 PPO_FLAG_FIELDS = [(k, h, f) for k, h, f in PPO_FIELDS
-                   if not k.startswith("ppo.network.") or k.removeprefix("ppo.network.") in train.NETWORK_FLAGS]
+                   if not k.startswith("ppo.network.") or fields.help_of(f) is not None]
 
 
 @FUZZ
 @given(data=st.data())
-def test_fuzzed_ppo_flags_give_one_line_naming_the_flag(data, no_compilation):
+def test_fuzzed_ppo_flags_give_one_line_naming_the_flag(data):
     key, hint, f = data.draw(st.sampled_from(PPO_FLAG_FIELDS), label="field")
     argv = data.draw(ppo_flag_invalid(key, hint, f), label="argv")
     line = assert_one_line(*train_cli([*argv, "--logdir", "/nonexistent/x"]))
@@ -206,7 +196,7 @@ def test_fuzzed_ppo_flags_give_one_line_naming_the_flag(data, no_compilation):
     (["--policy-hidden", "64", "0"], "--policy-hidden: each value of ppo.network.policy_hidden must be >= 1"),
     (["--time-budget-min", "0"], "--time-budget-min must be > 0"),
 ])
-def test_listed_bad_values_give_one_line(argv, fragment, no_compilation):
+def test_listed_bad_values_give_one_line(argv, fragment):
     assert_one_line(*train_cli([*argv, "--logdir", "/nonexistent/x"]), fragment)
 
 
@@ -292,7 +282,7 @@ def fake_run(tmp_path, steps=(400, 800), best=800) -> pathlib.Path:
     """A run directory with a config and checkpoint folders (meta.json + params/; no real parameters)."""
     logdir = tmp_path / "run"
     args = train.parse_args([*TINY, "--logdir", str(logdir)])
-    checkpoint.write_config(logdir, train.build_config(args))
+    checkpoint.write_config(logdir, flags.build_config(args))
     for step in steps:
         (checkpoint.checkpoint_dir(logdir) / str(step) / "params").mkdir(parents=True)
         files.write_json(checkpoint.checkpoint_dir(logdir) / str(step) / "meta.json", {"step": step, "metrics": {}})
@@ -354,7 +344,7 @@ def stand_in_training(monkeypatch, calls: list):
 
     def one_evaluation(progress_fn, **kwargs):
         calls.append(kwargs)
-        progress_fn(0, {train.SUCCESS_KEY: 0.25, train.RETURN_KEY: 3.0})
+        progress_fn(0, {progress.SUCCESS_KEY: 0.25, progress.RETURN_KEY: 3.0})
 
     monkeypatch.setattr(brax_ppo, "train", one_evaluation)
 
@@ -363,7 +353,7 @@ def test_resume_without_a_checkpoint_starts_the_run_from_its_config(tmp_path, mo
     """Killed before its first checkpoint (minutes of compilation on 2 cores): --resume starts the run with
     its own config.json instead of failing on checkpoints/0."""
     logdir = tmp_path / "run"
-    checkpoint.write_config(logdir, train.build_config(train.parse_args([*TINY, "--num-timesteps", "800"])))
+    checkpoint.write_config(logdir, flags.build_config(train.parse_args([*TINY, "--num-timesteps", "800"])))
     calls = []
     stand_in_training(monkeypatch, calls)
     assert train.main(["--resume", "--logdir", str(logdir), "--no-progress"]) == 0
@@ -373,9 +363,9 @@ def test_resume_without_a_checkpoint_starts_the_run_from_its_config(tmp_path, mo
     assert json.loads((logdir / "train_summary.json").read_text())["history"][0]["success"] == 0.25
 
 
-def test_fresh_run_refuses_a_config_only_logdir(tmp_path, no_compilation):
+def test_fresh_run_refuses_a_config_only_logdir(tmp_path):
     logdir = tmp_path / "run"
-    checkpoint.write_config(logdir, train.build_config(train.parse_args(TINY)))
+    checkpoint.write_config(logdir, flags.build_config(train.parse_args(TINY)))
     before = (logdir / "config.json").read_text()
     assert_one_line(*train_cli([*TINY, "--num-envs", "16", "--logdir", str(logdir)]),
                     "holds the config.json of a run that has no checkpoint yet", "pass --resume")
@@ -384,7 +374,7 @@ def test_fresh_run_refuses_a_config_only_logdir(tmp_path, no_compilation):
     assert_one_line(*train_cli([*TINY, "--logdir", str(logdir)]), "already holds checkpoints: pass --resume")
 
 
-def test_resume_with_a_truncated_summary_names_the_file(tmp_path, no_compilation):
+def test_resume_with_a_truncated_summary_names_the_file(tmp_path):
     logdir = fake_run(tmp_path)
     (logdir / "train_summary.json").write_text('{"history": [{"step": 0, "succ')
     assert_one_line(*train_cli(["--resume", "--logdir", str(logdir)]), "train_summary.json (training summary) is "

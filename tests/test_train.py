@@ -440,10 +440,10 @@ def test_ctrl_c_stops_with_a_summary_and_no_traceback(tmp_path, monkeypatch, cap
     evaluation) ends the CLI with exit code 130, the summary of what was done and how to resume."""
     import brax.training.agents.ppo.train as brax_ppo
 
-    from crane_mjx.learn import train
+    from crane_mjx.learn import progress, train
 
     def interrupted_train(progress_fn, **_):
-        progress_fn(0, {train.SUCCESS_KEY: 0.25, train.RETURN_KEY: 3.0})
+        progress_fn(0, {progress.SUCCESS_KEY: 0.25, progress.RETURN_KEY: 3.0})
         raise KeyboardInterrupt
 
     monkeypatch.setattr(brax_ppo, "train", interrupted_train)
@@ -470,7 +470,7 @@ def test_a_real_ctrl_c_stops_at_the_next_evaluation(tmp_path, capsys):
 
     import brax.training.agents.ppo.train as brax_ppo
 
-    from crane_mjx.learn import interrupt, train
+    from crane_mjx.learn import interrupt, progress, train
 
     def send_sigint(x):
         os.kill(os.getpid(), sig.SIGINT)
@@ -481,10 +481,10 @@ def test_a_real_ctrl_c_stops_at_the_next_evaluation(tmp_path, capsys):
         return jax.pure_callback(send_sigint, jax.ShapeDtypeStruct(x.shape, x.dtype), x)
 
     def train_with_ctrl_c(progress_fn, policy_params_fn, **_):
-        progress_fn(0, {train.SUCCESS_KEY: 0.25, train.RETURN_KEY: 3.0})
+        progress_fn(0, {progress.SUCCESS_KEY: 0.25, progress.RETURN_KEY: 3.0})
         physics_like(jnp.zeros(3)).block_until_ready()  # the "epoch": Ctrl-C lands inside it
         policy_params_fn(400, None, None)
-        progress_fn(400, {train.SUCCESS_KEY: 0.5, train.RETURN_KEY: 4.0})
+        progress_fn(400, {progress.SUCCESS_KEY: 0.5, progress.RETURN_KEY: 4.0})
         pytest.fail("the evaluation after the Ctrl-C did not stop the run")
 
     logdir = tmp_path / "run"
@@ -506,7 +506,7 @@ def test_cpu_tcp_1s_preset_is_the_committed_run():
     import dataclasses
 
     from crane_mjx.learn.ppo_config import cpu_tcp_1s
-    from crane_mjx.learn.train import extend_run
+    from crane_mjx.learn.ppo_config import extend_run
     from crane_mjx.sim.config import replace
 
     for variant, run_name in (("tracking_antiswing_rrl", "cpu_tcp_hold50_gate_rs001"),
@@ -559,10 +559,10 @@ def test_progress_eta_leaves_out_compilation_and_status_lines_say_what_runs(tmp_
     say what the process is doing."""
     import io
 
-    from crane_mjx.learn import train
+    from crane_mjx.learn import progress
 
     cfg = dataclasses.replace(smoke(), ppo=dataclasses.replace(smoke().ppo, num_timesteps=1000, num_evals=3))
-    logger = train.Logger(tmp_path, cfg, step_offset=0, progress=False)
+    logger = progress.Logger(tmp_path, cfg, step_offset=0, progress=False)
     try:
         assert logger.eta_text(0, 10.0, 0.0) == "--"  # nothing measured yet
         logger.previous_eval = (0, 10.0, 0.0)
@@ -572,7 +572,7 @@ def test_progress_eta_leaves_out_compilation_and_status_lines_say_what_runs(tmp_
     finally:
         logger.close()
     out = io.StringIO()
-    status = train.StatusLine(logger.compilations, interval_s=3600, stream=out)
+    status = progress.StatusLine(logger.compilations, interval_s=3600, stream=out)
     assert "compiling" in status.line() and "programs traced" in status.line()
     status.evaluated(500)
     assert "towards the evaluation at step 500" in status.line()

@@ -7,15 +7,13 @@ Presets:
   cpu    - the paper's task and network unchanged (full 1300-step episodes, same evaluation conditions) at
            a batch two CPU cores can carry (128 envs, ~15 s per PPO update): the fallback when no GPU is
            available, run for hours with --time-budget-min and --resume.
-  cpu_tcp_1s - the cpu preset with the changes under which PPO raised success on 2 CPU cores (run
-           cpu_tcp_hold50_gate_rs001, 2026-12-14, docs/training.md; none of them is the paper's): the
-           residual is a TCP velocity (residual.space 'tcp'), a new decision every 50 control steps = 1 s
-           (residual.hold_steps), the policy gated to segment B, discount 0.99 per decision,
-           reward_scaling 0.01 (value targets of tens instead of 100s), learning rate 1e-3, 32k control
-           steps per update.  For tracking_rrl (no anti-swing controller, larger swing penalties per
-           step) reward_scaling 0.003 and 8M steps: at 0.01 its value loss stayed at 130-360 and the
-           policy did not move in 2M steps; at 0.003 it learned until ~6M and was flat from there to
-           10.75M (runs of 2026-12-14, docs/research_log.md).
+  cpu_tcp_1s - the cpu preset with the changes under which PPO raises success on 2 CPU cores (none of
+           them the paper's; docs/training.md): the residual is a TCP velocity (residual.space 'tcp'), a new
+           decision every 50 control steps = 1 s (residual.hold_steps), the policy gated to segment B,
+           discount 0.99 per decision, reward_scaling 0.01 (value targets of tens, not hundreds), learning
+           rate 1e-3, 32k control steps per update.  tracking_rrl (no anti-swing controller: larger swing
+           penalties per step, larger returns) takes reward_scaling 0.003 and 8M steps, the scale at which
+           its value loss comes down (docs/research_log.md has the runs at other scales).
 """
 
 from __future__ import annotations
@@ -30,22 +28,28 @@ from crane_mjx.sim.config import PRESETS, ConfigError, EnvConfig, replace
 
 @dataclasses.dataclass(frozen=True)
 class NetworkConfig:
-    policy_hidden: tuple[int, ...] = spec((128, 64, 32), ge=1)  # paper, section 3.2.2
-    value_hidden: tuple[int, ...] = spec((256, 256, 128), ge=1)
-    init_noise_std: float = spec(0.3, gt=0)  # initial std of the residual's Gaussian exploration (action units)
+    """Policy and value networks.  A field with a ``help`` is a flag of ``crane_mjx.train`` (its name with
+    dashes); ``zero_init_mean`` is not, a residual that starts at zero being the method."""
+
+    policy_hidden: tuple[int, ...] = spec((128, 64, 32), ge=1, help="policy MLP layer widths")  # paper, 3.2.2
+    value_hidden: tuple[int, ...] = spec((256, 256, 128), ge=1, help="value MLP layer widths")
+    init_noise_std: float = spec(0.3, gt=0,
+                                 help="initial std of the residual's Gaussian exploration (action units)")
     zero_init_mean: bool = True  # mean layer starts at zero: u = u_nor at the first step
     # Asymmetric actor-critic (ours, not the paper): the value network also sees the container state
     # (env.PRIVILEGED_FEATURES); the policy keeps the paper's 78 observations, so a trained policy runs
     # without them.  Why: with only the policy's observation, whether the hooks caught the rings becomes
     # visible to the critic seconds after the insertion, too late for GAE (lambda 0.95: ~20 steps) to
     # credit the insertion actions with the lift.
-    privileged_critic: bool = False
+    privileged_critic: bool = spec(False, help="value network also sees the container state "
+                                               "(asymmetric actor-critic; ours)")
     # Policy gated to the residual's segments (ours, not the paper): where the env ignores the residual
     # (segments A and C by default, 2/3 of an episode) the policy's mean is 0 and its std a constant without
     # gradient, so those steps add nothing to the policy gradient.  Why: their sampled actions have no
     # effect, so their advantage-weighted log-probabilities are pure noise in the update, and the shared
     # network carries that noise into segment B.  The env computes the gate (wrappers: obs['residual_active']).
-    gate_policy: bool = False
+    gate_policy: bool = spec(False, help="policy mean 0 and no policy gradient where the residual does not act "
+                                         "(ours)")
 
     @property
     def dict_observation(self) -> bool:
@@ -55,35 +59,46 @@ class NetworkConfig:
 
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
-    num_timesteps: int = spec(50_000_000, ge=1)
-    num_envs: int = spec(2048, ge=1)
-    num_eval_envs: int = spec(256, ge=1)
-    num_evals: int = spec(26, ge=2, why="an initial and a final evaluation")
-    learning_rate: float = spec(3e-4, gt=0)
-    entropy_cost: float = spec(1e-3, ge=0)
-    discounting: float = spec(0.999, gt=0, le=1)  # horizon ~1000 steps = 20 s: the lift follows the insertion by seconds (with 0.995,
-    # a 4 s horizon, a CPU run's eval success fell 75 -> 55 % in 1M steps, with 0.999 not; docs/research_log.md)
-    gae_lambda: float = spec(0.95, ge=0, le=1)
-    unroll_length: int = spec(20, ge=1)
-    batch_size: int = spec(256, ge=1)
-    num_minibatches: int = spec(16, ge=1)
-    num_updates_per_batch: int = spec(4, ge=1)
-    clipping_epsilon: float = spec(0.2, gt=0)
-    reward_scaling: float = spec(0.1, gt=0)
-    max_grad_norm: float = spec(1.0, gt=0)
-    normalize_observations: bool = True
-    seed: int = spec(0, ge=0)
+    """Brax PPO's settings (``brax.training.agents.ppo.train``'s keyword of the same name unless the help says
+    otherwise); every field is a flag of ``crane_mjx.train``."""
+
+    num_timesteps: int = spec(50_000_000, ge=1, help="env steps to train for (control steps, or decisions with "
+                                                     "residual.hold_steps > 1)")
+    num_envs: int = spec(2048, ge=1, help="parallel training envs")
+    num_eval_envs: int = spec(256, ge=1, help="episodes per evaluation")
+    num_evals: int = spec(26, ge=2, why="an initial and a final evaluation",
+                          help="evaluations (and checkpoints) over the run, the first at step 0")
+    learning_rate: float = spec(3e-4, gt=0, help="Adam learning rate")
+    entropy_cost: float = spec(1e-3, ge=0, help="weight of the entropy bonus")
+    # 0.999: a horizon of ~1000 control steps = 20 s, because the lift that rewards an insertion follows it
+    # by seconds (docs/research_log.md has the runs with shorter horizons)
+    discounting: float = spec(0.999, gt=0, le=1, help="discount gamma per env step (per decision with "
+                                                      "residual.hold_steps > 1)")
+    gae_lambda: float = spec(0.95, ge=0, le=1, help="GAE lambda")
+    unroll_length: int = spec(20, ge=1, help="env steps per env between PPO updates")
+    batch_size: int = spec(256, ge=1, help="envs per minibatch")
+    num_minibatches: int = spec(16, ge=1, help="minibatches per update")
+    num_updates_per_batch: int = spec(4, ge=1, help="passes over the collected data per update")
+    clipping_epsilon: float = spec(0.2, gt=0, help="PPO ratio clipping")
+    reward_scaling: float = spec(0.1, gt=0, help="factor on the reward before the losses (sets the value "
+                                                 "targets' scale)")
+    max_grad_norm: float = spec(1.0, gt=0, help="clip of the joint policy+value gradient norm")
+    normalize_observations: bool = spec(True, help="running observation normalisation")
+    seed: int = spec(0, ge=0, help="training seed")
     # Every evaluation runs the same num_eval_envs episodes (seed eval_seed, the same for every run), so
     # evaluations are paired with each other and with step 0 (= the nominal controller); False = Brax's
     # default, fresh episodes at each evaluation.
-    fixed_eval_episodes: bool = True
-    eval_seed: int = spec(20_261_214, ge=0)
+    fixed_eval_episodes: bool = spec(True, help="every evaluation runs the same episodes (ours; false = brax's "
+                                                "fresh episodes)")
+    eval_seed: int = spec(20_261_214, ge=0, help="seed of the fixed evaluation episodes")
     # Episode statistics of the *training* envs (stochastic policy), logged as train_episode/* every
     # training_metrics_steps env steps: one host callback per PPO update, negligible next to an update.
-    log_training_metrics: bool = True
-    training_metrics_steps: int = spec(1_000_000, ge=1)
-    # devices of this host to train on (Brax shards the envs over them and averages the gradients); None = all
-    max_devices_per_host: int | None = spec(None, ge=1)
+    log_training_metrics: bool = spec(True, help="log the training envs' own episodes (train_episode/*; a host "
+                                                 "callback per update)")
+    training_metrics_steps: int = spec(1_000_000, ge=1, help="env steps between two train_episode/* logs")
+    # Brax shards the envs over the devices and averages the gradients
+    max_devices_per_host: int | None = spec(None, ge=1, help="local devices to train on, the envs split evenly "
+                                                             "over them (default: all)")
     network: NetworkConfig = NetworkConfig()
 
 
@@ -146,6 +161,25 @@ def cpu_tcp_1s_perception(variant: str = "tracking_antiswing_rrl") -> TrainConfi
 TRAIN_PRESETS = {"smoke": smoke, "paper": paper, "cpu": cpu, "cpu_tcp_1s": cpu_tcp_1s,
                  "cpu_tcp_1s_hydraulic": cpu_tcp_1s_hydraulic, "cpu_tcp_1s_perception": cpu_tcp_1s_perception}
 RRL_VARIANTS = ("tracking_rrl", "tracking_antiswing_rrl")
+
+
+def eval_interval(p: PPOConfig) -> float:
+    """Env steps between two evaluations as the run was configured (Brax rounds up to whole updates)."""
+    return p.num_timesteps / (p.num_evals - 1)
+
+
+def evals_for(p: PPOConfig, remaining: int) -> int:
+    """Brax num_evals for the ``remaining`` steps of a (resumed) run at the run's own evaluation interval;
+    a fresh run gets its configured num_evals.  Without this a resumed run would spread its num_evals
+    over the remaining steps and evaluate (and checkpoint) ever more often."""
+    return max(2, round(remaining / eval_interval(p)) + 1)
+
+
+def extend_run(cfg: TrainConfig, num_timesteps: int) -> TrainConfig:
+    """The run's config with a new total step count (``--resume --num-timesteps``), same eval interval."""
+    p = cfg.ppo
+    return dataclasses.replace(cfg, ppo=dataclasses.replace(p, num_timesteps=num_timesteps,
+                                                            num_evals=evals_for(p, num_timesteps)))
 
 
 def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:

@@ -28,7 +28,7 @@ FLAG_LAST_JAXLIB = (0, 10)
 
 
 def _jaxlib_version() -> tuple[int, ...] | None:
-    from importlib import metadata  # noqa: PLC0415
+    from importlib import metadata
 
     try:
         raw = metadata.version("jaxlib")
@@ -61,10 +61,10 @@ def configure() -> None:
     if "jax" in sys.modules:
         # JAX was imported first; the flag only takes effect if its backend is not yet initialised.
         try:
-            import jax._src.xla_bridge as xb  # noqa: PLC0415
+            import jax._src.xla_bridge as xb
 
             if xb.backends_are_initialized():
-                import warnings  # noqa: PLC0415
+                import warnings
 
                 warnings.warn(
                     "crane_mjx imported after JAX initialised its backends: XLA_FLAGS "
@@ -84,7 +84,7 @@ def backends_initialized() -> bool:
     if "jax" not in sys.modules:
         return False
     try:
-        import jax._src.xla_bridge as xb  # noqa: PLC0415
+        import jax._src.xla_bridge as xb
 
         return bool(xb.backends_are_initialized())
     except Exception:  # pragma: no cover - private API may move
@@ -97,9 +97,9 @@ def host_local_pmap_outputs() -> bool:
     metrics fails: "CopyArrays only supports destination device list of the same size as the array device
     lists" (a pmap and a jnp.mean of its output in two processes reproduce it; with jax 0.10.2 the same
     script works and the setting no longer exists). True if the setting exists here and was turned off."""
-    import warnings  # noqa: PLC0415
+    import warnings
 
-    import jax  # noqa: PLC0415
+    import jax
 
     try:
         with warnings.catch_warnings():
@@ -115,11 +115,13 @@ def request_host_devices(n: int) -> None:
 
     Raises RuntimeError if JAX already runs with another count (XLA reads its flags once)."""
     if backends_initialized():
-        import jax  # noqa: PLC0415
+        import jax
 
         if jax.devices()[0].platform == "cpu" and jax.local_device_count() != n:
-            raise RuntimeError(f"JAX already started with {jax.local_device_count()} CPU device(s); set "
-                               f"{HOST_DEVICES_ENV}={n} before the program starts")
+            raise RuntimeError(
+                f"JAX already started with {jax.local_device_count()} CPU device(s); set "
+                f"{HOST_DEVICES_ENV}={n} before the program starts"
+            )
         return
     os.environ[HOST_DEVICES_ENV] = str(n)
     _set_host_device_flag(n)
@@ -127,7 +129,7 @@ def request_host_devices(n: int) -> None:
 
 def enable_compilation_cache(path: str | os.PathLike | None = None) -> str:
     """Turn on JAX's persistent compilation cache (default: ``$CRANE_MJX_CACHE`` or ~/.cache)."""
-    import jax  # noqa: PLC0415
+    import jax
 
     path = path or os.environ.get("CRANE_MJX_CACHE") or pathlib.Path.home() / ".cache" / "crane_mjx_jax"
     path = str(path)
@@ -154,7 +156,7 @@ class CompilationCounter:
     """
 
     def __init__(self):
-        import jax.monitoring  # noqa: PLC0415
+        import jax.monitoring
 
         self.lowerings = 0
         self.backend_compile_s = 0.0

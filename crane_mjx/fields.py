@@ -37,18 +37,34 @@ class Bounds:
     why: str = ""  # appended to the message: what the bound protects
 
     def allows(self, x: float) -> bool:
-        return ((self.ge is None or x >= self.ge) and (self.gt is None or x > self.gt)
-                and (self.le is None or x <= self.le) and (self.lt is None or x < self.lt))
+        return (
+            (self.ge is None or x >= self.ge)
+            and (self.gt is None or x > self.gt)
+            and (self.le is None or x <= self.le)
+            and (self.lt is None or x < self.lt)
+        )
 
     def describe(self) -> str:
-        parts = [f"{op} {b:g}" for op, b in ((">=", self.ge), (">", self.gt), ("<=", self.le), ("<", self.lt))
-                 if b is not None]
+        parts = [
+            f"{op} {b:g}"
+            for op, b in ((">=", self.ge), (">", self.gt), ("<=", self.le), ("<", self.lt))
+            if b is not None
+        ]
         return " and ".join(parts)
 
 
-def spec(default: Any, *, ge: float | None = None, gt: float | None = None, le: float | None = None,
-         lt: float | None = None, length: int | None = None, ordered: bool = False, why: str = "",
-         help: str | None = None) -> Any:  # noqa: A002  (argparse's word for it)
+def spec(
+    default: Any,
+    *,
+    ge: float | None = None,
+    gt: float | None = None,
+    le: float | None = None,
+    lt: float | None = None,
+    length: int | None = None,
+    ordered: bool = False,
+    why: str = "",
+    help: str | None = None,
+) -> Any:
     """A dataclass field with ``default`` whose value(s) must lie in the given bounds (see ``Bounds``);
     ``help`` says what the value means, for the command-line flag generated from the field
     (``crane_mjx.learn.flags``)."""
@@ -99,7 +115,8 @@ def _describe(hint) -> str:
             return f"a list of {_describe(args[0]).removeprefix('a ').removeprefix('an ')}s"
         return f"a list of {len(args)} {_describe(args[0]).removeprefix('a ').removeprefix('an ')}s"
     return {bool: "true or false", int: "an integer", float: "a finite number", str: "a string"}.get(
-        hint, getattr(hint, "__name__", str(hint)))
+        hint, getattr(hint, "__name__", str(hint))
+    )
 
 
 def _type_ok(value: Any, hint) -> bool:
@@ -155,8 +172,11 @@ def check(config: Any, prefix: str = "") -> Any:
         if dataclasses.is_dataclass(hint):
             if not isinstance(value, hint):
                 first = dataclasses.fields(hint)[0].name
-                raise ConfigError(f"{key} is a group of settings ({hint.__name__}), got {_short(value)}: set one of "
-                                  f"its fields, e.g. {key}.{first}", key=key)
+                raise ConfigError(
+                    f"{key} is a group of settings ({hint.__name__}), got {_short(value)}: set one of "
+                    f"its fields, e.g. {key}.{first}",
+                    key=key,
+                )
             check(value, key + ".")
             continue
         check_value(key, value, hint, f.metadata.get("bounds"))

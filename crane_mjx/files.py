@@ -58,8 +58,9 @@ def read_json(path: str | os.PathLike, what: str = "file") -> Any:
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as err:
-        raise FileContentError(f"{path} ({what}) is not valid JSON, probably truncated or damaged "
-                               f"(line {err.lineno}, column {err.colno})") from err
+        raise FileContentError(
+            f"{path} ({what}) is not valid JSON, probably truncated or damaged (line {err.lineno}, column {err.colno})"
+        ) from err
     except UnicodeDecodeError as err:
         raise FileContentError(f"{path} ({what}) is not a text file (damaged)") from err
 

@@ -16,8 +16,12 @@ def command_line(module: str, argv=None) -> str:
 
 
 # outputs and prose: a sweep rewriting experiments/results*/ while it runs does not make its own code "dirty"
-_NOT_CODE = (":(exclude)experiments/results*", ":(exclude)experiments/training_cpu",
-             ":(exclude)experiments/training_gpu", ":(exclude)*.md")
+_NOT_CODE = (
+    ":(exclude)experiments/results*",
+    ":(exclude)experiments/training_cpu",
+    ":(exclude)experiments/training_gpu",
+    ":(exclude)*.md",
+)
 
 
 def git_commit() -> str | None:
@@ -26,8 +30,13 @@ def git_commit() -> str | None:
     root = pathlib.Path(__file__).resolve().parent.parent
     try:
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", *_NOT_CODE],
-                               cwd=root, capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", *_NOT_CODE],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
     except (OSError, subprocess.SubprocessError):
         return None
     if head.returncode != 0:

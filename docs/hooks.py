@@ -15,6 +15,12 @@ PUBLISHED = ["models/README.md", "experiments/**/*.png", "experiments/videos/*.g
 def on_files(files: Files, config) -> Files:
     for pattern in PUBLISHED:
         for path in sorted(ROOT.glob(pattern)):
-            files.append(File(path.relative_to(ROOT).as_posix(), src_dir=str(ROOT), dest_dir=config["site_dir"],
-                              use_directory_urls=config["use_directory_urls"]))
+            files.append(
+                File(
+                    path.relative_to(ROOT).as_posix(),
+                    src_dir=str(ROOT),
+                    dest_dir=config["site_dir"],
+                    use_directory_urls=config["use_directory_urls"],
+                )
+            )
     return files

@@ -23,12 +23,21 @@ STUDIES = ROOT / "experiments" / "beyond_paper"
 
 # (label, (study folder, configuration) of A, (study folder, configuration) of B): B against A, per condition
 PAIRS = [
-    ("fine-tuned under hydraulics vs the policy it started from",
-     ("hydraulic_effects", "tracking_antiswing_rrl"), ("trained_under_conditions_2", "hydraulic_from_ideal")),
-    ("trained under hydraulics vs trained ideal (same recipe, native)",
-     ("trained_under_conditions_2", "ideal_trained_native"), ("trained_under_conditions", "hydraulic_trained")),
-    ("trained under perception vs trained ideal (same recipe, native)",
-     ("trained_under_conditions_2", "ideal_trained_native"), ("trained_under_conditions", "perception_trained")),
+    (
+        "fine-tuned under hydraulics vs the policy it started from",
+        ("hydraulic_effects", "tracking_antiswing_rrl"),
+        ("trained_under_conditions_2", "hydraulic_from_ideal"),
+    ),
+    (
+        "trained under hydraulics vs trained ideal (same recipe, native)",
+        ("trained_under_conditions_2", "ideal_trained_native"),
+        ("trained_under_conditions", "hydraulic_trained"),
+    ),
+    (
+        "trained under perception vs trained ideal (same recipe, native)",
+        ("trained_under_conditions_2", "ideal_trained_native"),
+        ("trained_under_conditions", "perception_trained"),
+    ),
 ]
 CONDITIONS = ("paper", "hydraulic", "perception level 1")
 
@@ -50,21 +59,30 @@ def main(argv=None) -> int:
             studies[folder] = {(r["configuration"], r["condition"]): r for r in json.loads(path.read_text())["rows"]}
         return studies[folder]
 
-    lines = [f"`{shlex.join(['python', 'scripts/beyond_paper_pairs.py', *(sys.argv[1:] if argv is None else argv)])}`"
-             " (reads the studies' study.json; 300 episodes, seed 0)", "",
-             "| comparison | condition | A | B | B gains / loses (McNemar p) |", "|---|---|---|---|---|"]
+    lines = [
+        f"`{shlex.join(['python', 'scripts/beyond_paper_pairs.py', *(sys.argv[1:] if argv is None else argv)])}`"
+        " (reads the studies' study.json; 300 episodes, seed 0)",
+        "",
+        "| comparison | condition | A | B | B gains / loses (McNemar p) |",
+        "|---|---|---|---|---|",
+    ]
     for label, (fa, ca), (fb, cb) in PAIRS:
         for cond in CONDITIONS:
             a, b = rows_of(fa).get((ca, cond)), rows_of(fb).get((cb, cond))
             if a is None or b is None:
                 continue
             m = mcnemar_exact(a["success"], b["success"])
-            lines.append(f"| {label} | {cond} | {ca} {100 * a['success_rate']:.1f} % | {cb} "
-                         f"{100 * b['success_rate']:.1f} % | {m['b_only']} / {m['a_only']} ({m['p_value']:.2g}) |")
+            lines.append(
+                f"| {label} | {cond} | {ca} {100 * a['success_rate']:.1f} % | {cb} "
+                f"{100 * b['success_rate']:.1f} % | {m['b_only']} / {m['a_only']} ({m['p_value']:.2g}) |"
+            )
     lines += ["", "Nominal controller (tracking_antiswing) rows across the studies, episode for episode:", ""]
     for cond in CONDITIONS:
-        found = {f: s[("tracking_antiswing", cond)]["success"] for f, s in sorted(studies.items())
-                 if ("tracking_antiswing", cond) in s}
+        found = {
+            f: s[("tracking_antiswing", cond)]["success"]
+            for f, s in sorted(studies.items())
+            if ("tracking_antiswing", cond) in s
+        }
         same = len({tuple(v) for v in found.values()}) == 1
         lines.append(f"* {cond}: {len(found)} studies, {'identical' if same else 'DIFFERENT'}")
     text = "\n".join(lines) + "\n"

@@ -39,8 +39,14 @@ sys.path.insert(0, str(ROOT))
 
 import crane_mjx  # noqa: E402, F401  (XLA flags before JAX)
 
-STD_FIELDS = ("position_bias_std", "height_bias_std", "yaw_bias_std", "position_noise_std", "height_noise_std",
-              "yaw_noise_std")
+STD_FIELDS = (
+    "position_bias_std",
+    "height_bias_std",
+    "yaw_bias_std",
+    "position_noise_std",
+    "height_noise_std",
+    "yaw_noise_std",
+)
 
 
 def level_overrides(level: float) -> dict:
@@ -65,8 +71,9 @@ def conditions_for(groups, levels) -> list[tuple[str, float | None, dict]]:
         out.append(("hydraulic", None, {**IDEAL, **hydraulics.effect_overrides()}))
     if "hydraulic-effects" in groups:
         for effect in hydraulics.EFFECT_OFF:
-            out.append((f"hydraulic without {effect}", None,
-                        {**IDEAL, **hydraulics.effect_overrides(without=(effect,))}))
+            out.append(
+                (f"hydraulic without {effect}", None, {**IDEAL, **hydraulics.effect_overrides(without=(effect,))})
+            )
         for effect in hydraulics.EFFECT_OFF:
             out.append((f"hydraulic: {effect} only", None, {**IDEAL, **hydraulics.effect_overrides(only=effect)}))
     if "perception" in groups:
@@ -83,8 +90,23 @@ def same_code(a: str | None, b: str | None) -> bool:
         return False
     if a == b:
         return True
-    diff = subprocess.run(["git", "diff", "--quiet", a, b, "--", "crane_mjx", "models", "scripts", "pyproject.toml",
-                           "constraints-cpu.txt"], cwd=ROOT, capture_output=True)
+    diff = subprocess.run(
+        [
+            "git",
+            "diff",
+            "--quiet",
+            a,
+            b,
+            "--",
+            "crane_mjx",
+            "models",
+            "scripts",
+            "pyproject.toml",
+            "constraints-cpu.txt",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+    )
     return diff.returncode == 0
 
 
@@ -101,16 +123,28 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=300)
     p.add_argument("--backend", choices=("mjx", "native"), default="native")
     p.add_argument("--policies", type=pathlib.Path, default=ROOT / "experiments" / "policies")
-    p.add_argument("--policy", action="append", default=[], metavar="NAME=RUN",
-                   help="one more residual policy (a run or exported folder) under the name NAME; repeatable")
-    p.add_argument("--configurations", nargs="+", default=None, metavar="NAME",
-                   help="run only these configurations (default: all)")
+    p.add_argument(
+        "--policy",
+        action="append",
+        default=[],
+        metavar="NAME=RUN",
+        help="one more residual policy (a run or exported folder) under the name NAME; repeatable",
+    )
+    p.add_argument(
+        "--configurations", nargs="+", default=None, metavar="NAME", help="run only these configurations (default: all)"
+    )
     p.add_argument("--conditions", nargs="+", choices=CONDITION_GROUPS, default=["paper", "hydraulic", "perception"])
     p.add_argument("--out", type=pathlib.Path, default=ROOT / "experiments" / "beyond_paper")
-    p.add_argument("--resume", action="store_true",
-                   help="continue a killed study in --out (same code and settings): skip the rows it has")
-    p.add_argument("--retabulate", action="store_true",
-                   help="rewrite study.md and the figure from an existing --out/study.json (no simulation)")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue a killed study in --out (same code and settings): skip the rows it has",
+    )
+    p.add_argument(
+        "--retabulate",
+        action="store_true",
+        help="rewrite study.md and the figure from an existing --out/study.json (no simulation)",
+    )
     args = p.parse_args(argv)
     if args.retabulate:
         import json
@@ -161,18 +195,28 @@ def main(argv=None) -> int:
 
     t0 = time.perf_counter()
     command = shlex.join(["python", "scripts/beyond_paper_study.py", *(sys.argv[1:] if argv is None else argv)])
-    setting = {"git_commit": commit, "backend": args.backend, "episodes": args.episodes, "levels": args.levels,
-               "conditions": args.conditions}
+    setting = {
+        "git_commit": commit,
+        "backend": args.backend,
+        "episodes": args.episodes,
+        "levels": args.levels,
+        "conditions": args.conditions,
+    }
     rows, wall_before = [], 0.0
     previous = args.out / "study.json"
     if args.resume and previous.exists():
         import json
 
         old = json.loads(previous.read_text())
-        if (old.get("complete", True) or any(old.get(k) != v for k, v in setting.items() if k != "git_commit")
-                or not same_code(old.get("git_commit"), commit)):
-            print(f"error: --resume: {previous} is complete, or its settings or code differ from this run's",
-                  file=sys.stderr)
+        if (
+            old.get("complete", True)
+            or any(old.get(k) != v for k, v in setting.items() if k != "git_commit")
+            or not same_code(old.get("git_commit"), commit)
+        ):
+            print(
+                f"error: --resume: {previous} is complete, or its settings or code differ from this run's",
+                file=sys.stderr,
+            )
             return 2
         rows, wall_before = old["rows"], old["wall_s"]
         setting["resumed_at"] = [*old.get("resumed_at", []), commit]
@@ -182,11 +226,17 @@ def main(argv=None) -> int:
 
     def record(rows, complete: bool) -> dict:
         # study.json after every row (atomic): a killed study keeps its rows and continues with --resume
-        out = {"command": command, **setting, "environment": environment_info(),
-               "perception_level_1": dataclasses.asdict(PerceptionConfig()),
-               "hydraulic": dataclasses.asdict(ActuatorConfig(model="hydraulic")), "rows": rows,
-               "wall_s": wall_before + time.perf_counter() - t0, "date": time.strftime("%Y-%m-%d", time.gmtime()),
-               "complete": complete}
+        out = {
+            "command": command,
+            **setting,
+            "environment": environment_info(),
+            "perception_level_1": dataclasses.asdict(PerceptionConfig()),
+            "hydraulic": dataclasses.asdict(ActuatorConfig(model="hydraulic")),
+            "rows": rows,
+            "wall_s": wall_before + time.perf_counter() - t0,
+            "date": time.strftime("%Y-%m-%d", time.gmtime()),
+            "complete": complete,
+        }
         files.write_json(args.out / "study.json", out)
         return out
 
@@ -202,13 +252,22 @@ def main(argv=None) -> int:
             cfg = eval_env_config(policy, antiswing, (0.5, 1.5), None, args.backend, overrides)
             result, _ = evaluate(cfg, policy, args.episodes, seed=0, progress=False)
             m = result["metrics"]
-            row = {"configuration": name, "policy": None if path is None else _relative(path), "nominal": nominal,
-                   "trained_under": None if policy is None else {"actuator": policy.env_config.actuator.model,
-                                                                 "perception": policy.env_config.perception.enabled},
-                   "condition": condition, "level": level, "overrides": overrides,
-                   "success_rate": m["success_rate"], "success_ci95": m["success_ci95"],
-                   "termination_causes": result["termination_causes"], "success": result["success"],
-                   "wall_s": result["timing"]["wall_time_s"]}
+            row = {
+                "configuration": name,
+                "policy": None if path is None else _relative(path),
+                "nominal": nominal,
+                "trained_under": None
+                if policy is None
+                else {"actuator": policy.env_config.actuator.model, "perception": policy.env_config.perception.enabled},
+                "condition": condition,
+                "level": level,
+                "overrides": overrides,
+                "success_rate": m["success_rate"],
+                "success_ci95": m["success_ci95"],
+                "termination_causes": result["termination_causes"],
+                "success": result["success"],
+                "wall_s": result["timing"]["wall_time_s"],
+            }
             if paper is None:
                 paper = result["success"]
             else:
@@ -216,9 +275,14 @@ def main(argv=None) -> int:
                 row.update(lost=pair["a_only"], gained=pair["b_only"], p_value=pair["p_value"])
             rows.append(row)
             record(rows, False)
-            extra = "" if "lost" not in row else f"  lost {row['lost']:3d} gained {row['gained']:3d} p {row['p_value']:.2g}"
-            print(f"{name:24s} {condition:22s} success {100 * row['success_rate']:5.1f} % "
-                  f"({100 * m['success_ci95'][0]:.1f}-{100 * m['success_ci95'][1]:.1f}){extra}", flush=True)
+            extra = (
+                "" if "lost" not in row else f"  lost {row['lost']:3d} gained {row['gained']:3d} p {row['p_value']:.2g}"
+            )
+            print(
+                f"{name:24s} {condition:22s} success {100 * row['success_rate']:5.1f} % "
+                f"({100 * m['success_ci95'][0]:.1f}-{100 * m['success_ci95'][1]:.1f}){extra}",
+                flush=True,
+            )
     out = record(rows, True)
     files.write_text(args.out / "study.md", header(out) + table(rows))
     figure(rows, args.out / "perception_curve.png")
@@ -233,11 +297,13 @@ def _relative(path: pathlib.Path) -> str:
 
 def header(study: dict) -> str:
     env = study.get("environment", {})
-    return (f"`{study['command']}` at commit `{str(study['git_commit'])[:7]}`, {study.get('date', '')}, "
-            f"{env.get('cpu', '')} ({env.get('cpu_count', '')} cores), {study['backend']} physics, "
-            f"{study['episodes']} episodes per row, {study['wall_s'] / 60:.0f} min"
-            + ("" if study.get("complete", True) else f"; stopped after {len(study['rows'])} rows (continue with "
-               "--resume)") + ".\n\n")
+    return (
+        f"`{study['command']}` at commit `{str(study['git_commit'])[:7]}`, {study.get('date', '')}, "
+        f"{env.get('cpu', '')} ({env.get('cpu_count', '')} cores), {study['backend']} physics, "
+        f"{study['episodes']} episodes per row, {study['wall_s'] / 60:.0f} min"
+        + ("" if study.get("complete", True) else f"; stopped after {len(study['rows'])} rows (continue with --resume)")
+        + ".\n\n"
+    )
 
 
 NOMINAL_OF = {"tracking_antiswing_rrl": "tracking_antiswing", "tracking_rrl": "tracking"}
@@ -248,9 +314,11 @@ def table(rows) -> str:
     from crane_mjx.study.metrics import mcnemar_exact
 
     by_key = {(r["configuration"], r["condition"]): r for r in rows}
-    lines = ["| configuration | condition | success (95 % CI) | vs the paper's conditions: lost / gained (McNemar p) "
-             "| policy vs its nominal controller, same condition: gained / lost (McNemar p) |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "| configuration | condition | success (95 % CI) | vs the paper's conditions: lost / gained (McNemar p) "
+        "| policy vs its nominal controller, same condition: gained / lost (McNemar p) |",
+        "|---|---|---|---|---|",
+    ]
     for r in rows:
         lo, hi = r["success_ci95"]
         pair = "" if "lost" not in r else f"{r['lost']} / {r['gained']} ({r['p_value']:.2g})"
@@ -259,8 +327,10 @@ def table(rows) -> str:
         if nominal is not None:
             m = mcnemar_exact(nominal["success"], r["success"])
             against = f"{m['b_only']} / {m['a_only']} ({m['p_value']:.2g})"
-        lines.append(f"| {r['configuration']} | {r['condition']} | {100 * r['success_rate']:.1f} % "
-                     f"({100 * lo:.1f}–{100 * hi:.1f}) | {pair} | {against} |")
+        lines.append(
+            f"| {r['configuration']} | {r['condition']} | {100 * r['success_rate']:.1f} % "
+            f"({100 * lo:.1f}–{100 * hi:.1f}) | {pair} | {against} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -277,8 +347,10 @@ def figure(rows, path: pathlib.Path) -> None:
         mine = [r for r in rows if r["configuration"] == name and r["level"] is not None]
         x = [r["level"] for r in mine]
         y = [100 * r["success_rate"] for r in mine]
-        err = [[100 * (r["success_rate"] - r["success_ci95"][0]) for r in mine],
-               [100 * (r["success_ci95"][1] - r["success_rate"]) for r in mine]]
+        err = [
+            [100 * (r["success_rate"] - r["success_ci95"][0]) for r in mine],
+            [100 * (r["success_ci95"][1] - r["success_rate"]) for r in mine],
+        ]
         line = ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=name)
         paper = next(r for r in rows if r["configuration"] == name and r["condition"] == "paper")
         ax.axhline(100 * paper["success_rate"], color=line[0].get_color(), ls=":", lw=1)

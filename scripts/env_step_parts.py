@@ -101,6 +101,7 @@ def main(argv=None) -> int:
                 v_step = jax.vmap(lambda d: one(env.mjx_model, d))
                 body = lambda d, _: (v_step(d), None)  # noqa: E731
             return jax.lax.scan(body, data, None, length=steps * substeps)[0]
+
         return run
 
     def record_env_states(s):
@@ -111,6 +112,7 @@ def main(argv=None) -> int:
         def body(c, _):
             nxt = v_step(c, actions)
             return nxt, (c.data.qpos, c.data.qvel, c.data.qacc_warmstart, nxt.data.ctrl)
+
         return jax.lax.scan(body, s, None, length=steps)[1]
 
     recorded = jax.jit(record_env_states)(start)
@@ -126,6 +128,7 @@ def main(argv=None) -> int:
             d = s.data.replace(qpos=qpos, qvel=qvel, qacc_warmstart=warm, ctrl=ctrl)
             d = jax.lax.scan(lambda x, _: (v_step(models, x), None), d, None, length=substeps)[0]
             return carry + jnp.sum(d.qpos[:, 0]), None  # the reduction keeps every step's physics live
+
         return jax.lax.scan(body, jnp.float32(0.0), recorded)[0]
 
     rows = {}
@@ -158,9 +161,15 @@ def main(argv=None) -> int:
         print(f"| {name} | {r['control_steps_per_s']:,.0f} | {r['relative_to_physics']:.2f} |")
     if args.json:
         given = sys.argv[1:] if argv is None else list(argv)
-        out = {"command": "python scripts/env_step_parts.py " + shlex.join(given), "git_commit": git_commit(),
-               "environment": environment_info(), "batch": batch, "steps": steps, "physics_substeps": substeps,
-               "rows": rows}
+        out = {
+            "command": "python scripts/env_step_parts.py " + shlex.join(given),
+            "git_commit": git_commit(),
+            "environment": environment_info(),
+            "batch": batch,
+            "steps": steps,
+            "physics_substeps": substeps,
+            "rows": rows,
+        }
         files.write_json(args.json, out)
     return 0
 

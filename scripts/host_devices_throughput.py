@@ -43,14 +43,23 @@ def steady_sps(history: list[dict]) -> float | None:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    own, sep, train = (argv[: argv.index("--")], True, argv[argv.index("--") + 1:]) if "--" in argv else (argv, False, [])
+    own, sep, train = (
+        (argv[: argv.index("--")], True, argv[argv.index("--") + 1 :]) if "--" in argv else (argv, False, [])
+    )
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--devices", type=int, nargs="+", default=[1, 2])
-    p.add_argument("--device-flag", choices=["host-devices", "max-devices-per-host"], default="host-devices",
-                   help="how each count is set: CPU host devices (default) or at most N of the host's GPUs")
+    p.add_argument(
+        "--device-flag",
+        choices=["host-devices", "max-devices-per-host"],
+        default="host-devices",
+        help="how each count is set: CPU host devices (default) or at most N of the host's GPUs",
+    )
     p.add_argument("--out", type=pathlib.Path, default=ROOT / "experiments" / "bench" / "host_devices")
-    p.add_argument("--table-only", action="store_true",
-                   help="rewrite <out>/throughput.md from <out>/throughput.json and the run folders; train nothing")
+    p.add_argument(
+        "--table-only",
+        action="store_true",
+        help="rewrite <out>/throughput.md from <out>/throughput.json and the run folders; train nothing",
+    )
     args = p.parse_args(own)
     if any(n < 1 for n in args.devices):
         print("error: --devices must be >= 1", file=sys.stderr)
@@ -71,8 +80,17 @@ def main(argv=None) -> int:
     runs = []
     for n in args.devices:
         logdir = args.out / f"devices_{n}"
-        cmd = [sys.executable, "-m", "crane_mjx.train", *train, f"--{args.device_flag}", str(n), "--logdir", str(logdir),
-               "--no-progress"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "crane_mjx.train",
+            *train,
+            f"--{args.device_flag}",
+            str(n),
+            "--logdir",
+            str(logdir),
+            "--no-progress",
+        ]
         print("$", shlex.join(cmd[1:]), flush=True)
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, cwd=ROOT)
@@ -83,21 +101,35 @@ def main(argv=None) -> int:
         summary = json.loads((logdir / "train_summary.json").read_text())
         shutil.rmtree(logdir / "checkpoints", ignore_errors=True)
         history = summary["history"]
-        runs.append({"devices": n, "recorded_devices": summary.get("devices"), "logdir": str(logdir.relative_to(ROOT))
-                     if logdir.resolve().is_relative_to(ROOT) else str(logdir),
-                     "process_wall_s": wall, "env_steps": summary["env_steps"],
-                     "sps_whole_run": summary["steps_per_s_this_run"], "sps_steady": steady_sps(history),
-                     "success": [(h["step"], h["success"]) for h in history],
-                     "compile_s_total": history[-1].get("compile_s_total")})
+        runs.append(
+            {
+                "devices": n,
+                "recorded_devices": summary.get("devices"),
+                "logdir": str(logdir.relative_to(ROOT)) if logdir.resolve().is_relative_to(ROOT) else str(logdir),
+                "process_wall_s": wall,
+                "env_steps": summary["env_steps"],
+                "sps_whole_run": summary["steps_per_s_this_run"],
+                "sps_steady": steady_sps(history),
+                "success": [(h["step"], h["success"]) for h in history],
+                "compile_s_total": history[-1].get("compile_s_total"),
+            }
+        )
     base = runs[0]
     for r in runs:
         r["ratio_whole_run"] = r["sps_whole_run"] / base["sps_whole_run"]
-        r["ratio_steady"] = (None if r["sps_steady"] is None or base["sps_steady"] is None
-                             else r["sps_steady"] / base["sps_steady"])
-    out = {"command": shlex.join(["python", "scripts/host_devices_throughput.py", *argv]), "git_commit": commit,
-           "date": time.strftime("%Y-%m-%d", time.gmtime()), "environment": environment_info(),
-           "machine": platform.processor() or platform.machine(), "train_flags": train,
-           "device_flag": args.device_flag, "runs": runs}
+        r["ratio_steady"] = (
+            None if r["sps_steady"] is None or base["sps_steady"] is None else r["sps_steady"] / base["sps_steady"]
+        )
+    out = {
+        "command": shlex.join(["python", "scripts/host_devices_throughput.py", *argv]),
+        "git_commit": commit,
+        "date": time.strftime("%Y-%m-%d", time.gmtime()),
+        "environment": environment_info(),
+        "machine": platform.processor() or platform.machine(),
+        "train_flags": train,
+        "device_flag": args.device_flag,
+        "runs": runs,
+    }
     files.write_json(args.out / "throughput.json", out)
     files.write_text(args.out / "throughput.md", table(out))
     print(table(out))
@@ -106,16 +138,25 @@ def main(argv=None) -> int:
 
 def table(out: dict) -> str:
     env = out["environment"]
-    lines = [f"`{out['command']}` at commit `{str(out['git_commit'])[:7]}`, {out['date']}, {env.get('cpu', '')} "
-             f"({env.get('cpu_count', '')} cores), JAX device {env.get('device', '')}; training flags `{shlex.join(out['train_flags'])}`.", "",
-             f"| {'host devices' if out.get('device_flag', 'host-devices') == 'host-devices' else 'devices'} | env steps/s, whole run (ratio) | steady (2nd to last evaluation) | ratio (steady) | "
-             "XLA compile s | eval success by step (%) |", "|---|---|---|---|---|---|"]
+    lines = [
+        f"`{out['command']}` at commit `{str(out['git_commit'])[:7]}`, {out['date']}, {env.get('cpu', '')} "
+        f"({env.get('cpu_count', '')} cores), JAX device {env.get('device', '')}; "
+        f"training flags `{shlex.join(out['train_flags'])}`.",
+        "",
+        f"| {'host devices' if out.get('device_flag', 'host-devices') == 'host-devices' else 'devices'} | "
+        "env steps/s, whole run (ratio) | steady (2nd to last evaluation) | ratio (steady) | "
+        "XLA compile s | eval success by step (%) |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in out["runs"]:
         curve = ", ".join(f"{s / 1e6:.2f}M {100 * (v or 0):.1f}" for s, v in r["success"])
         steady = "n/a" if r["sps_steady"] is None else f"{r['sps_steady']:,.0f}"
         ratio = "n/a" if r["ratio_steady"] is None else f"{r['ratio_steady']:.2f}x"
         compile_s = "n/a" if r["compile_s_total"] is None else f"{r['compile_s_total']:.0f}"
-        lines.append(f"| {r['devices']} | {r['sps_whole_run']:,.0f} ({r['ratio_whole_run']:.2f}x) | {steady} | {ratio} | {compile_s} | {curve} |")
+        lines.append(
+            f"| {r['devices']} | {r['sps_whole_run']:,.0f} ({r['ratio_whole_run']:.2f}x) | {steady} | {ratio} | "
+            f"{compile_s} | {curve} |"
+        )
     base = out["runs"][0]
     for r in out["runs"][1:]:
         lines += ["", curve_difference(base, r)]
@@ -140,8 +181,10 @@ def curve_difference(base: dict, run: dict) -> str:
         half = 1.96 * math.sqrt(p * (1 - p) / n_base + q * (1 - q) / n_run)
         inside += abs(q - p) <= half
         cells.append(f"{step / 1e6:.2f}M {100 * (q - p):+.1f} (±{100 * half:.1f})")
-    return (f"Eval success, {run['devices']} minus {base['devices']} device(s), points (±95 % half-width for "
-            f"{n_run} and {n_base} episodes): {', '.join(cells)}; {inside} of {len(cells)} evaluations within it.")
+    return (
+        f"Eval success, {run['devices']} minus {base['devices']} device(s), points (±95 % half-width for "
+        f"{n_run} and {n_base} episodes): {', '.join(cells)}; {inside} of {len(cells)} evaluations within it."
+    )
 
 
 if __name__ == "__main__":

@@ -20,10 +20,12 @@ sys.path.insert(0, str(ROOT))
 
 from crane_mjx.viz import gl  # noqa: E402
 
-SETTINGS = (("shadow map 4096 px, 4 samples (MuJoCo's default)", 4096, 4),
-            ("shadow map 1024 px, 4 samples", 1024, 4),
-            ("shadow map 1024 px, no multisampling (crane_mjx.viz)", 1024, 0),
-            ("no shadows, no multisampling", 0, 0))
+SETTINGS = (
+    ("shadow map 4096 px, 4 samples (MuJoCo's default)", 4096, 4),
+    ("shadow map 1024 px, 4 samples", 1024, 4),
+    ("shadow map 1024 px, no multisampling (crane_mjx.viz)", 1024, 0),
+    ("no shadows, no multisampling", 0, 0),
+)
 
 
 def main(argv=None) -> int:
@@ -55,11 +57,13 @@ def main(argv=None) -> int:
         camera = mujoco.MjvCamera()
         scene.wide_camera(data.xpos[model.body("container").id]).apply(camera)
         try:
-            def draw():
+
+            def draw(renderer=renderer, data=data, camera=camera, shadow=shadow):
                 renderer.update_scene(data, camera)
                 if shadow == 0:
                     renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
                 return renderer.render()
+
             draw()
             t = time.perf_counter()
             for _ in range(args.frames):
@@ -70,10 +74,19 @@ def main(argv=None) -> int:
         rows.append({"setting": name, "shadow_size": shadow, "samples": samples, "images_per_s": rate})
         print(f"{name:56s} {rate:6.1f} images/s")
     if args.json:
-        files.write_json(args.json, {"command": "python scripts/render_settings.py " + shlex.join(sys.argv[1:] if argv is None else argv),
-                                     "width": args.width, "height": args.height, "frames": args.frames, "rows": rows,
-                                     "git_commit": git_commit(), "environment": environment_info(),
-                                     "date": time.strftime("%Y-%m-%d", time.gmtime())})
+        files.write_json(
+            args.json,
+            {
+                "command": "python scripts/render_settings.py " + shlex.join(sys.argv[1:] if argv is None else argv),
+                "width": args.width,
+                "height": args.height,
+                "frames": args.frames,
+                "rows": rows,
+                "git_commit": git_commit(),
+                "environment": environment_info(),
+                "date": time.strftime("%Y-%m-%d", time.gmtime()),
+            },
+        )
         print(f"wrote {args.json}")
     return 0
 

@@ -47,7 +47,9 @@ def main(argv=None) -> int:
     p.add_argument("--json", type=pathlib.Path, default=None)
     args = p.parse_args(argv)
     if args.epochs < 2 or args.epoch_steps < 1 or args.repeats < 1:
-        print("error: --epochs must be >= 2 (the first one compiles), --epoch-steps and --repeats >= 1", file=sys.stderr)
+        print(
+            "error: --epochs must be >= 2 (the first one compiles), --epoch-steps and --repeats >= 1", file=sys.stderr
+        )
         return 2
 
     from crane_mjx.learn import progress
@@ -63,15 +65,35 @@ def main(argv=None) -> int:
             return original(self, step, metrics)
         finally:
             kind = "evaluation" if any(k.startswith("eval/") for k in metrics) else "training_episodes"
-            calls.append((kind, time.perf_counter() - t,
-                          {k: float(v) for k, v in metrics.items() if k in ("training/walltime", "eval/walltime",
-                                                                           "training/sps", "eval/sps")}))
+            calls.append(
+                (
+                    kind,
+                    time.perf_counter() - t,
+                    {
+                        k: float(v)
+                        for k, v in metrics.items()
+                        if k in ("training/walltime", "eval/walltime", "training/sps", "eval/sps")
+                    },
+                )
+            )
 
     progress.Logger.progress_fn = timed_progress_fn
     logdir = pathlib.Path(tempfile.mkdtemp(prefix="train_loop_parts_"))
-    train_argv = ["--preset", args.preset, "--variant", args.variant, "--backend", args.backend,
-                  "--logdir", str(logdir / "run"), "--num-timesteps", str(args.epochs * args.epoch_steps),
-                  "--num-evals", str(args.epochs + 1), "--no-progress"]
+    train_argv = [
+        "--preset",
+        args.preset,
+        "--variant",
+        args.variant,
+        "--backend",
+        args.backend,
+        "--logdir",
+        str(logdir / "run"),
+        "--num-timesteps",
+        str(args.epochs * args.epoch_steps),
+        "--num-evals",
+        str(args.epochs + 1),
+        "--no-progress",
+    ]
     if args.num_envs is not None:
         train_argv += ["--num-envs", str(args.num_envs)]
     train_argv += args.train_args
@@ -113,19 +135,33 @@ def main(argv=None) -> int:
         "evaluation": eval_steady,
         "evaluation callback (TensorBoard, checkpoint, summary, curve)": callback_steady,
     }
-    compile_first = {"first epoch - steady epoch": epoch_s[0] - epoch_steady,
-                     "first evaluation - steady evaluation": eval_s[0] - eval_steady}
+    compile_first = {
+        "first epoch - steady epoch": epoch_s[0] - epoch_steady,
+        "first evaluation - steady evaluation": eval_s[0] - eval_steady,
+    }
     training_sps = steps_per_epoch / epoch_steady
     result = {
-        "command": " ".join(["python scripts/train_loop_parts.py", shlex.join(sys.argv[1:] if argv is None else argv)]).strip(),
+        "command": " ".join(
+            ["python scripts/train_loop_parts.py", shlex.join(sys.argv[1:] if argv is None else argv)]
+        ).strip(),
         "train_command": "python -m crane_mjx.train " + shlex.join(train_argv),
-        "config": {"preset": args.preset, "variant": args.variant, "backend": args.backend,
-                   "num_envs": cfg.ppo.num_envs, "num_eval_envs": cfg.ppo.num_eval_envs,
-                   "episode_steps": cfg.env.termination.episode_steps, "hold_steps": cfg.env.residual.hold_steps,
-                   "unroll_length": cfg.ppo.unroll_length, "batch_size": cfg.ppo.batch_size,
-                   "num_minibatches": cfg.ppo.num_minibatches, "num_updates_per_batch": cfg.ppo.num_updates_per_batch},
+        "config": {
+            "preset": args.preset,
+            "variant": args.variant,
+            "backend": args.backend,
+            "num_envs": cfg.ppo.num_envs,
+            "num_eval_envs": cfg.ppo.num_eval_envs,
+            "episode_steps": cfg.env.termination.episode_steps,
+            "hold_steps": cfg.env.residual.hold_steps,
+            "unroll_length": cfg.ppo.unroll_length,
+            "batch_size": cfg.ppo.batch_size,
+            "num_minibatches": cfg.ppo.num_minibatches,
+            "num_updates_per_batch": cfg.ppo.num_updates_per_batch,
+        },
         "env_steps_per_epoch": steps_per_epoch,
-        "epoch_s": epoch_s, "evaluation_s": eval_s, "evaluation_callback_s": callback_s,
+        "epoch_s": epoch_s,
+        "evaluation_s": eval_s,
+        "evaluation_callback_s": callback_s,
         "training_episode_callbacks": {"calls": len(episode_calls), "total_s": sum(c[1] for c in episode_calls)},
         "rollout": rollout,
         "steady_cycle_s": cycle,
@@ -142,18 +178,26 @@ def main(argv=None) -> int:
     from crane_mjx.provenance import git_commit
     from crane_mjx.study.rollout import environment_info
 
-    result.update(git_commit=git_commit(), environment=environment_info(),
-                  date=time.strftime("%Y-%m-%d", time.gmtime()))
-    print(f"{args.preset} / {args.variant} / {args.backend}: {steps_per_epoch:,.0f} env steps per epoch, "
-          f"{cfg.ppo.num_envs} envs, evaluation {cfg.ppo.num_eval_envs} envs x {cfg.env.termination.episode_steps} steps")
+    result.update(
+        git_commit=git_commit(), environment=environment_info(), date=time.strftime("%Y-%m-%d", time.gmtime())
+    )
+    print(
+        f"{args.preset} / {args.variant} / {args.backend}: {steps_per_epoch:,.0f} env steps per epoch, "
+        f"{cfg.ppo.num_envs} envs, evaluation {cfg.ppo.num_eval_envs} envs x {cfg.env.termination.episode_steps} steps"
+    )
     print(f"{'part':62s} {'s per epoch':>11s} {'share':>6s}")
     for k, v in parts.items():
         print(f"{k:62s} {v:11.2f} {100 * v / cycle:5.1f}%")
     print(f"{'one epoch + its evaluation':62s} {cycle:11.2f}")
-    print(f"training env steps/s {training_sps:,.0f} (epoch only), bare training env {rollout['bare_steps_per_s']:,.0f}: "
-          f"{training_sps / rollout['bare_steps_per_s']:.2f}x; with evaluation and callbacks {steps_per_epoch / cycle:,.0f}")
-    print(f"compilation: first epoch +{compile_first['first epoch - steady epoch']:.1f} s, first evaluation "
-          f"+{compile_first['first evaluation - steady evaluation']:.1f} s")
+    print(
+        f"training env steps/s {training_sps:,.0f} (epoch only), bare training env {rollout['bare_steps_per_s']:,.0f}: "
+        f"{training_sps / rollout['bare_steps_per_s']:.2f}x; "
+        f"with evaluation and callbacks {steps_per_epoch / cycle:,.0f}"
+    )
+    print(
+        f"compilation: first epoch +{compile_first['first epoch - steady epoch']:.1f} s, first evaluation "
+        f"+{compile_first['first evaluation - steady evaluation']:.1f} s"
+    )
     if args.json:
         files.write_json(args.json, result)
         print(f"wrote {args.json}")
@@ -165,11 +209,7 @@ def time_rollouts(cfg, steps_per_epoch: float, repeats: int) -> dict:
     import jax
     import jax.numpy as jnp
 
-    from crane_mjx.sim import _mjx  # noqa: F401  (quiet MJX before brax imports it)
-    # isort: split
-    from brax.training import acting
-    from brax.training.agents.ppo import networks as ppo_networks
-
+    from crane_mjx.learn._brax import acting, ppo_networks
     from crane_mjx.learn.policy import build_networks, param_template
     from crane_mjx.learn.wrappers import wrap_for_brax_training
     from crane_mjx.sim.env import CraneLiftEnv
@@ -198,8 +238,10 @@ def time_rollouts(cfg, steps_per_epoch: float, repeats: int) -> dict:
                 k, nk = jax.random.split(k)
                 s, data = acting.generate_unroll(env, s, policy, k, p.unroll_length, extra_fields=extra)
                 return (s, nk), data.reward.sum()
+
             (s, _), r = jax.lax.scan(f, (state, key), (), length=unrolls)
             return s, r
+
         return run
 
     out = {"unrolls_per_training_step": unrolls, "env_steps_per_training_step": steps_per_training_step}

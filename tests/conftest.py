@@ -41,23 +41,35 @@ _xla.enable_compilation_cache(ROOT / ".jax_cache")
 # machine, 2026-12-16, two workers: smoke training 471, bench 301, sweep 158, training wrapper 133, large
 # batch 81, live notebook 67, rollout CLI 52, rerun 25, tcp residual 42, gate 36, the default env's four
 # tests 160 together; added later: native training 92, the two native-episode tests 12 together; kill -9 and
-# resume of a native training, about 150). Lane 1 runs the sweep before the tests that reuse its compiled nominal programs from
+# resume of a native training, about 150). Lane 1 runs the sweep before the tests that reuse its compiled
+# nominal programs from
 # the persistent cache (rollout CLI, rerun, the notebook's first half), and holds all tests of the shared
 # default-env programs.
 LANES = (
-    ("test_smoke_training_checkpoint_restore_and_resume",
-     "test_training_wrapper_restarts_with_new_draws_and_holds_actions",
-     "test_native_training_and_evaluation_through_the_callback",
-     "test_large_batch_multistep_rollout_does_not_hang",
-     "test_residual_gate_matches_where_the_env_applies_the_residual",
-     "test_tcp_space_residual_moves_the_tcp_by_the_commanded_velocity", "test_residual_only_acts_in_segment_b"),
-    ("test_bench_writes_all_measurements", "test_sweep_end_to_end", "test_rollout_cli_end_to_end",
-     "test_rerun_with_same_seed_is_identical", "test_live_notebook_runs_episodes",
-     "test_short_batched_rollout_has_no_nan", "test_nan_velocity_injected_into_one_env_ends_only_that_episode",
-     "test_nominal_episode_matches_reference",
-     "test_episode_start_targets_are_solved_exactly", "test_every_reset_resamples",
-     "test_native_episodes_match_the_mjx_reference", "test_a_diverging_native_step_ends_only_that_episode_as_unstable",
-     "test_kill_9_during_training_then_resume"),
+    (
+        "test_smoke_training_checkpoint_restore_and_resume",
+        "test_training_wrapper_restarts_with_new_draws_and_holds_actions",
+        "test_native_training_and_evaluation_through_the_callback",
+        "test_large_batch_multistep_rollout_does_not_hang",
+        "test_residual_gate_matches_where_the_env_applies_the_residual",
+        "test_tcp_space_residual_moves_the_tcp_by_the_commanded_velocity",
+        "test_residual_only_acts_in_segment_b",
+    ),
+    (
+        "test_bench_writes_all_measurements",
+        "test_sweep_end_to_end",
+        "test_rollout_cli_end_to_end",
+        "test_rerun_with_same_seed_is_identical",
+        "test_live_notebook_runs_episodes",
+        "test_short_batched_rollout_has_no_nan",
+        "test_nan_velocity_injected_into_one_env_ends_only_that_episode",
+        "test_nominal_episode_matches_reference",
+        "test_episode_start_targets_are_solved_exactly",
+        "test_every_reset_resamples",
+        "test_native_episodes_match_the_mjx_reference",
+        "test_a_diverging_native_step_ends_only_that_episode_as_unstable",
+        "test_kill_9_during_training_then_resume",
+    ),
 )
 
 

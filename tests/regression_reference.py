@@ -37,14 +37,16 @@ def compute(env=None, batched=None) -> dict:
         state = step(state, jnp.zeros((BATCH, 7)))
         if t % EVERY == 0:
             c = env.model.container_qpos
-            rows.append({
-                "step": t,
-                "tcp": np.asarray(state.task.kin.tcp[:2]).tolist(),
-                "hook": np.asarray(state.task.kin.hook[:2]).tolist(),
-                "container": np.asarray(state.data.qpos[:2, c:c + 3]).tolist(),
-                "swing": np.asarray(state.task.kin.swing[:2]).tolist(),
-                "reached": np.asarray(state.task.reached[:2]).tolist(),
-            })
+            rows.append(
+                {
+                    "step": t,
+                    "tcp": np.asarray(state.task.kin.tcp[:2]).tolist(),
+                    "hook": np.asarray(state.task.kin.hook[:2]).tolist(),
+                    "container": np.asarray(state.data.qpos[:2, c : c + 3]).tolist(),
+                    "swing": np.asarray(state.task.kin.swing[:2]).tolist(),
+                    "reached": np.asarray(state.task.reached[:2]).tolist(),
+                }
+            )
     return {"seed": SEED, "steps": STEPS, "rows": rows}
 
 

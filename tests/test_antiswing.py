@@ -15,6 +15,7 @@ def simulate_cart_pendulum(length, k_theta, k_omega, theta0, t_end=12.0, dt=1e-3
     Exact dynamics of a point mass on a rod of length L whose pivot accelerates horizontally by a:
     L th'' = -g sin(th) - a cos(th).  RK4.
     """
+
     def f(s):
         th, om = s
         a = k_theta * th + k_omega * om
@@ -23,7 +24,10 @@ def simulate_cart_pendulum(length, k_theta, k_omega, theta0, t_end=12.0, dt=1e-3
     s = np.array([theta0, 0.0])
     out = [s[0]]
     for _ in range(int(t_end / dt)):
-        k1 = f(s); k2 = f(s + dt / 2 * k1); k3 = f(s + dt / 2 * k2); k4 = f(s + dt * k3)
+        k1 = f(s)
+        k2 = f(s + dt / 2 * k1)
+        k3 = f(s + dt / 2 * k2)
+        k4 = f(s + dt * k3)
         s = s + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         out.append(s[0])
     return np.arange(len(out)) * dt, np.array(out)

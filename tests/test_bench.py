@@ -10,8 +10,27 @@ from crane_mjx.study import bench
 @pytest.mark.slow
 def test_bench_writes_all_measurements(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    assert bench.main(["--batch-sizes", "2", "--steps", "3", "--repeats", "1", "--native-batch", "4",
-                       "--threads", "1", "--solver-iterations", "2", "--json", str(out)]) == 0
+    assert (
+        bench.main(
+            [
+                "--batch-sizes",
+                "2",
+                "--steps",
+                "3",
+                "--repeats",
+                "1",
+                "--native-batch",
+                "4",
+                "--threads",
+                "1",
+                "--solver-iterations",
+                "2",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     d = json.loads(out.read_text())
     env, phys, nat = d["env"][0], d["physics"][0], d["native"]
     assert [(r["backend"], r["batch"]) for r in d["env"]] == [("mjx", 2), ("native", 2)]

@@ -13,19 +13,22 @@ from crane_mjx.sim.config import ConfigError, EnvConfig, replace, validate
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
-@pytest.mark.parametrize("changes,fragment", [
-    ({"pid.omega": (-1.0,) * 7}, "each value of pid.omega must be > 0"),
-    ({"admittance.kp": -3.0}, "admittance.kp must be >= 0"),
-    ({"randomization.scale_range": (1.5, 0.5)}, "lower bound 1.5 is above upper bound 0.5"),
-    ({"randomization.scale_range": (0.0, 1.0)}, "must be > 0 \\(a zero gain is no crane\\)"),
-    ({"model_path": "/nonexistent/crane.xml"}, "model file not found"),
-    ({"task.side": "middle"}, "task.side must be"),
-    ({"physics_substeps": 1}, "too coarse"),
-    ({"residual.space": "cartesian"}, "residual.space must be"),
-    ({"residual.space": "tcp", "residual.mode": "blend"}, "needs residual.mode 'add'"),
-    ({"residual.tcp_scale": (0.05, -0.05, 0.05)}, "each value of residual.tcp_scale must be >= 0"),
-    ({"residual.hold_steps": 0}, "residual.hold_steps must be >= 1, got 0"),
-])
+@pytest.mark.parametrize(
+    "changes,fragment",
+    [
+        ({"pid.omega": (-1.0,) * 7}, "each value of pid.omega must be > 0"),
+        ({"admittance.kp": -3.0}, "admittance.kp must be >= 0"),
+        ({"randomization.scale_range": (1.5, 0.5)}, "lower bound 1.5 is above upper bound 0.5"),
+        ({"randomization.scale_range": (0.0, 1.0)}, "must be > 0 \\(a zero gain is no crane\\)"),
+        ({"model_path": "/nonexistent/crane.xml"}, "model file not found"),
+        ({"task.side": "middle"}, "task.side must be"),
+        ({"physics_substeps": 1}, "too coarse"),
+        ({"residual.space": "cartesian"}, "residual.space must be"),
+        ({"residual.space": "tcp", "residual.mode": "blend"}, "needs residual.mode 'add'"),
+        ({"residual.tcp_scale": (0.05, -0.05, 0.05)}, "each value of residual.tcp_scale must be >= 0"),
+        ({"residual.hold_steps": 0}, "residual.hold_steps must be >= 1, got 0"),
+    ],
+)
 def test_validate_rejects(changes, fragment):
     with pytest.raises(ConfigError, match=fragment):
         validate(replace(EnvConfig(), **changes))
@@ -37,16 +40,25 @@ def test_unknown_field():
 
 
 def run_cli(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "crane_mjx.rollout", *args], capture_output=True, text=True,
-                          cwd=ROOT, env=env or dict(os.environ), timeout=900)
+    return subprocess.run(
+        [sys.executable, "-m", "crane_mjx.rollout", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env or dict(os.environ),
+        timeout=900,
+    )
 
 
-@pytest.mark.parametrize("args,fragment", [
-    (["--episodes", "0"], "--episodes must be >= 1"),
-    (["--episodes", "10", "--batch-size", "0"], "--batch-size must be >= 1"),
-    (["--scale-range", "2", "1"], "lower bound 2.0 is above upper bound 1.0"),
-    (["--json", "/nonexistent/dir/out.json"], "output folder does not exist"),
-])
+@pytest.mark.parametrize(
+    "args,fragment",
+    [
+        (["--episodes", "0"], "--episodes must be >= 1"),
+        (["--episodes", "10", "--batch-size", "0"], "--batch-size must be >= 1"),
+        (["--scale-range", "2", "1"], "lower bound 2.0 is above upper bound 1.0"),
+        (["--json", "/nonexistent/dir/out.json"], "output folder does not exist"),
+    ],
+)
 def test_cli_bad_values_one_line_error(args, fragment):
     proc = run_cli(*args)
     assert proc.returncode == 2
@@ -73,8 +85,9 @@ def test_rollout_cli_end_to_end(tmp_path):
     png = tmp_path / "episode.png"
     env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
     # the configuration and batch of the sweep test's nominal runs: one compiled program (persistent cache)
-    proc = run_cli("--episodes", "2", "--episode-steps", "60", "--json", str(out), "--plot", str(png),
-                   "--no-progress", env=env)
+    proc = run_cli(
+        "--episodes", "2", "--episode-steps", "60", "--json", str(out), "--plot", str(png), "--no-progress", env=env
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads(out.read_text())
     assert summary["episodes"] == 2 and 0.0 <= summary["success_rate"] <= 1.0
@@ -84,12 +97,18 @@ def test_rollout_cli_end_to_end(tmp_path):
 
 
 def test_recorded_command_lines_can_be_pasted_back_into_a_shell():
-    import shlex  # noqa: PLC0415
+    import shlex
 
-    from crane_mjx.provenance import command_line  # noqa: PLC0415
+    from crane_mjx.provenance import command_line
 
-    args = ["runs/a b", "experiments/policies/x", "--hardware", "one NVIDIA H100 (80 GB)",
-            "--set", 'residual.space="tcp"']
+    args = [
+        "runs/a b",
+        "experiments/policies/x",
+        "--hardware",
+        "one NVIDIA H100 (80 GB)",
+        "--set",
+        'residual.space="tcp"',
+    ]
     line = command_line("crane_mjx.export", args)
     assert line.startswith("python -m crane_mjx.export ")
     assert shlex.split(line)[3:] == args

@@ -49,8 +49,9 @@ def test_never_reached_and_too_few_evaluations():
 def test_cli_table_json_and_errors(tmp_path, capsys):
     run = tmp_path / "run"
     run.mkdir()
-    (run / "train_summary.json").write_text(json.dumps({"device": "cpu:cpu", "history": _history(
-        [0.5, 0.6, 0.7, 0.8, 0.9, 0.8, 0.9, 1.0, 0.9, 0.8])}))
+    (run / "train_summary.json").write_text(
+        json.dumps({"device": "cpu:cpu", "history": _history([0.5, 0.6, 0.7, 0.8, 0.9, 0.8, 0.9, 1.0, 0.9, 0.8])})
+    )
     out = tmp_path / "t.json"
     assert curves.main([str(run), "--json", str(out)]) == 0
     table = capsys.readouterr().out

@@ -19,8 +19,12 @@ def modules(layer: str) -> list[str]:
 
 
 def test_manual_builds_strictly(tmp_path):
-    proc = subprocess.run(["timeout", "300", sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir",
-                           str(tmp_path / "site")], cwd=ROOT, capture_output=True, text=True)
+    proc = subprocess.run(
+        ["timeout", "300", sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 0, proc.stderr[-4000:]
     assert (tmp_path / "site" / "api" / "sim" / "index.html").is_file()
     # the API pages are generated from the docstrings, not empty stubs
@@ -62,7 +66,7 @@ def test_layers_depend_in_one_direction():
     """sim knows nothing of learning or studies; learn knows nothing of studies; only viz draws."""
     wrong = []
     for k, layer in enumerate(LAYERS):
-        allowed = set(LAYERS[:k + 1])
+        allowed = set(LAYERS[: k + 1])
         for path in sorted((PACKAGE / layer).glob("*.py")):
             extra = _imported_layers(path) - allowed
             if extra:

@@ -41,7 +41,7 @@ def test_short_batched_rollout_has_no_nan(env, batched):
     state = step(state, jnp.full((n, 7), 2.0).at[:, 0].set(-0.5))
     assert np.all(np.asarray(state.metrics["segment"]) == 0)  # still in A: nothing applied the residual
     np.testing.assert_allclose(np.asarray(state.obs[:, lo]), -0.5)
-    np.testing.assert_allclose(np.asarray(state.obs[:, lo + 1:hi]), 1.0)
+    np.testing.assert_allclose(np.asarray(state.obs[:, lo + 1 : hi]), 1.0)
 
 
 @pytest.mark.slow
@@ -101,7 +101,7 @@ def test_large_batch_multistep_rollout_does_not_hang():
     """
     code = (
         "import crane_mjx, jax, jax.numpy as jnp, numpy as np\n"
-        "from crane_mjx import _xla; _xla.enable_compilation_cache(%r)\n"
+        f"from crane_mjx import _xla; _xla.enable_compilation_cache({str(ROOT / '.jax_cache')!r})\n"
         "from crane_mjx.sim.env import CraneLiftEnv\n"
         "env = CraneLiftEnv(); n = 256\n"
         "s = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), n))\n"
@@ -109,10 +109,11 @@ def test_large_batch_multistep_rollout_does_not_hang():
         "def body(s, _): return step(s, jnp.zeros((n, 7))), None\n"
         "s, _ = jax.jit(lambda s: jax.lax.scan(body, s, None, length=20))(s)\n"
         "assert np.all(np.isfinite(np.asarray(s.data.qpos)))\n"
-        "print('ok', int(s.task.step[0]))\n" % str(ROOT / ".jax_cache")
+        "print('ok', int(s.task.step[0]))\n"
     )
     env_vars = dict(os.environ)
-    proc = subprocess.run(["timeout", "600", sys.executable, "-c", code], capture_output=True, text=True,
-                          env=env_vars, cwd=ROOT)
+    proc = subprocess.run(
+        ["timeout", "600", sys.executable, "-c", code], capture_output=True, text=True, env=env_vars, cwd=ROOT
+    )
     assert proc.returncode == 0, f"rc={proc.returncode} (124 = hang)\n{proc.stderr[-3000:]}"
     assert "ok 20" in proc.stdout

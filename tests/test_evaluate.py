@@ -30,12 +30,34 @@ def test_sweep_end_to_end(tmp_path, capsys):
     policies = tmp_path / "policies"
     untrained_policy_run(policies / "tracking_antiswing_rrl")
     out = tmp_path / "results"
-    args = ["--policies", str(policies), "--out", str(out), "--episodes", "2", "--curve-bins", "2",
-            "--curve-episodes", "2", "--episode-steps", str(STEPS), "--skip-missing-policies", "--no-progress"]
+    args = [
+        "--policies",
+        str(policies),
+        "--out",
+        str(out),
+        "--episodes",
+        "2",
+        "--curve-bins",
+        "2",
+        "--curve-episodes",
+        "2",
+        "--episode-steps",
+        str(STEPS),
+        "--skip-missing-policies",
+        "--no-progress",
+    ]
     assert sweep.main(args) == 0
-    for name in ("tables.md", "results.csv", "sweep.json", "robustness_curve.json", "robustness_curve.png",
-                 "fig4_trajectory.png", "fig5_error_delta.png", "fig6_swing.png",
-                 "tracking_antiswing_rrl__scale_0.5_1.5_traces.npz"):
+    for name in (
+        "tables.md",
+        "results.csv",
+        "sweep.json",
+        "robustness_curve.json",
+        "robustness_curve.png",
+        "fig4_trajectory.png",
+        "fig5_error_delta.png",
+        "fig6_swing.png",
+        "tracking_antiswing_rrl__scale_0.5_1.5_traces.npz",
+    ):
         assert (out / name).is_file(), name
     full = json.loads((out / "tracking_antiswing_rrl__scale_0.5_1.5.json").read_text())
     nominal = json.loads((out / "tracking_antiswing__scale_0.5_1.5.json").read_text())
@@ -75,10 +97,14 @@ def test_rerun_with_same_seed_is_identical():
     d, batch_d = evaluate.evaluate(cfg, None, 3, seed=3, batch_size=2, progress=False, env=env)
     assert d["timing"]["compile_s"] == 0.0 and len(d["success"]) == 3
     np.testing.assert_array_equal(batch_d.traces["tcp"][:, :2], batch_a.traces["tcp"])
-    assert batch_d.traces["tcp"].shape[1] == 3 and not np.array_equal(batch_d.traces["tcp"][:, 2], batch_d.traces["tcp"][:, 1])
+    assert batch_d.traces["tcp"].shape[1] == 3 and not np.array_equal(
+        batch_d.traces["tcp"][:, 2], batch_d.traces["tcp"][:, 1]
+    )
 
 
-@pytest.mark.parametrize("episodes,batch", [(1, 1), (150, 150), (151, 76), (200, 100), (300, 150), (302, 101), (600, 150)])
+@pytest.mark.parametrize(
+    "episodes,batch", [(1, 1), (150, 150), (151, 76), (200, 100), (300, 150), (302, 101), (600, 150)]
+)
 def test_default_batch_is_the_fewest_equal_batches_of_at_most_150(episodes, batch):
     assert evaluate.default_batch(episodes) == batch
     assert evaluate.check_episodes(episodes, None) == batch
@@ -89,7 +115,8 @@ def test_sweep_refuses_a_further_policy_of_another_variant(tmp_path, capsys):
     untrained_policy_run(tmp_path / "tracking_antiswing_rrl__seed1", variant="tracking_rrl")
     assert sweep.main(["--policies", str(tmp_path), "--out", str(tmp_path / "o"), "--skip-missing-policies"]) == 2
     assert "tracking_antiswing_rrl__seed1 holds a tracking_rrl policy, not tracking_antiswing_rrl" in (
-        capsys.readouterr().err)
+        capsys.readouterr().err
+    )
 
 
 def test_bad_values_give_one_clear_error(tmp_path, capsys):
@@ -104,9 +131,11 @@ def test_bad_values_give_one_clear_error(tmp_path, capsys):
     assert sweep.main(["--episodes", "3"]) == 2
     assert "must be even" in capsys.readouterr().err
     with pytest.raises(ConfigError, match="contradicts the policy's variant"):
+
         class FakePolicy:
             train_config = paper("tracking_antiswing_rrl")
             env_config = train_config.env
+
         evaluate.eval_env_config(FakePolicy(), antiswing=False)
 
 
@@ -132,18 +161,33 @@ def test_the_sweep_refuses_a_policy_trained_beyond_the_papers_conditions(tmp_pat
     cfg = json.loads((dst / "config.json").read_text())
     cfg["env"]["actuator"] = {"model": "hydraulic"}
     (dst / "config.json").write_text(json.dumps(cfg))
-    assert sweep.main(["--policies", str(tmp_path / "policies"), "--out", str(tmp_path / "o"), "--paper-only",
-                       "--skip-missing-policies"]) == 2
+    assert (
+        sweep.main(
+            [
+                "--policies",
+                str(tmp_path / "policies"),
+                "--out",
+                str(tmp_path / "o"),
+                "--paper-only",
+                "--skip-missing-policies",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "trained with actuator.model=hydraulic" in err
 
 
 def test_set_changes_the_evaluated_env_and_bad_items_give_one_line(capsys):
-    cfg = evaluate.eval_env_config(None, True, overrides=evaluate.parse_overrides(
-        ["perception.enabled=true", "perception.latency_steps=2"]))
+    cfg = evaluate.eval_env_config(
+        None, True, overrides=evaluate.parse_overrides(["perception.enabled=true", "perception.latency_steps=2"])
+    )
     assert cfg.perception.enabled and cfg.perception.latency_steps == 2 and cfg.antiswing.enabled
-    for item, text in (("perception.latency_steps=-1", "perception.latency_steps must be >= 0"),
-                       ("perception", "--set needs KEY=VALUE"), ("no.such=1", "unknown config field")):
+    for item, text in (
+        ("perception.latency_steps=-1", "perception.latency_steps must be >= 0"),
+        ("perception", "--set needs KEY=VALUE"),
+        ("no.such=1", "unknown config field"),
+    ):
         assert evaluate.main(["--set", item]) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and text in err
@@ -152,9 +196,9 @@ def test_set_changes_the_evaluated_env_and_bad_items_give_one_line(capsys):
 def test_compiled_episode_functions_are_kept_for_the_most_recent_configurations_only(monkeypatch):
     """The runner's cache of compiled functions is bounded (a notebook building env after env must not keep
     every executable alive) and keeps the most recently used entries."""
-    import collections  # noqa: PLC0415
+    import collections
 
-    from crane_mjx.study import runner  # noqa: PLC0415
+    from crane_mjx.study import runner
 
     monkeypatch.setattr(runner, "_COMPILED", collections.OrderedDict())
     for k in range(runner._COMPILED_MAX + 5):
@@ -169,9 +213,9 @@ def test_compiled_episode_functions_are_kept_for_the_most_recent_configurations_
 def test_figures_cli_redraws_a_study_from_its_files(tmp_path, capsys):
     """python -m crane_mjx.study.figures: Figs. 4-6 and the robustness curve from a study's committed files,
     with the controller named (no simulation); one clear line for a folder without them."""
-    import shutil  # noqa: PLC0415
+    import shutil
 
-    from crane_mjx.study import figures  # noqa: PLC0415
+    from crane_mjx.study import figures
 
     results = pathlib.Path(__file__).resolve().parent.parent / "experiments" / "results"
     for name in ("tracking_antiswing_rrl__scale_0.5_1.5_traces.npz", "robustness_curve.json"):

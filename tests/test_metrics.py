@@ -41,8 +41,16 @@ def test_swing_at_lift_and_degrees():
     swing[7, 1] = np.radians(4.0)
     alive = np.ones((T, B), bool)
     lift = np.array([5, 7, -1])  # episode 2 never reached segment C
-    m = metrics.paper_metrics(np.zeros((T, B)), swing, np.zeros((T, B)), alive, lift,
-                              np.array([True, False, False]), np.array([1.0, -1.0, -1.0]), window=(1, 21))
+    m = metrics.paper_metrics(
+        np.zeros((T, B)),
+        swing,
+        np.zeros((T, B)),
+        alive,
+        lift,
+        np.array([True, False, False]),
+        np.array([1.0, -1.0, -1.0]),
+        window=(1, 21),
+    )
     sw = m["swing_angle_deg"]
     assert sw["n_lift"] == 2
     assert sw["mean_at_lift"] == pytest.approx(3.0)
@@ -88,21 +96,48 @@ def _fake_result(configuration, group, rate):
     n = 10
     success = [i < int(rate * n) for i in range(n)]
     stats = {"mean": 0.05, "std": 0.01, "mean_window": 0.02, "std_window": 0.005, "n_window": n}
-    return {"configuration": configuration, "group": group, "scale_range": [0.5, 1.5], "episodes": n, "seed": 0,
-            "policy": None, "success": success,
-            "metrics": {"tracking_error_m": stats, "tube_delta_m": stats,
-                        "swing_angle_deg": {"mean_at_lift": 2.0, "std_at_lift": 1.0, "mean_window": 3.0,
-                                            "std_window": 1.5, "n_lift": n, "n_window": n},
-                        "success_rate": rate, "success_ci95": list(metrics.wilson_interval(int(rate * n), n)),
-                        "success_left": rate, "success_right": rate}}
+    return {
+        "configuration": configuration,
+        "group": group,
+        "scale_range": [0.5, 1.5],
+        "episodes": n,
+        "seed": 0,
+        "policy": None,
+        "success": success,
+        "metrics": {
+            "tracking_error_m": stats,
+            "tube_delta_m": stats,
+            "swing_angle_deg": {
+                "mean_at_lift": 2.0,
+                "std_at_lift": 1.0,
+                "mean_window": 3.0,
+                "std_window": 1.5,
+                "n_lift": n,
+                "n_window": n,
+            },
+            "success_rate": rate,
+            "success_ci95": list(metrics.wilson_interval(int(rate * n), n)),
+            "success_left": rate,
+            "success_right": rate,
+        },
+    }
 
 
 def test_tables_layout(tmp_path):
-    results = [_fake_result(c, "scale_0.5_1.5", r) for c, r in
-               (("tracking", 0.5), ("tracking_rrl", 0.8), ("tracking_antiswing", 0.6), ("tracking_antiswing_rrl", 0.9))]
+    results = [
+        _fake_result(c, "scale_0.5_1.5", r)
+        for c, r in (
+            ("tracking", 0.5),
+            ("tracking_rrl", 0.8),
+            ("tracking_antiswing", 0.6),
+            ("tracking_antiswing_rrl", 0.9),
+        )
+    ]
     results.append(_fake_result("tracking_antiswing_rrl", "scale_0.1_0.49", 0.4))
-    md = tables.markdown(results, {"command": "x", "git_commit": "abc", "seed": 0, "episodes": 10,
-                                   "environment": {}, "sweep_wall_time_s": 60})
+    md = tables.markdown(
+        results,
+        {"command": "x", "git_commit": "abc", "seed": 0, "episodes": 10, "environment": {}, "sweep_wall_time_s": 60},
+    )
     assert "## Table 3" in md and "## Table 4" in md
     assert "| • | – | • |" in md  # tracking + RRL row of the ablation table
     assert "50.0 % (" in md and "90.0 % (" in md
@@ -123,11 +158,24 @@ def test_summary_of_the_residual_covers_only_its_alive_steps():
     vz[4, 1] = 0.07  # episode 1 has ended before step 4: must not count
     alive = np.ones((T, B), bool)
     alive[4:, 1] = False
-    traces = {"tracking_error": zeros, "tube_delta": zeros, "swing_angle": zeros, "residual_applied": applied,
-              "residual_tcp_vz": vz}
-    batch = EpisodeBatch(traces=traces, alive=alive, success=np.array([True, False]), length=np.array([6, 4]),
-                         cause=np.zeros(B, int), side=np.array([1, -1]), lift_step=np.array([5, -1]),
-                         wall_time=1.0, compile_time=0.0)
+    traces = {
+        "tracking_error": zeros,
+        "tube_delta": zeros,
+        "swing_angle": zeros,
+        "residual_applied": applied,
+        "residual_tcp_vz": vz,
+    }
+    batch = EpisodeBatch(
+        traces=traces,
+        alive=alive,
+        success=np.array([True, False]),
+        length=np.array([6, 4]),
+        cause=np.zeros(B, int),
+        side=np.array([1, -1]),
+        lift_step=np.array([5, -1]),
+        wall_time=1.0,
+        compile_time=0.0,
+    )
     s = summarize(batch)
     assert s["residual_tcp_vz_mean_mps"] == pytest.approx(0.01)  # 5 alive acting steps, all 0.01
     assert s["residual_steps_share"] == pytest.approx(5 / 10)
@@ -145,24 +193,48 @@ def _study(folder, runs):
         n = len(success)
         k = sum(success)
         metric = {"mean": 0.05, "mean_at_lift": 3.0, "mean_window": 2.0}
-        result = {"configuration": configuration, "group": group, "seed": 0, "episodes": n,
-                  "scale_range": [0.5, 1.5], "success": success,
-                  "metrics": {"success_rate": k / n, "success_ci95": list(metrics.wilson_interval(k, n)),
-                              "tracking_error_m": metric, "tube_delta_m": metric, "swing_angle_deg": metric}}
+        result = {
+            "configuration": configuration,
+            "group": group,
+            "seed": 0,
+            "episodes": n,
+            "scale_range": [0.5, 1.5],
+            "success": success,
+            "metrics": {
+                "success_rate": k / n,
+                "success_ci95": list(metrics.wilson_interval(k, n)),
+                "tracking_error_m": metric,
+                "tube_delta_m": metric,
+                "swing_angle_deg": metric,
+            },
+        }
         names.append(f"{configuration}__{group}")
         (folder / f"{names[-1]}.json").write_text(json.dumps(result))
-    (folder / "sweep.json").write_text(json.dumps({"runs": names, "seed": 0, "episodes": 4, "command": "x",
-                                                   "git_commit": "abc", "sweep_wall_time_s": 60.0}))
+    (folder / "sweep.json").write_text(
+        json.dumps(
+            {"runs": names, "seed": 0, "episodes": 4, "command": "x", "git_commit": "abc", "sweep_wall_time_s": 60.0}
+        )
+    )
 
 
 def test_backend_comparison_counts_paired_outcomes(tmp_path, capsys):
     from crane_mjx.study import compare
 
     g = "scale_0.5_1.5"
-    _study(tmp_path / "a", [("tracking_antiswing", g, [True, True, False, False]),
-                            ("tracking_antiswing_rrl", g, [True, True, True, False])])
-    _study(tmp_path / "b", [("tracking_antiswing", g, [True, False, True, False]),
-                            ("tracking_antiswing_rrl", g, [True, True, True, True])])
+    _study(
+        tmp_path / "a",
+        [
+            ("tracking_antiswing", g, [True, True, False, False]),
+            ("tracking_antiswing_rrl", g, [True, True, True, False]),
+        ],
+    )
+    _study(
+        tmp_path / "b",
+        [
+            ("tracking_antiswing", g, [True, False, True, False]),
+            ("tracking_antiswing_rrl", g, [True, True, True, True]),
+        ],
+    )
     report = compare.compare(tmp_path / "a", tmp_path / "b")
     nominal, rrl = report["agreement"]
     assert (nominal["same_outcome"], nominal["only_a"], nominal["only_b"]) == (2, 1, 1)
@@ -171,8 +243,9 @@ def test_backend_comparison_counts_paired_outcomes(tmp_path, capsys):
     assert transfer["a"]["gain"] == pytest.approx(0.25) and transfer["b"]["gain"] == pytest.approx(0.5)
     assert (transfer["b"]["only_rrl"], transfer["b"]["only_nominal"]) == (2, 0)
     assert "| tracking_antiswing_rrl | scale_0.5_1.5 |" in compare.markdown(report)
-    line = compare.paired_runs(tmp_path / "a" / f"tracking_antiswing__{g}.json",
-                               tmp_path / "b" / f"tracking_antiswing_rrl__{g}.json")
+    line = compare.paired_runs(
+        tmp_path / "a" / f"tracking_antiswing__{g}.json", tmp_path / "b" / f"tracking_antiswing_rrl__{g}.json"
+    )
     assert "only by the first: 0, only by the second: 2" in line
     assert compare.main([str(tmp_path / "a"), str(tmp_path / "missing")]) == 2
     assert "holds no sweep.json" in capsys.readouterr().err
@@ -185,13 +258,22 @@ def test_tables_list_every_policy_of_a_configuration_apart_from_the_main_tables(
         n, k = len(success), sum(success)
         m = {"success_rate": k / n, "success_ci95": list(metrics.wilson_interval(k, n))}
         policy = {"path": f"p/{configuration}{'__' + tag if tag else ''}", "step": 10, "variant": configuration}
-        return {"configuration": configuration, "group": g, "policy_tag": tag, "success": success,
-                "metrics": m, "policy": policy if configuration.endswith("_rrl") else None}
+        return {
+            "configuration": configuration,
+            "group": g,
+            "policy_tag": tag,
+            "success": success,
+            "metrics": m,
+            "policy": policy if configuration.endswith("_rrl") else None,
+        }
 
     nominal = run("tracking_antiswing", [True, False, False, False])
-    results = [nominal, run("tracking_antiswing_rrl", [True, True, False, False]),
-               run("tracking_antiswing_rrl", [True, True, True, True], "seed1"),
-               run("tracking_antiswing_rrl", [True, True, True, False], "seed2")]
+    results = [
+        nominal,
+        run("tracking_antiswing_rrl", [True, True, False, False]),
+        run("tracking_antiswing_rrl", [True, True, True, True], "seed1"),
+        run("tracking_antiswing_rrl", [True, True, True, False], "seed2"),
+    ]
     lines = tables.policy_spread_lines(results)
     body = "\n".join(lines)
     assert "| tracking_antiswing_rrl | scale_0.5_1.5 | seed1 | p/tracking_antiswing_rrl__seed1 step 10 |" in body
@@ -205,8 +287,13 @@ def test_tables_list_every_policy_of_a_configuration_apart_from_the_main_tables(
 def test_sweep_plans_the_rrl_runs_of_further_policies(tmp_path):
     from crane_mjx.study import sweep
 
-    for name in ("tracking_antiswing_rrl", "tracking_antiswing_rrl__seed1", "tracking_antiswing_rrl__seed2",
-                 "tracking_rrl__seed7", "unrelated"):
+    for name in (
+        "tracking_antiswing_rrl",
+        "tracking_antiswing_rrl__seed1",
+        "tracking_antiswing_rrl__seed2",
+        "tracking_rrl__seed7",
+        "unrelated",
+    ):
         (tmp_path / name).mkdir()
     tags = {v: sweep.policy_tags(tmp_path, v) for v in ("tracking_rrl", "tracking_antiswing_rrl")}
     assert tags == {"tracking_rrl": ["seed7"], "tracking_antiswing_rrl": ["seed1", "seed2"]}
@@ -214,4 +301,5 @@ def test_sweep_plans_the_rrl_runs_of_further_policies(tmp_path):
     extra = [r for r in sweep.plan(300, 0, 40, False, tags) if r.name not in base]
     assert sorted(r.name for r in extra) == sorted(
         [f"tracking_antiswing_rrl__{g}__seed{k}" for k in (1, 2) for g in tables.GROUPS]
-        + ["tracking_rrl__scale_0.5_1.5__seed7"])
+        + ["tracking_rrl__scale_0.5_1.5__seed7"]
+    )

@@ -43,8 +43,9 @@ def test_discharge_unit(model):
     assert model.hook_depth == pytest.approx(1.65)
     assert model.pendulum_length == pytest.approx(1.25, abs=0.01)
     # lightly damped cardan: damping ratio of the swing dof about 0.03
-    zeta = model.passive_damping[1] / (2 * model.pendulum_length * model.unit_mass * model.unit_com_distance
-                                       * math.sqrt(9.81 / model.pendulum_length))
+    zeta = model.passive_damping[1] / (
+        2 * model.pendulum_length * model.unit_mass * model.unit_com_distance * math.sqrt(9.81 / model.pendulum_length)
+    )
     assert 0.01 < zeta < 0.06
 
 

@@ -31,6 +31,7 @@ def test_bias_and_noise_have_the_configured_spread():
         def body(s, _):
             s = perception.observe(s, CFG, pose, jnp.bool_(True))
             return s, s.buffer[0]  # the newest measurement
+
         return jax.lax.scan(body, state, None, length=steps)[1]
 
     measured = np.asarray(jax.vmap(run)(states))  # (n, steps, 4)
@@ -42,8 +43,16 @@ def test_bias_and_noise_have_the_configured_spread():
 
 
 def test_latency_delays_by_the_configured_steps_and_the_lift_freezes_the_pose():
-    quiet = dataclasses.replace(CFG, position_bias_std=0.0, height_bias_std=0.0, yaw_bias_std=0.0,
-                                position_noise_std=0.0, height_noise_std=0.0, yaw_noise_std=0.0, latency_steps=3)
+    quiet = dataclasses.replace(
+        CFG,
+        position_bias_std=0.0,
+        height_bias_std=0.0,
+        yaw_bias_std=0.0,
+        position_noise_std=0.0,
+        height_noise_std=0.0,
+        yaw_noise_std=0.0,
+        latency_steps=3,
+    )
     state = perception.init(jax.random.PRNGKey(1), quiet, jnp.zeros(4))
     seen = []
     for t in range(1, 9):
@@ -66,8 +75,7 @@ def test_env_with_perception_starts_alike_and_replans_from_the_perceived_pose():
     from crane_mjx.sim.config import PRESETS, replace, validate
     from crane_mjx.sim.env import CraneLiftEnv
 
-    base = validate(replace(PRESETS["tracking_antiswing"](), backend="native",
-                            **{"termination.episode_steps": 30}))
+    base = validate(replace(PRESETS["tracking_antiswing"](), backend="native", **{"termination.episode_steps": 30}))
     on = CraneLiftEnv(replace(base, **{"perception.enabled": True}))
     off = CraneLiftEnv(base)
     keys = jax.random.split(jax.random.PRNGKey(3), 4)
@@ -75,12 +83,15 @@ def test_env_with_perception_starts_alike_and_replans_from_the_perceived_pose():
     s_off = jax.jit(jax.vmap(off.reset))(keys)
     # the same physical start (container, crane, randomised parameters): only the controller's knowledge differs
     np.testing.assert_array_equal(np.asarray(s_on.data.qpos), np.asarray(s_off.data.qpos))
-    np.testing.assert_array_equal(np.asarray(s_on.task.params.container_mass), np.asarray(s_off.task.params.container_mass))
+    np.testing.assert_array_equal(
+        np.asarray(s_on.task.params.container_mass), np.asarray(s_off.task.params.container_mass)
+    )
     # the reference's insertion end point moved by the perceived pose's error (a few cm), not more
     shift = np.linalg.norm(np.asarray(s_on.task.points - s_off.task.points)[:, -1], axis=-1)
     assert np.all(shift > 1e-4) and np.all(shift < 0.3)
-    np.testing.assert_allclose(np.asarray(s_on.task.container_yaw),
-                               np.asarray(s_on.task.perception.perceived[:, 3]), atol=1e-6)
+    np.testing.assert_allclose(
+        np.asarray(s_on.task.container_yaw), np.asarray(s_on.task.perception.perceived[:, 3]), atol=1e-6
+    )
 
     v_step = jax.jit(jax.vmap(on.step))
     zeros = jnp.zeros((4, on.action_size))
@@ -94,5 +105,8 @@ def test_env_with_perception_starts_alike_and_replans_from_the_perceived_pose():
     jitter = np.std(np.diff(np.stack(ends[6:]), axis=0)[..., 0])
     assert 0.2 * CFG.position_noise_std < jitter < 5 * CFG.position_noise_std
     # the true container did not move: its pose in the physics state is the reset one
-    np.testing.assert_allclose(np.asarray(jax.vmap(on.container_pose)(state.data))[:, :2],
-                               np.asarray(jax.vmap(on.container_pose)(s_on.data))[:, :2], atol=1e-3)
+    np.testing.assert_allclose(
+        np.asarray(jax.vmap(on.container_pose)(state.data))[:, :2],
+        np.asarray(jax.vmap(on.container_pose)(s_on.data))[:, :2],
+        atol=1e-3,
+    )

@@ -41,16 +41,17 @@ def test_native_episodes_match_the_mjx_reference(native_env, native_batched):
     for e, g in zip(expected["rows"], got["rows"], strict=True):
         free = e["step"] <= BEFORE_HOOK_CONTACT_STEPS
         for key, tol in (("tcp", 5e-3), ("hook", 5e-3), ("container", 2e-3)):
-            np.testing.assert_allclose(g[key], e[key], atol=BEFORE_HOOK_CONTACT_TOL if free else tol,
-                                       err_msg=f"{key} at step {e['step']}")
-        np.testing.assert_allclose(g["swing"], e["swing"], atol=np.radians(0.01 if free else 0.2),
-                                   err_msg=f"swing at step {e['step']}")
+            np.testing.assert_allclose(
+                g[key], e[key], atol=BEFORE_HOOK_CONTACT_TOL if free else tol, err_msg=f"{key} at step {e['step']}"
+            )
+        np.testing.assert_allclose(
+            g["swing"], e["swing"], atol=np.radians(0.01 if free else 0.2), err_msg=f"swing at step {e['step']}"
+        )
         assert g["reached"] == e["reached"]
 
 
 @pytest.mark.slow
-def test_a_diverging_native_step_ends_only_that_episode_as_unstable(native_env, native_batched, tmp_path,
-                                                                    monkeypatch):
+def test_a_diverging_native_step_ends_only_that_episode_as_unstable(native_env, native_batched, tmp_path, monkeypatch):
     """MuJoCo C resets a diverging simulation instead of returning NaN; the back-end must report it as NaN so
     that the env keeps the last state and terminates that episode with 'unstable', as it does under MJX."""
     monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT in the working directory
@@ -82,8 +83,9 @@ def test_each_native_model_gets_the_values_mjx_applies(native_env):
         mjx_model = randomize.apply_to_model(native_env.mjx_model, m, p)
         for name, rows, lo, hi in randomize.model_value_fields(m):
             np.testing.assert_allclose(np.ravel(getattr(pool.models[i], name)[rows]), values[i, lo:hi], rtol=1e-6)
-            np.testing.assert_allclose(np.ravel(np.asarray(getattr(mjx_model, name))[rows]), values[i, lo:hi],
-                                       rtol=1e-6, err_msg=name)
+            np.testing.assert_allclose(
+                np.ravel(np.asarray(getattr(mjx_model, name))[rows]), values[i, lo:hi], rtol=1e-6, err_msg=name
+            )
     # the nominal model stays nominal
     assert m.mj_model.body_mass[m.container_body] == pytest.approx(m.container_nominal_mass)
 
@@ -96,8 +98,13 @@ def test_backend_bad_values_give_one_clear_line(capsys):
         validate(replace(EnvConfig(), backend="gpu"))
     assert train.main(["--set", "backend=gpu", "--logdir", "/nonexistent/x"]) == 2
     assert 'error: backend must be one of mjx, native, got "gpu"' in capsys.readouterr().err
-    for main, flag in ((evaluate.main, "--backend"), (sweep.main, "--backend"), (train.main, "--backend"),
-                       (rollout.main, "--backend"), (bench.main, "--backends")):
+    for main, flag in (
+        (evaluate.main, "--backend"),
+        (sweep.main, "--backend"),
+        (train.main, "--backend"),
+        (rollout.main, "--backend"),
+        (bench.main, "--backends"),
+    ):
         with pytest.raises(SystemExit) as exit_info:
             main([flag, "gpu"])
         assert exit_info.value.code == 2
@@ -128,14 +135,44 @@ def test_native_training_and_evaluation_through_the_callback(tmp_path, capsys):
     from crane_mjx.study import evaluate
 
     logdir = tmp_path / "native_run"
-    assert train.main(["--backend", "native", "--logdir", str(logdir), "--num-timesteps", "2000",
-                       "--num-evals", "2", "--no-progress"]) == 0
+    assert (
+        train.main(
+            [
+                "--backend",
+                "native",
+                "--logdir",
+                str(logdir),
+                "--num-timesteps",
+                "2000",
+                "--num-evals",
+                "2",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert checkpoint.read_config(logdir).env.backend == "native"
     summary = json.loads((logdir / "train_summary.json").read_text())
     assert summary["history"] and all(np.isfinite(h["return"]) for h in summary["history"])
     out = tmp_path / "eval.json"
-    assert evaluate.main(["--policy", str(logdir), "--backend", "native", "--episodes", "2", "--episode-steps",
-                          "30", "--no-progress", "--json", str(out)]) == 0
+    assert (
+        evaluate.main(
+            [
+                "--policy",
+                str(logdir),
+                "--backend",
+                "native",
+                "--episodes",
+                "2",
+                "--episode-steps",
+                "30",
+                "--no-progress",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     result = json.loads(out.read_text())
     assert result["backend"] == "native" and result["metrics"]["episodes"] == 2
     assert "native physics" in capsys.readouterr().out

@@ -50,7 +50,11 @@ def test_params_reach_the_mjx_model(env):
     b = env.model.container_body
     assert float(m.body_mass[b]) == float(p.container_mass)
     np.testing.assert_allclose(m.body_ipos[b], p.container_com)
-    np.testing.assert_allclose(m.dof_damping[env.model.swing_dof],
-                               env.model.passive_damping * np.asarray(p.passive_damping_scale), rtol=1e-6)
-    np.testing.assert_allclose(m.dof_frictionloss[env.model.swing_dof],
-                               env.model.passive_frictionloss * np.asarray(p.passive_friction_scale), rtol=1e-6)
+    np.testing.assert_allclose(
+        m.dof_damping[env.model.swing_dof], env.model.passive_damping * np.asarray(p.passive_damping_scale), rtol=1e-6
+    )
+    np.testing.assert_allclose(
+        m.dof_frictionloss[env.model.swing_dof],
+        env.model.passive_frictionloss * np.asarray(p.passive_friction_scale),
+        rtol=1e-6,
+    )

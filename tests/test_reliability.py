@@ -34,11 +34,34 @@ from crane_mjx.sim.config import EnvConfig, TerminationConfig
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 POLICY = ROOT / "experiments/policies/tracking_antiswing_rrl"
 # a tiny training run (smoke preset, 8 envs, 40-step episodes): seconds per PPO update on 2 cores
-TINY = ["--preset", "smoke", "--num-envs", "8", "--num-eval-envs", "8", "--batch-size", "8",
-        "--num-minibatches", "2", "--unroll-length", "5", "--num-updates-per-batch", "1",
-        "--set", "termination.episode_steps=40", "--training-metrics-steps", "80", "--no-progress"]
-FUZZ = settings(max_examples=300, deadline=None, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+TINY = [
+    "--preset",
+    "smoke",
+    "--num-envs",
+    "8",
+    "--num-eval-envs",
+    "8",
+    "--batch-size",
+    "8",
+    "--num-minibatches",
+    "2",
+    "--unroll-length",
+    "5",
+    "--num-updates-per-batch",
+    "1",
+    "--set",
+    "termination.episode_steps=40",
+    "--training-metrics-steps",
+    "80",
+    "--no-progress",
+]
+FUZZ = settings(
+    max_examples=300,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 
 
 def train_cli(argv: list[str]) -> tuple[int, str]:
@@ -76,14 +99,18 @@ def _bounds(f):
 def out_of_range(hint, b: fields.Bounds) -> st.SearchStrategy:
     """Numbers just outside the bounds (or on an open bound), integers for integer fields."""
     if hint is int:
-        options = [st.integers(max_value=math.ceil(b.ge) - 1, min_value=-10**6) if b.ge is not None else None,
-                   st.integers(max_value=math.floor(b.gt), min_value=-10**6) if b.gt is not None else None,
-                   st.integers(min_value=math.floor(b.le) + 1, max_value=10**6) if b.le is not None else None]
+        options = [
+            st.integers(max_value=math.ceil(b.ge) - 1, min_value=-(10**6)) if b.ge is not None else None,
+            st.integers(max_value=math.floor(b.gt), min_value=-(10**6)) if b.gt is not None else None,
+            st.integers(min_value=math.floor(b.le) + 1, max_value=10**6) if b.le is not None else None,
+        ]
     else:
-        options = [st.floats(max_value=b.ge, exclude_max=True, min_value=b.ge - 1e6) if b.ge is not None else None,
-                   st.floats(max_value=b.gt, min_value=b.gt - 1e6) if b.gt is not None else None,
-                   st.floats(min_value=b.le, exclude_min=True, max_value=b.le + 1e6) if b.le is not None else None,
-                   st.floats(min_value=b.lt, max_value=b.lt + 1e6) if b.lt is not None else None]
+        options = [
+            st.floats(max_value=b.ge, exclude_max=True, min_value=b.ge - 1e6) if b.ge is not None else None,
+            st.floats(max_value=b.gt, min_value=b.gt - 1e6) if b.gt is not None else None,
+            st.floats(min_value=b.le, exclude_min=True, max_value=b.le + 1e6) if b.le is not None else None,
+            st.floats(min_value=b.lt, max_value=b.lt + 1e6) if b.lt is not None else None,
+        ]
     options = [o for o in options if o is not None]
     return st.one_of(options) if options else st.nothing()
 
@@ -105,10 +132,14 @@ def invalid_json(key: str, hint, f) -> st.SearchStrategy[str]:
         elem = args[0]
         n = len(default)
         good = list(default)
-        bad_elem = (out_of_range(elem, b) | st.sampled_from([float("nan"), float("inf"), "a", True, None])
-                    if elem is not int else out_of_range(elem, b) | st.sampled_from([1.5, "a", True, None]))
+        bad_elem = (
+            out_of_range(elem, b) | st.sampled_from([float("nan"), float("inf"), "a", True, None])
+            if elem is not int
+            else out_of_range(elem, b) | st.sampled_from([1.5, "a", True, None])
+        )
         replaced = st.tuples(st.integers(0, n - 1), bad_elem).map(
-            lambda ie: json.dumps(good[:ie[0]] + [ie[1]] + good[ie[0] + 1:]))
+            lambda ie: json.dumps(good[: ie[0]] + [ie[1]] + good[ie[0] + 1 :])
+        )
         options = [replaced, st.just("[]"), st.just("1"), st.just('"a"'), st.just("null")]
         if b.length is not None or args[-1] is not Ellipsis:  # a fixed number of values: one more, one fewer
             options.append(st.just(json.dumps(good + good[:1])))
@@ -121,8 +152,11 @@ def invalid_json(key: str, hint, f) -> st.SearchStrategy[str]:
     if hint is int:
         wrong = wrong | st.sampled_from(["1.5", "2.0", "null", "NaN", "1e400"])
     else:
-        wrong = wrong | st.sampled_from(["NaN", "Infinity", "-Infinity", "1e400"]) \
+        wrong = (
+            wrong
+            | st.sampled_from(["NaN", "Infinity", "-Infinity", "1e400"])
             | (st.just("null") if hint is float else st.nothing())
+        )
     return wrong | out_of_range(hint if hint is int else float, b).map(json.dumps)
 
 
@@ -139,8 +173,10 @@ def test_fuzzed_set_values_give_one_line_naming_the_key(data):
     ranges and values just out of range, through ``--set KEY=VALUE``."""
     key, hint, f = data.draw(st.sampled_from(ENV_FIELDS), label="field")
     raw = data.draw(invalid_json(key, hint, f), label="value")
-    assert_one_line(*train_cli([*TINY[:1], "smoke", "--set", f"{key}={raw}", "--logdir", "/nonexistent/x"]),
-                    "model_path" if key == "model_path" else key)
+    assert_one_line(
+        *train_cli([*TINY[:1], "smoke", "--set", f"{key}={raw}", "--logdir", "/nonexistent/x"]),
+        "model_path" if key == "model_path" else key,
+    )
 
 
 def ppo_flag_invalid(key, hint, f) -> st.SearchStrategy[list[str]]:
@@ -154,13 +190,15 @@ def ppo_flag_invalid(key, hint, f) -> st.SearchStrategy[list[str]]:
     elif hint is int:
         values = (st.sampled_from(["abc", "", "1.5", "1e3"]) | out_of_range(int, b).map(str)).map(lambda v: [v])
     else:
-        values = (st.sampled_from(["abc", "", "nan", "inf", "-inf", "1e400"])
-                  | out_of_range(float, b).map(repr)).map(lambda v: [v])
+        values = (st.sampled_from(["abc", "", "nan", "inf", "-inf", "1e400"]) | out_of_range(float, b).map(repr)).map(
+            lambda v: [v]
+        )
     return values.map(lambda v: [flag, *v])
 
 
-PPO_FLAG_FIELDS = [(k, h, f) for k, h, f in PPO_FIELDS
-                   if not k.startswith("ppo.network.") or fields.help_of(f) is not None]
+PPO_FLAG_FIELDS = [
+    (k, h, f) for k, h, f in PPO_FIELDS if not k.startswith("ppo.network.") or fields.help_of(f) is not None
+]
 
 
 @FUZZ
@@ -172,30 +210,33 @@ def test_fuzzed_ppo_flags_give_one_line_naming_the_flag(data):
     assert argv[0] in line, line  # '--num-envs: ppo.num_envs must be >= 1' or argparse's 'argument --num-envs'
 
 
-@pytest.mark.parametrize("argv,fragment", [
-    # wrong types and ranges that gave tracebacks or were accepted before the checks came from the fields
-    (["--set", "termination.episode_steps=abc"], "termination.episode_steps must be an integer"),
-    (["--set", "admittance.mass=heavy"], "admittance.mass must be a finite number"),
-    (["--set", "randomization.scale_range=1"], "randomization.scale_range must be a list of 2 finite numbers"),
-    (["--set", 'randomization.scale_range=["a",1]'], "randomization.scale_range must be a list of 2"),
-    (["--set", "termination.max_joint_speed=-1"], "termination.max_joint_speed must be > 0"),
-    (["--set", "pid.rotator_omega=-5"], "pid.rotator_omega must be > 0"),
-    (["--set", "ik.iterations=0"], "ik.iterations must be >= 1"),
-    (["--set", "ik.step=-1"], "ik.step must be > 0"),
-    (["--set", "termination.episode_steps=100.5"], "termination.episode_steps must be an integer"),
-    (["--set", "residual.blend_lambda_max=-3"], "residual.blend_lambda_max must be >= 0 and <= 1"),
-    (["--set", "randomization=5"], "randomization is a group of settings"),
-    (["--set", "no.such.key=1"], "unknown config field 'no.such.key'"),
-    (["--set", "task.no_such_key=1"], "unknown config field 'task.no_such_key'"),
-    (["--set", "=1"], "--set needs KEY=VALUE"),
-    (["--set", "novalue"], "--set needs KEY=VALUE"),
-    (["--num-envs", "0"], "--num-envs: ppo.num_envs must be >= 1"),
-    (["--discounting", "1.5"], "--discounting: ppo.discounting must be > 0 and <= 1"),
-    (["--learning-rate", "nan"], "--learning-rate: ppo.learning_rate must be a finite number"),
-    (["--num-envs", "many"], "argument --num-envs: invalid int value: 'many'"),
-    (["--policy-hidden", "64", "0"], "--policy-hidden: each value of ppo.network.policy_hidden must be >= 1"),
-    (["--time-budget-min", "0"], "--time-budget-min must be > 0"),
-])
+@pytest.mark.parametrize(
+    "argv,fragment",
+    [
+        # wrong types and ranges that gave tracebacks or were accepted before the checks came from the fields
+        (["--set", "termination.episode_steps=abc"], "termination.episode_steps must be an integer"),
+        (["--set", "admittance.mass=heavy"], "admittance.mass must be a finite number"),
+        (["--set", "randomization.scale_range=1"], "randomization.scale_range must be a list of 2 finite numbers"),
+        (["--set", 'randomization.scale_range=["a",1]'], "randomization.scale_range must be a list of 2"),
+        (["--set", "termination.max_joint_speed=-1"], "termination.max_joint_speed must be > 0"),
+        (["--set", "pid.rotator_omega=-5"], "pid.rotator_omega must be > 0"),
+        (["--set", "ik.iterations=0"], "ik.iterations must be >= 1"),
+        (["--set", "ik.step=-1"], "ik.step must be > 0"),
+        (["--set", "termination.episode_steps=100.5"], "termination.episode_steps must be an integer"),
+        (["--set", "residual.blend_lambda_max=-3"], "residual.blend_lambda_max must be >= 0 and <= 1"),
+        (["--set", "randomization=5"], "randomization is a group of settings"),
+        (["--set", "no.such.key=1"], "unknown config field 'no.such.key'"),
+        (["--set", "task.no_such_key=1"], "unknown config field 'task.no_such_key'"),
+        (["--set", "=1"], "--set needs KEY=VALUE"),
+        (["--set", "novalue"], "--set needs KEY=VALUE"),
+        (["--num-envs", "0"], "--num-envs: ppo.num_envs must be >= 1"),
+        (["--discounting", "1.5"], "--discounting: ppo.discounting must be > 0 and <= 1"),
+        (["--learning-rate", "nan"], "--learning-rate: ppo.learning_rate must be a finite number"),
+        (["--num-envs", "many"], "argument --num-envs: invalid int value: 'many'"),
+        (["--policy-hidden", "64", "0"], "--policy-hidden: each value of ppo.network.policy_hidden must be >= 1"),
+        (["--time-budget-min", "0"], "--time-budget-min must be > 0"),
+    ],
+)
 def test_listed_bad_values_give_one_line(argv, fragment):
     assert_one_line(*train_cli([*argv, "--logdir", "/nonexistent/x"]), fragment)
 
@@ -208,10 +249,13 @@ def test_field_types_come_from_the_annotations():
     fields.check_value("k", np.int64(3), int, fields.Bounds(ge=1))  # numpy scalars are numbers
     fields.check_value("k", (np.float32(0.5), np.float64(1.5)), tuple[float, float], fields.Bounds(ordered=True))
     for value, hint, bounds, fragment in [
-        (True, int, None, "must be an integer"), (float("nan"), float, None, "finite number"),
-        (3, bool, None, "true or false"), ((1.0,), tuple[float, ...], fields.Bounds(length=7), "needs 7 values"),
+        (True, int, None, "must be an integer"),
+        (float("nan"), float, None, "finite number"),
+        (3, bool, None, "true or false"),
+        ((1.0,), tuple[float, ...], fields.Bounds(length=7), "needs 7 values"),
         ((2.0, 1.0), tuple[float, float], fields.Bounds(ordered=True), "lower bound 2.0 is above upper bound 1.0"),
-        (-1.0, float | None, b, "must be >= 0"), ("x", float | None, b, "a finite number or null"),
+        (-1.0, float | None, b, "must be >= 0"),
+        ("x", float | None, b, "a finite number or null"),
     ]:
         with pytest.raises(ConfigError, match=fragment) as info:
             fields.check_value("k", value, hint, bounds)
@@ -225,6 +269,7 @@ def test_every_field_of_every_config_has_a_supported_type():
 
 
 # ---- files written atomically, damaged files named -------------------------------------------------------
+
 
 def test_atomic_write_keeps_the_old_file_when_the_write_fails(tmp_path, monkeypatch):
     path = tmp_path / "summary.json"
@@ -251,10 +296,12 @@ def test_kill_9_while_rewriting_a_json_never_leaves_a_partial_file(tmp_path):
     """A writer process rewrites a 2 MB JSON in a loop and is killed with SIGKILL at random moments; the file
     is whole every time (before atomic writes a kill in the write left it truncated)."""
     path = tmp_path / "train_summary.json"
-    code = ("import sys; from crane_mjx import files\n"
-            "data = {'history': [{'step': i, 'success': 0.5} for i in range(40000)]}\n"
-            "files.write_json(sys.argv[1], data); print('ready', flush=True)\n"
-            "while True: files.write_json(sys.argv[1], data)\n")
+    code = (
+        "import sys; from crane_mjx import files\n"
+        "data = {'history': [{'step': i, 'success': 0.5} for i in range(40000)]}\n"
+        "files.write_json(sys.argv[1], data); print('ready', flush=True)\n"
+        "while True: files.write_json(sys.argv[1], data)\n"
+    )
     rng = np.random.default_rng(0)
     for _ in range(5):
         proc = subprocess.Popen([sys.executable, "-c", code, str(path)], stdout=subprocess.PIPE, text=True, cwd=ROOT)
@@ -330,13 +377,19 @@ def test_damaged_orbax_files_give_one_line_and_no_event_loop_tracebacks(tmp_path
     shutil.copytree(POLICY, run)
     for manifest in run.rglob("manifest.ocdbt"):
         manifest.write_bytes(b"garbage")
-    proc = subprocess.run([sys.executable, "-m", "crane_mjx.evaluate", "--policy", str(run), "--episodes", "2"],
-                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "crane_mjx.evaluate", "--policy", str(run), "--episodes", "2"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+    )
     assert_one_line(proc.returncode, proc.stderr, "could not be read")
     assert "Traceback" not in proc.stderr
 
 
 # ---- train --resume after a kill in any state ------------------------------------------------------------
+
 
 def stand_in_training(monkeypatch, calls: list):
     """brax's ppo.train replaced by one that evaluates once and records what it was asked to do."""
@@ -367,8 +420,11 @@ def test_fresh_run_refuses_a_config_only_logdir(tmp_path):
     logdir = tmp_path / "run"
     checkpoint.write_config(logdir, flags.build_config(train.parse_args(TINY)))
     before = (logdir / "config.json").read_text()
-    assert_one_line(*train_cli([*TINY, "--num-envs", "16", "--logdir", str(logdir)]),
-                    "holds the config.json of a run that has no checkpoint yet", "pass --resume")
+    assert_one_line(
+        *train_cli([*TINY, "--num-envs", "16", "--logdir", str(logdir)]),
+        "holds the config.json of a run that has no checkpoint yet",
+        "pass --resume",
+    )
     assert (logdir / "config.json").read_text() == before  # not overwritten
     logdir = fake_run(tmp_path / "with_checkpoints")
     assert_one_line(*train_cli([*TINY, "--logdir", str(logdir)]), "already holds checkpoints: pass --resume")
@@ -377,13 +433,15 @@ def test_fresh_run_refuses_a_config_only_logdir(tmp_path):
 def test_resume_with_a_truncated_summary_names_the_file(tmp_path):
     logdir = fake_run(tmp_path)
     (logdir / "train_summary.json").write_text('{"history": [{"step": 0, "succ')
-    assert_one_line(*train_cli(["--resume", "--logdir", str(logdir)]), "train_summary.json (training summary) is "
-                    "not valid JSON")
+    assert_one_line(
+        *train_cli(["--resume", "--logdir", str(logdir)]), "train_summary.json (training summary) is not valid JSON"
+    )
     (logdir / "config.json").write_text('{"env": ')
     assert_one_line(*train_cli(["--resume", "--logdir", str(logdir)]), "config.json (run config) is not valid JSON")
 
 
 # ---- NaN physics ---------------------------------------------------------------------------------------
+
 
 def test_nan_in_qvel_alone_is_unstable():
     """|NaN| > limit is false: before the finiteness test of qvel, a NaN velocity with finite positions ran on."""
@@ -405,9 +463,17 @@ def test_unstable_episodes_are_left_out_of_the_averages_and_counted():
     te = np.full((T, B), 0.1)
     te[:, 2] = 5.0  # the unstable episode's (reverted) values
     alive = np.ones((T, B), bool)
-    m = metrics.paper_metrics(te, np.zeros((T, B)), np.zeros((T, B)), alive, np.array([3, 3, 3]),
-                              np.array([True, False, False]), np.array([1.0, 1.0, -1.0]), (2, 8),
-                              unstable=np.array([False, False, True]))
+    m = metrics.paper_metrics(
+        te,
+        np.zeros((T, B)),
+        np.zeros((T, B)),
+        alive,
+        np.array([3, 3, 3]),
+        np.array([True, False, False]),
+        np.array([1.0, 1.0, -1.0]),
+        (2, 8),
+        unstable=np.array([False, False, True]),
+    )
     assert m["unstable_episodes"] == 1 and m["success_count"] == 1 and m["episodes"] == 3
     assert m["tracking_error_m"]["mean"] == pytest.approx(0.1) and m["swing_angle_deg"]["n_lift"] == 2
 
@@ -437,8 +503,20 @@ def test_kill_9_during_training_then_resume(tmp_path):
     ends where it was configured to."""
     logdir = tmp_path / "run"
     env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
-    argv = [sys.executable, "-m", "crane_mjx.train", *TINY, "--backend", "native", "--num-timesteps", "1600",
-            "--num-evals", "5", "--logdir", str(logdir)]
+    argv = [
+        sys.executable,
+        "-m",
+        "crane_mjx.train",
+        *TINY,
+        "--backend",
+        "native",
+        "--num-timesteps",
+        "1600",
+        "--num-evals",
+        "5",
+        "--logdir",
+        str(logdir),
+    ]
     log = open(tmp_path / "first.log", "w")
     # python itself (not under `timeout`, whose child a SIGKILL of it would leave running), in its own group
     proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, env=env, start_new_session=True)
@@ -449,7 +527,9 @@ def test_kill_9_during_training_then_resume(tmp_path):
         if first is None and steps:
             first = steps[0]
         if first is not None:
-            started = [p for p in checkpoint.checkpoint_dir(logdir).iterdir() if p.name.isdigit() and int(p.name) > first]
+            started = [
+                p for p in checkpoint.checkpoint_dir(logdir).iterdir() if p.name.isdigit() and int(p.name) > first
+            ]
             if started:  # the second checkpoint's folder exists: kill now, complete or not
                 break
         time.sleep(0.002)
@@ -460,11 +540,20 @@ def test_kill_9_during_training_then_resume(tmp_path):
     log.close()
     steps = checkpoint.complete_steps(logdir)
     assert steps and steps[0] == first
-    for path in [logdir / "config.json", logdir / "train_summary.json", checkpoint.checkpoint_dir(logdir) / "best.json",
-                 *(checkpoint.checkpoint_dir(logdir) / str(s) / "meta.json" for s in steps)]:
+    for path in [
+        logdir / "config.json",
+        logdir / "train_summary.json",
+        checkpoint.checkpoint_dir(logdir) / "best.json",
+        *(checkpoint.checkpoint_dir(logdir) / str(s) / "meta.json" for s in steps),
+    ]:
         json.loads(path.read_text())  # whole: written atomically
-    proc = subprocess.run(["timeout", "900", *argv[:3], "--resume", "--logdir", str(logdir), "--no-progress"],
-                          capture_output=True, text=True, cwd=ROOT, env=env)
+    proc = subprocess.run(
+        ["timeout", "900", *argv[:3], "--resume", "--logdir", str(logdir), "--no-progress"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+    )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
     assert f"resuming {logdir} from step {steps[-1]:,d}" in proc.stdout
     final = checkpoint.complete_steps(logdir)
@@ -484,10 +573,23 @@ def test_sigint_stops_a_native_training_at_its_next_evaluation(tmp_path):
 
     logdir = tmp_path / "run"
     env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
-    argv = [sys.executable, "-m", "crane_mjx.train", *TINY, "--backend", "native", "--num-timesteps", "4000",
-            "--num-evals", "11", "--logdir", str(logdir)]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env,
-                            start_new_session=True)
+    argv = [
+        sys.executable,
+        "-m",
+        "crane_mjx.train",
+        *TINY,
+        "--backend",
+        "native",
+        "--num-timesteps",
+        "4000",
+        "--num-evals",
+        "11",
+        "--logdir",
+        str(logdir),
+    ]
+    proc = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env, start_new_session=True
+    )
     deadline = time.time() + 800
     while time.time() < deadline and proc.poll() is None and not checkpoint.complete_steps(logdir):
         time.sleep(0.01)

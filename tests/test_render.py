@@ -23,26 +23,29 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 POLICY = os.path.join(ROOT, "experiments", "policies", "tracking_antiswing_rrl")
 
 
-@pytest.mark.parametrize("argv, flag", [
-    (["--fps", "7"], "--fps"),
-    (["--fps", "0"], "--fps"),
-    (["--width", "63"], "--width"),
-    (["--height", "101"], "--height"),
-    (["--episode", "300"], "--episode"),
-    (["--episode", "-1"], "--episode"),
-    (["--episode", "best"], "--episode"),
-    (["--episode", "gained"], "--episode gained needs --compare"),
-    (["--compare"], "--compare needs --policy"),
-    (["--episodes", "0"], "--episodes"),
-    (["--start", "5", "--end", "2"], "--end"),
-    (["--start", "-1"], "--start"),
-    (["--scale-range", "0", "1"], "--scale-range"),
-    (["--out", "video.avi"], "--out"),
-    (["--out", "no/such/folder/v.mp4"], "--out"),
-    (["--view", "top"], "--view"),
-    (["--backend", "gpu"], "--backend"),
-    (["--set", "perception"], "--set needs KEY=VALUE"),
-])
+@pytest.mark.parametrize(
+    "argv, flag",
+    [
+        (["--fps", "7"], "--fps"),
+        (["--fps", "0"], "--fps"),
+        (["--width", "63"], "--width"),
+        (["--height", "101"], "--height"),
+        (["--episode", "300"], "--episode"),
+        (["--episode", "-1"], "--episode"),
+        (["--episode", "best"], "--episode"),
+        (["--episode", "gained"], "--episode gained needs --compare"),
+        (["--compare"], "--compare needs --policy"),
+        (["--episodes", "0"], "--episodes"),
+        (["--start", "5", "--end", "2"], "--end"),
+        (["--start", "-1"], "--start"),
+        (["--scale-range", "0", "1"], "--scale-range"),
+        (["--out", "video.avi"], "--out"),
+        (["--out", "no/such/folder/v.mp4"], "--out"),
+        (["--view", "top"], "--view"),
+        (["--backend", "gpu"], "--backend"),
+        (["--set", "perception"], "--set needs KEY=VALUE"),
+    ],
+)
 def test_bad_flags_give_one_line(argv, flag, capsys):
     try:
         code = render_cli.main(argv)
@@ -87,8 +90,13 @@ def test_missing_egl_library_names_the_packages(monkeypatch):
 def test_render_without_osmesa_fails_in_one_line(tmp_path):
     """A real missing library: MUJOCO_GL=osmesa where libosmesa6 is not installed (import mujoco itself would fail)."""
     env = dict(os.environ, MUJOCO_GL="osmesa")
-    proc = subprocess.run(["timeout", "120", sys.executable, "-m", "crane_mjx.render", "--out", str(tmp_path / "v.mp4")],
-                          capture_output=True, text=True, cwd=ROOT, env=env)
+    proc = subprocess.run(
+        ["timeout", "120", sys.executable, "-m", "crane_mjx.render", "--out", str(tmp_path / "v.mp4")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+    )
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "libosmesa6" in lines[0] and "Traceback" not in proc.stderr
@@ -109,9 +117,13 @@ def test_camera_and_overlay_maths():
     forward = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
     position = np.asarray(cam.lookat) - cam.distance * forward
     assert position[1] > 6.0 and position[2] > 2.0
-    traces = {"container_height": np.array([[0.0], [0.03], [0.6]]), "segment": np.array([[1.0], [2.0], [2.0]]),
-              "swing_angle": np.radians([[1.0], [2.0], [3.0]]), "tracking_error": np.array([[0.01], [0.02], [0.03]]),
-              "lifted": np.array([[False], [False], [True]])}
+    traces = {
+        "container_height": np.array([[0.0], [0.03], [0.6]]),
+        "segment": np.array([[1.0], [2.0], [2.0]]),
+        "swing_angle": np.radians([[1.0], [2.0], [3.0]]),
+        "tracking_error": np.array([[0.01], [0.02], [0.03]]),
+        "lifted": np.array([[False], [False], [True]]),
+    }
     values = [scene.overlay_values(traces, 0, t, 0.02) for t in range(3)]
     assert [v["hooked"] for v in values] == [False, True, True]
     assert [v["lifted"] for v in values] == [False, False, True]
@@ -148,8 +160,9 @@ def test_recorded_episode_is_the_study_episode(short_native_episodes):
 def test_frames_are_not_blank_and_change_over_time(short_native_episodes):
     env, _, alone = short_native_episodes
     gl_backend = gl.prepare()
-    renderer = scene.EpisodeRenderer(scene.render_model(env.cfg.model_path), env.model.container_qpos, 160, 120,
-                                     backend=gl_backend)
+    renderer = scene.EpisodeRenderer(
+        scene.render_model(env.cfg.model_path), env.model.container_qpos, 160, 120, backend=gl_backend
+    )
     try:
         qpos = alone.traces["qpos"][:, 0]
         start, yaw = scene.container_pose(qpos[0], env.model.container_qpos)
@@ -162,8 +175,9 @@ def test_frames_are_not_blank_and_change_over_time(short_native_episodes):
     # the crane moves: later wide frames differ from the first
     assert np.mean(np.abs(frames[2][0].astype(int) - frames[0][0].astype(int))) > 0.5
     # the same state renders the same image (replaying does not depend on what was drawn before)
-    renderer2 = scene.EpisodeRenderer(scene.render_model(env.cfg.model_path), env.model.container_qpos, 160, 120,
-                                      backend=gl_backend)
+    renderer2 = scene.EpisodeRenderer(
+        scene.render_model(env.cfg.model_path), env.model.container_qpos, 160, 120, backend=gl_backend
+    )
     try:
         again = renderer2.frame(qpos[59], start, yaw)
     finally:
@@ -178,8 +192,27 @@ def test_render_command_writes_video_and_record(tmp_path, capsys, short_native_e
     from crane_mjx.sim import terminations
 
     out = tmp_path / "clip.gif"
-    code = render_cli.main(["--backend", "native", "--episode", "5", "--episodes", "8", "--episode-steps", "60",
-                            "--fps", "5", "--width", "128", "--height", "96", "--out", str(out), "--no-progress"])
+    code = render_cli.main(
+        [
+            "--backend",
+            "native",
+            "--episode",
+            "5",
+            "--episodes",
+            "8",
+            "--episode-steps",
+            "60",
+            "--fps",
+            "5",
+            "--width",
+            "128",
+            "--height",
+            "96",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     assert code == 0, capsys.readouterr().err
     record = json.loads((tmp_path / "clip.gif.json").read_text())
     frames = imageio.mimread(out)
@@ -200,9 +233,32 @@ def test_compare_stacks_nominal_over_the_policy(tmp_path, capsys):
     import imageio.v2 as imageio
 
     out = tmp_path / "compare.mp4"
-    code = render_cli.main(["--policy", POLICY, "--compare", "--backend", "native", "--episode", "1", "--episodes", "8",
-                            "--episode-steps", "20", "--fps", "10", "--view", "wide", "--width", "128", "--height", "96",
-                            "--out", str(out), "--no-progress"])
+    code = render_cli.main(
+        [
+            "--policy",
+            POLICY,
+            "--compare",
+            "--backend",
+            "native",
+            "--episode",
+            "1",
+            "--episodes",
+            "8",
+            "--episode-steps",
+            "20",
+            "--fps",
+            "10",
+            "--view",
+            "wide",
+            "--width",
+            "128",
+            "--height",
+            "96",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     assert code == 0, capsys.readouterr().err
     record = json.loads((tmp_path / "compare.mp4.json").read_text())
     assert set(record["outcome"]) == {"nominal", "policy"} and record["policy"]["step"] > 0

@@ -14,11 +14,21 @@ RC, TC = RewardConfig(), TerminationConfig()
 
 def ctx(**kw):
     base = dict(
-        tcp=jnp.array([0.5, 0.0, 0.0]), hook=jnp.array([0.5, 0.0, -1.65]),
-        ref=jnp.array([1.0, 0.0, 0.0]), ref_prev=jnp.zeros(3), reached=jnp.int32(30), num_points=120,
-        tube_delta=jnp.float32(0.2), tracking_error=jnp.float32(0.0), swing=jnp.float32(0.0),
-        container_height=jnp.float32(0.0), residual=jnp.zeros(7), tube_violations=jnp.int32(0),
-        step=jnp.int32(10), unstable=jnp.bool_(False))
+        tcp=jnp.array([0.5, 0.0, 0.0]),
+        hook=jnp.array([0.5, 0.0, -1.65]),
+        ref=jnp.array([1.0, 0.0, 0.0]),
+        ref_prev=jnp.zeros(3),
+        reached=jnp.int32(30),
+        num_points=120,
+        tube_delta=jnp.float32(0.2),
+        tracking_error=jnp.float32(0.0),
+        swing=jnp.float32(0.0),
+        container_height=jnp.float32(0.0),
+        residual=jnp.zeros(7),
+        tube_violations=jnp.int32(0),
+        step=jnp.int32(10),
+        unstable=jnp.bool_(False),
+    )
     base.update(kw)
     return StepContext(**base)
 
@@ -78,19 +88,30 @@ def test_smooth():
 def test_total_is_weighted_sum():
     c = ctx(container_height=jnp.float32(1.0), residual=jnp.full(7, 0.1), swing=jnp.float32(0.1))
     total, terms = rewards.compute(c, RC, TC)
-    assert set(terms) == {"target_coarse", "target_fine", "cross_track", "tube", "progress", "oscillation", "lifting",
-                          "smooth"}
+    assert set(terms) == {
+        "target_coarse",
+        "target_fine",
+        "cross_track",
+        "tube",
+        "progress",
+        "oscillation",
+        "lifting",
+        "smooth",
+    }
     expected = sum(getattr(RC, k) * float(v) for k, v in terms.items())
     assert float(total) == pytest.approx(expected, rel=1e-6)
 
 
-@pytest.mark.parametrize("name,kw", [
-    ("reference_out_of_range", dict(tcp=jnp.array([1.0, 0.7, 0.0]))),
-    ("tube_violations", dict(tube_violations=jnp.int32(TC.max_tube_violations))),
-    ("swing_misalignment", dict(swing=jnp.float32(TC.max_swing + 0.01))),
-    ("unstable", dict(unstable=jnp.bool_(True))),
-    ("time_limit", dict(step=jnp.int32(TC.episode_steps))),
-])
+@pytest.mark.parametrize(
+    "name,kw",
+    [
+        ("reference_out_of_range", dict(tcp=jnp.array([1.0, 0.7, 0.0]))),
+        ("tube_violations", dict(tube_violations=jnp.int32(TC.max_tube_violations))),
+        ("swing_misalignment", dict(swing=jnp.float32(TC.max_swing + 0.01))),
+        ("unstable", dict(unstable=jnp.bool_(True))),
+        ("time_limit", dict(step=jnp.int32(TC.episode_steps))),
+    ],
+)
 def test_each_termination_fires_alone(name, kw):
     flags, done = terminations.compute(ctx(**kw), TC)
     assert bool(done)

@@ -20,17 +20,40 @@ from crane_mjx.learn.ppo_config import NetworkConfig, TrainConfig, smoke
 from crane_mjx.learn.wrappers import ResamplingAutoReset
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-TINY = ["--preset", "smoke", "--num-envs", "8", "--num-eval-envs", "8", "--batch-size", "8",
-        "--num-minibatches", "2", "--unroll-length", "5", "--num-updates-per-batch", "1",
-        "--set", "termination.episode_steps=40", "--training-metrics-steps", "80", "--no-progress"]
+TINY = [
+    "--preset",
+    "smoke",
+    "--num-envs",
+    "8",
+    "--num-eval-envs",
+    "8",
+    "--batch-size",
+    "8",
+    "--num-minibatches",
+    "2",
+    "--unroll-length",
+    "5",
+    "--num-updates-per-batch",
+    "1",
+    "--set",
+    "termination.episode_steps=40",
+    "--training-metrics-steps",
+    "80",
+    "--no-progress",
+]
 
 
 def run_train(*args, log_compiles=False):
     env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
     if log_compiles:  # jax logs every lowering to stderr: "Compiling jit(<name>) with global shapes ..."
         env["JAX_LOG_COMPILES"] = "1"
-    return subprocess.run(["timeout", "900", sys.executable, "-m", "crane_mjx.train", *args], capture_output=True,
-                          text=True, cwd=ROOT, env=env)
+    return subprocess.run(
+        ["timeout", "900", sys.executable, "-m", "crane_mjx.train", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+    )
 
 
 def evaluator_lowerings(stderr: str) -> int:
@@ -78,8 +101,11 @@ def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
     np.testing.assert_array_equal(np.asarray(s2.task.prev_action), np.asarray(first))
     w1 = step(state, first)
     np.testing.assert_allclose(np.asarray(w1.reward), np.asarray(s1.reward + s2.reward), rtol=1e-5)
-    np.testing.assert_allclose(np.asarray(w1.metrics["reward/tube"]),
-                               np.asarray(s1.metrics["reward/tube"] + s2.metrics["reward/tube"]), rtol=1e-6)
+    np.testing.assert_allclose(
+        np.asarray(w1.metrics["reward/tube"]),
+        np.asarray(s1.metrics["reward/tube"] + s2.metrics["reward/tube"]),
+        rtol=1e-6,
+    )
     np.testing.assert_array_equal(np.asarray(w1.info["steps"]), [2.0, 2.0])
     np.testing.assert_array_equal(np.asarray(w1.task.step), [2, 2])
     assert np.all(np.asarray(w1.done) == 0.0)
@@ -134,8 +160,9 @@ def test_privileged_critic_networks_and_policy_without_its_inputs():
     from crane_mjx.learn.policy import build_networks, inference_fn, param_template
 
     cfg = TrainConfig()
-    cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(
-        cfg.ppo, network=dataclasses.replace(cfg.ppo.network, privileged_critic=True)))
+    cfg = dataclasses.replace(
+        cfg, ppo=dataclasses.replace(cfg.ppo, network=dataclasses.replace(cfg.ppo.network, privileged_critic=True))
+    )
     nets = build_networks(cfg)
     params = param_template(nets, cfg.ppo.network)
     assert kernel_shapes(params[1]) == sorted([(78, 128), (128, 64), (64, 32), (32, 7)])
@@ -155,8 +182,10 @@ def test_gated_policy_has_no_gradient_where_the_residual_does_not_act():
     cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, network=net))
     nets = build_networks(cfg)
     normalizer, policy_params, _ = param_template(nets, net)
-    obs = {"state": jax.random.normal(jax.random.PRNGKey(0), (4, 78)),
-           "residual_active": jnp.array([[1.0], [0.0], [1.0], [0.0]])}
+    obs = {
+        "state": jax.random.normal(jax.random.PRNGKey(0), (4, 78)),
+        "residual_active": jnp.array([[1.0], [0.0], [1.0], [0.0]]),
+    }
     actions = jax.random.normal(jax.random.PRNGKey(1), (4, 7))
     dist = nets.parametric_action_distribution
 
@@ -193,6 +222,7 @@ def test_residual_gate_matches_where_the_env_applies_the_residual():
             nxt = env.step(state, jnp.ones(7))
             m = nxt.metrics
             return nxt, (gate, m["residual_applied"], m["segment"], m["residual_tcp_vz"])
+
         return jax.lax.scan(body, env.reset(key), None, length=400)[1]
 
     gate, applied, segment, vz = (np.asarray(x) for x in run(jax.random.PRNGKey(3)))
@@ -259,8 +289,7 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
 
     # resume continues the step count from the last complete checkpoint; --num-timesteps extends the run
     # at its own evaluation interval (800 steps, 3 evaluations: one every 400)
-    proc = run_train("--logdir", str(logdir), "--resume", "--num-timesteps", "1600", "--no-progress",
-                     log_compiles=True)
+    proc = run_train("--logdir", str(logdir), "--resume", "--num-timesteps", "1600", "--no-progress", log_compiles=True)
     assert proc.returncode == 0, proc.stderr[-4000:]
     assert evaluator_lowerings(proc.stderr) == 1
     assert f"resuming {logdir} from step {steps[-1]:,d}" in proc.stdout
@@ -354,7 +383,9 @@ def test_train_cli_rejects_bad_values(tmp_path):
     proc = run_train("--logdir", str(tmp_path / "y"), "--init-from", str(tmp_path / "missing"))
     assert proc.returncode == 2 and "checkpoint path does not exist" in proc.stderr
     # the committed policy has a TCP-space residual and a gated policy; the smoke preset has neither
-    proc = run_train("--logdir", str(tmp_path / "y"), "--init-from", str(ROOT / "experiments/policies/tracking_antiswing_rrl"))
+    proc = run_train(
+        "--logdir", str(tmp_path / "y"), "--init-from", str(ROOT / "experiments/policies/tracking_antiswing_rrl")
+    )
     assert proc.returncode == 2 and "network or residual space differs" in proc.stderr
     assert "Traceback" not in proc.stderr
 
@@ -365,11 +396,15 @@ def test_device_count_checks():
     cfg = smoke()
     validate_train(dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_envs=8, batch_size=8)), device_count=2)
     with pytest.raises(Exception, match=r"ppo.num_envs \(6\) must be divisible by the device count \(4\)"):
-        validate_train(dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_envs=6, batch_size=6,
-                                                                         num_minibatches=1)), device_count=4)
+        validate_train(
+            dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_envs=6, batch_size=6, num_minibatches=1)),
+            device_count=4,
+        )
     with pytest.raises(Exception, match=r"ppo.batch_size \(6\) must be divisible by the device count \(4\)"):
-        validate_train(dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_envs=4, batch_size=6,
-                                                                         num_minibatches=2)), device_count=4)
+        validate_train(
+            dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_envs=4, batch_size=6, num_minibatches=2)),
+            device_count=4,
+        )
 
 
 @pytest.mark.slow
@@ -377,8 +412,19 @@ def test_training_on_two_host_devices_then_resume_and_load_on_one(tmp_path):
     """Data-parallel training over 2 CPU devices (--host-devices 2, native physics), recorded in the summary;
     the run resumes in a process with one device and its policy loads in this one."""
     logdir = tmp_path / "run"
-    proc = run_train(*TINY, "--backend", "native", "--num-timesteps", "800", "--num-evals", "3", "--host-devices", "2",
-                     "--logdir", str(logdir))
+    proc = run_train(
+        *TINY,
+        "--backend",
+        "native",
+        "--num-timesteps",
+        "800",
+        "--num-evals",
+        "3",
+        "--host-devices",
+        "2",
+        "--logdir",
+        str(logdir),
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads((logdir / "train_summary.json").read_text())
     assert summary["devices"] == 2 and summary["env_steps"] == 800
@@ -415,7 +461,9 @@ def test_training_across_two_processes_then_resume_in_one(tmp_path):
     args = [*TINY, "--backend", "native", "--num-timesteps", "400", "--num-evals", "2", "--logdir", str(logdir), *hosts]
     env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
     cmd = ["timeout", "800", sys.executable, "-m", "crane_mjx.train", *args, "--process-id"]
-    other = subprocess.Popen([*cmd, "1"], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    other = subprocess.Popen(
+        [*cmd, "1"], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
     first = subprocess.run([*cmd, "0"], cwd=ROOT, env=env, capture_output=True, text=True)
     other_out, _ = other.communicate(timeout=800)
     assert first.returncode == 0, first.stderr[-3000:]
@@ -430,9 +478,13 @@ def test_training_across_two_processes_then_resume_in_one(tmp_path):
     # the three flags go together, and the process index must be in range: one line each, before JAX starts
     proc = run_train("--coordinator", "localhost:1", "--logdir", str(tmp_path / "x"))
     assert proc.returncode == 2
-    assert proc.stderr.strip() == "error: --coordinator, --num-processes and --process-id go together (a multi-host run)"
+    assert (
+        proc.stderr.strip() == "error: --coordinator, --num-processes and --process-id go together (a multi-host run)"
+    )
     proc = run_train(*hosts, "--process-id", "2", "--logdir", str(tmp_path / "x"))
-    assert proc.returncode == 2 and proc.stderr.strip() == "error: --process-id must be in [0, --num-processes=2), got 2"
+    assert (
+        proc.returncode == 2 and proc.stderr.strip() == "error: --process-id must be in [0, --num-processes=2), got 2"
+    )
 
 
 def test_ctrl_c_stops_with_a_summary_and_no_traceback(tmp_path, monkeypatch, capsys):
@@ -505,12 +557,13 @@ def test_cpu_tcp_1s_preset_is_the_committed_run():
     what the README reports."""
     import dataclasses
 
-    from crane_mjx.learn.ppo_config import cpu_tcp_1s
-    from crane_mjx.learn.ppo_config import extend_run
+    from crane_mjx.learn.ppo_config import cpu_tcp_1s, extend_run
     from crane_mjx.sim.config import replace
 
-    for variant, run_name in (("tracking_antiswing_rrl", "cpu_tcp_hold50_gate_rs001"),
-                              ("tracking_rrl", "cpu_trk_tcp_1s_rs0003")):
+    for variant, run_name in (
+        ("tracking_antiswing_rrl", "cpu_tcp_hold50_gate_rs001"),
+        ("tracking_rrl", "cpu_trk_tcp_1s_rs0003"),
+    ):
         run = checkpoint.read_config(ROOT / "experiments" / "training_cpu" / run_name)
         # the runs were extended or ended early by `--resume --num-timesteps N`: same config, other N
         preset = extend_run(cpu_tcp_1s(variant), run.ppo.num_timesteps)
@@ -538,7 +591,7 @@ def test_the_beyond_paper_presets_are_the_committed_runs():
 
 def test_config_names_the_packaged_model_relative_to_the_checkout(tmp_path):
     # a run directory copied to another clone or machine must name that clone's MJCF, not the trainer's path
-    from crane_mjx.sim.config import DEFAULT_MODEL, replace  # noqa: PLC0415
+    from crane_mjx.sim.config import DEFAULT_MODEL, replace
 
     cfg = TrainConfig()
     checkpoint.write_config(tmp_path / "run", cfg)
@@ -587,7 +640,7 @@ class _CountingEnv:
     after ``length`` steps by the time limit."""
 
     def __init__(self, length: int):
-        from crane_mjx.sim import terminations  # noqa: PLC0415
+        from crane_mjx.sim import terminations
 
         self.length = length
         self.cfg = smoke().env
@@ -599,16 +652,26 @@ class _CountingEnv:
         return m
 
     def reset(self, key):
-        from crane_mjx.sim.env import State  # noqa: PLC0415
+        from crane_mjx.sim.env import State
 
         ident = jax.random.uniform(key)
-        return State(data=jnp.zeros(()), obs=jnp.full((78,), ident), reward=jnp.zeros(()), done=jnp.zeros(()),
-                     metrics=self._metrics(jnp.zeros(())), task=ident)
+        return State(
+            data=jnp.zeros(()),
+            obs=jnp.full((78,), ident),
+            reward=jnp.zeros(()),
+            done=jnp.zeros(()),
+            metrics=self._metrics(jnp.zeros(())),
+            task=ident,
+        )
 
     def step(self, state, action):
         t = state.data + 1.0
-        return state.replace(data=t, reward=jnp.ones(()) + jnp.sum(action), done=(t >= self.length).astype(jnp.float32),
-                             metrics=self._metrics(t))
+        return state.replace(
+            data=t,
+            reward=jnp.ones(()) + jnp.sum(action),
+            done=(t >= self.length).astype(jnp.float32),
+            metrics=self._metrics(t),
+        )
 
     def privileged_observation(self, data, task):
         return jnp.zeros(10)

@@ -43,9 +43,9 @@ def test_reference_segments():
     np.testing.assert_allclose(points[n_a], b0, atol=1e-5)
     np.testing.assert_allclose(points[n_a + n_b], b1, atol=1e-5)
     np.testing.assert_allclose(points[-1], c1, atol=1e-5)
-    assert np.all(np.asarray(seg[1:n_a + 1]) == tr.SEGMENT_A)
-    assert np.all(np.asarray(seg[n_a + 1:n_a + n_b + 1]) == tr.SEGMENT_B)
-    assert np.all(np.asarray(seg[n_a + n_b + 1:]) == tr.SEGMENT_C)
+    assert np.all(np.asarray(seg[1 : n_a + 1]) == tr.SEGMENT_A)
+    assert np.all(np.asarray(seg[n_a + 1 : n_a + n_b + 1]) == tr.SEGMENT_B)
+    assert np.all(np.asarray(seg[n_a + n_b + 1 :]) == tr.SEGMENT_C)
     # B is horizontal along the container's x axis (insertion), C is vertical
     b_dir = np.asarray(b1 - b0) / np.linalg.norm(b1 - b0)
     np.testing.assert_allclose(b_dir, [np.cos(yaw), np.sin(yaw), 0.0], atol=1e-6)
@@ -54,11 +54,11 @@ def test_reference_segments():
     # B-start height: hook tips at hook_height_above_roof over the roof
     assert float(b0[2]) == pytest.approx(1.8 + task.hook_height_above_roof + 1.65)
     # A ends coming straight down: the last approach_descent metres are (nearly) vertical
-    last = np.asarray(points[n_a - 3:n_a + 1])
+    last = np.asarray(points[n_a - 3 : n_a + 1])
     steps = np.diff(last, axis=0)
     assert np.all(np.linalg.norm(steps[:, :2], axis=1) < 0.25 * np.abs(steps[:, 2]))
     # A points equally spaced by arc length
-    spacing = np.linalg.norm(np.diff(np.asarray(points[:n_a + 1]), axis=0), axis=1)
+    spacing = np.linalg.norm(np.diff(np.asarray(points[: n_a + 1]), axis=0), axis=1)
     assert spacing.std() / spacing.mean() < 0.05
 
 

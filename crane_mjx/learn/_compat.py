@@ -33,9 +33,9 @@ BRAX_PMAP_AXIS = "i"
 
 
 def _device_put_replicated(x, devices):
-    import jax  # noqa: PLC0415
-    import jax.numpy as jnp  # noqa: PLC0415
-    import numpy as np  # noqa: PLC0415
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
 
     devices = list(devices)
     n = len(devices)
@@ -53,18 +53,16 @@ def _device_put_replicated(x, devices):
 
 def patch_jax() -> None:
     """Replace ``jax.device_put_replicated`` for this process (the training CLI calls it before brax)."""
-    import jax  # noqa: PLC0415
+    import jax
 
     jax.device_put_replicated = _device_put_replicated
 
 
 def patch_brax_evaluator() -> None:
     """Commit brax's evaluation-state buffer to the evaluating device when the Evaluator is made."""
-    import jax  # noqa: PLC0415
+    import jax
 
-    from crane_mjx.sim import _mjx  # noqa: F401, PLC0415  (quiet MJX before brax imports it)
-    # isort: split
-    from brax.training import acting  # noqa: PLC0415
+    from crane_mjx.learn._brax import acting
 
     original = acting.Evaluator.__init__
     if getattr(original, "_crane_mjx_commits_buffer", False):

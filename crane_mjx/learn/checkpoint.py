@@ -52,7 +52,7 @@ def config_to_dict(cfg) -> dict:
 
 def config_from_dict(cls, data: dict):
     """Rebuild a (nested, frozen) dataclass from ``config_to_dict`` output; lists become tuples."""
-    from crane_mjx.sim.config import tuplify  # noqa: PLC0415
+    from crane_mjx.sim.config import tuplify
 
     defaults = cls()
     kwargs = {}
@@ -72,7 +72,7 @@ def write_config(logdir: pathlib.Path, cfg) -> None:
     """The MJCF is stored relative to the checkout when it is one of the checkout's files (normally
     ``models/loader_crane.xml``), so a run directory copied to another machine or clone names that
     clone's model, not the trainer's absolute path."""
-    from crane_mjx.sim.config import REPO_ROOT  # noqa: PLC0415
+    from crane_mjx.sim.config import REPO_ROOT
 
     data = config_to_dict(cfg)
     model = pathlib.Path(data["env"]["model_path"]).resolve()
@@ -83,7 +83,7 @@ def write_config(logdir: pathlib.Path, cfg) -> None:
 
 
 def read_config(logdir: pathlib.Path):
-    from crane_mjx.learn.ppo_config import TrainConfig  # noqa: PLC0415
+    from crane_mjx.learn.ppo_config import TrainConfig
 
     path = logdir / CONFIG_FILE
     if not path.is_file():
@@ -101,7 +101,7 @@ def _localise_model_path(cfg):
     """A relative MJCF path (what ``write_config`` stores) is relative to this checkout.  Runs written
     before that, or elsewhere (the GPU machine), name the MJCF by the trainer's absolute path: when
     that file is missing here and the run used the packaged model, point at this checkout's copy."""
-    from crane_mjx.sim.config import DEFAULT_MODEL, REPO_ROOT, replace  # noqa: PLC0415
+    from crane_mjx.sim.config import DEFAULT_MODEL, REPO_ROOT, replace
 
     stored = pathlib.Path(cfg.env.model_path)
     if not stored.is_absolute():
@@ -160,8 +160,8 @@ def best_step(logdir: pathlib.Path) -> int | None:
 
 def params_to_tree(params) -> dict:
     """(normalizer, policy, value) -> plain nested dict of numpy arrays."""
-    import jax  # noqa: PLC0415
-    from flax import serialization  # noqa: PLC0415
+    import jax
+    from flax import serialization
 
     normalizer, policy, value = params
     tree = {"normalizer": serialization.to_state_dict(normalizer), "policy": policy, "value": value}
@@ -172,26 +172,32 @@ def _checkpointer():
     """An orbax StandardCheckpointer of this process alone. In a multi-host training only process 0 saves (Brax
     calls the progress function, which saves, there only) and every process restores for itself; orbax's
     default waits for all processes at a barrier, which the others never reach (a deadlock)."""
-    import jax  # noqa: PLC0415
-    import orbax.checkpoint as ocp  # noqa: PLC0415
+    import jax
+    import orbax.checkpoint as ocp
 
     if jax.process_count() == 1:
         return ocp.StandardCheckpointer()
     me = jax.process_index()
     return ocp.StandardCheckpointer(
-        multiprocessing_options=ocp.options.MultiprocessingOptions(primary_host=me, active_processes={me}))
+        multiprocessing_options=ocp.options.MultiprocessingOptions(primary_host=me, active_processes={me})
+    )
 
 
-def save(logdir: pathlib.Path, step: int, params, metrics: dict[str, float], wall_time: float,
-         selection_metric: str = "eval/episode_success_at_done") -> pathlib.Path:
+def save(
+    logdir: pathlib.Path,
+    step: int,
+    params,
+    metrics: dict[str, float],
+    wall_time: float,
+    selection_metric: str = "eval/episode_success_at_done",
+) -> pathlib.Path:
     """Write checkpoint ``step``; update best.json if ``selection_metric`` improved."""
     target = checkpoint_dir(logdir) / str(step)
     target.mkdir(parents=True, exist_ok=True)
     with _checkpointer() as ckptr:
         ckptr.save((target / "params").absolute(), params_to_tree(params), force=True)
         ckptr.wait_until_finished()
-    meta = {"step": int(step), "wall_time_s": float(wall_time),
-            "metrics": {k: float(v) for k, v in metrics.items()}}
+    meta = {"step": int(step), "wall_time_s": float(wall_time), "metrics": {k: float(v) for k, v in metrics.items()}}
     files.write_json(target / META_FILE, meta)  # last, and atomically: its presence marks a complete checkpoint
     score = meta["metrics"].get(selection_metric)
     if score is not None:
@@ -201,8 +207,10 @@ def save(logdir: pathlib.Path, step: int, params, metrics: dict[str, float], wal
             print(f"warning: {err}; replacing it", file=sys.stderr)
             previous = None
         if previous is None or score > previous["score"]:
-            files.write_json(checkpoint_dir(logdir) / BEST_FILE, {"step": int(step), "metric": selection_metric,
-                                                                  "score": score, "metrics": meta["metrics"]})
+            files.write_json(
+                checkpoint_dir(logdir) / BEST_FILE,
+                {"step": int(step), "metric": selection_metric, "score": score, "metrics": meta["metrics"]},
+            )
     return target
 
 
@@ -221,8 +229,10 @@ def resolve(path: str | pathlib.Path, which: str = "best") -> tuple[pathlib.Path
     if path.name.isdigit() and path.parent.name == "checkpoints":
         logdir, step = path.parent.parent, int(path.name)
         if step not in complete_steps(logdir):
-            raise CheckpointError(f"checkpoint {path} is incomplete (no {META_FILE} or params/): the run was "
-                                  "probably killed while saving; use an earlier step")
+            raise CheckpointError(
+                f"checkpoint {path} is incomplete (no {META_FILE} or params/): the run was "
+                "probably killed while saving; use an earlier step"
+            )
         return logdir, step
     logdir = path.parent if path.name == "checkpoints" else path
     if not (logdir / CONFIG_FILE).is_file():
@@ -235,9 +245,11 @@ def resolve(path: str | pathlib.Path, which: str = "best") -> tuple[pathlib.Path
         marked = marked_best_step(logdir)
         step = marked if marked in complete else latest
         if marked is not None and marked not in complete and latest is not None:
-            print(f"warning: {checkpoint_dir(logdir) / BEST_FILE} marks step {marked:,d}, whose checkpoint is "
-                  f"incomplete (no {META_FILE} or params/); using the latest complete one, step {latest:,d}",
-                  file=sys.stderr)
+            print(
+                f"warning: {checkpoint_dir(logdir) / BEST_FILE} marks step {marked:,d}, whose checkpoint is "
+                f"incomplete (no {META_FILE} or params/); using the latest complete one, step {latest:,d}",
+                file=sys.stderr,
+            )
     else:
         step = int(which)
         if step not in complete:
@@ -268,8 +280,8 @@ def _quiet_closed_event_loop() -> None:
 
 def restore(logdir: pathlib.Path, step: int, template) -> tuple[Any, dict]:
     """Restore (normalizer, policy, value) into the structure of ``template``; returns (params, meta)."""
-    import jax  # noqa: PLC0415
-    from flax import serialization  # noqa: PLC0415
+    import jax
+    from flax import serialization
 
     target = checkpoint_dir(logdir) / str(step)
     try:
@@ -282,7 +294,8 @@ def restore(logdir: pathlib.Path, step: int, template) -> tuple[Any, dict]:
     normalizer_t, policy_t, value_t = template
     try:
         restored = serialization.from_state_dict(
-            {"normalizer": serialization.to_state_dict(normalizer_t), "policy": policy_t, "value": value_t}, tree)
+            {"normalizer": serialization.to_state_dict(normalizer_t), "policy": policy_t, "value": value_t}, tree
+        )
         normalizer = serialization.from_state_dict(normalizer_t, restored["normalizer"])
         params = (normalizer, restored["policy"], restored["value"])
         for got, want in zip(jax.tree.leaves(params), jax.tree.leaves(template), strict=True):

@@ -59,15 +59,26 @@ def time_to_train(history: list[dict], fraction: float = 0.9, window: float = 0.
     rows = [h for h in history if h.get("success") is not None]
     level, sd, n = plateau(rows, window)
     start = rows[0]["success"]
-    out = {"fraction": fraction, "evaluations": len(rows), "initial_success": start, "plateau": level,
-           "plateau_sd": sd, "plateau_evaluations": n, "final_step": rows[-1]["step"],
-           "final_wall_time_s": rows[-1]["wall_time_s"],
-           # a plateau needs evaluations before its window: with fewer, "time to plateau" means little
-           "enough_evaluations": len(rows) >= 2 * n}
+    out = {
+        "fraction": fraction,
+        "evaluations": len(rows),
+        "initial_success": start,
+        "plateau": level,
+        "plateau_sd": sd,
+        "plateau_evaluations": n,
+        "final_step": rows[-1]["step"],
+        "final_wall_time_s": rows[-1]["wall_time_s"],
+        # a plateau needs evaluations before its window: with fewer, "time to plateau" means little
+        "enough_evaluations": len(rows) >= 2 * n,
+    }
     for name, threshold in (("of_plateau", fraction * level), ("of_gain", start + fraction * (level - start))):
         row = first_reaching(rows, threshold)
-        out[name] = {"threshold": threshold, "step": row and row["step"], "wall_time_s": row and row["wall_time_s"],
-                     "success": row and row["success"]}
+        out[name] = {
+            "threshold": threshold,
+            "step": row and row["step"],
+            "wall_time_s": row and row["wall_time_s"],
+            "success": row and row["success"],
+        }
     return out
 
 
@@ -84,9 +95,11 @@ def _minutes(seconds: float | None) -> str:
 
 
 def format_table(rows: list[tuple[str, dict, dict]]) -> str:
-    lines = ["| run | device | evals | initial | plateau (s.d.) | min to 90 % of plateau (step) | "
-             "min to 90 % of gain (step) | min in all |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| run | device | evals | initial | plateau (s.d.) | min to 90 % of plateau (step) | "
+        "min to 90 % of gain (step) | min in all |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for name, summary, t in rows:
         p, g = t["of_plateau"], t["of_gain"]
         lines.append(
@@ -95,19 +108,25 @@ def format_table(rows: list[tuple[str, dict, dict]]) -> str:
             f"{'' if t['enough_evaluations'] else ' (too few evaluations)'} | "
             f"{_minutes(p['wall_time_s'])} ({p['step'] or 0:,d}) | "
             f"{_minutes(g['wall_time_s'])} ({g['step'] or 0:,d}) | "
-            f"{_minutes(t['final_wall_time_s'])} |")
+            f"{_minutes(t['final_wall_time_s'])} |"
+        )
     if rows and any(t["fraction"] != 0.9 for _, _, t in rows):
         lines[0] = lines[0].replace("90 %", f"{100 * rows[0][2]['fraction']:.0f} %")
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
-    p = cli.ArgumentParser(prog="python -m crane_mjx.curves", description=__doc__,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = cli.ArgumentParser(
+        prog="python -m crane_mjx.curves", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("runs", type=pathlib.Path, nargs="+", help="run directories or exported policy folders")
     p.add_argument("--fraction", type=float, default=0.9, help="fraction of the plateau / gain (default 0.9)")
-    p.add_argument("--window", type=float, default=0.2,
-                   help=f"share of the last evaluations averaged as the plateau (default 0.2, at least {MIN_WINDOW})")
+    p.add_argument(
+        "--window",
+        type=float,
+        default=0.2,
+        help=f"share of the last evaluations averaged as the plateau (default 0.2, at least {MIN_WINDOW})",
+    )
     p.add_argument("--json", type=pathlib.Path, default=None)
     args = p.parse_args(argv)
     rows = []
@@ -120,12 +139,13 @@ def main(argv=None) -> int:
         return 2
     print(format_table(rows))
     if args.json:
-        from crane_mjx.provenance import command_line, git_commit  # noqa: PLC0415
+        from crane_mjx.provenance import command_line, git_commit
 
         # the hardware is each run's (its JAX device here; the run's POLICY.md or README says more)
         runs = {name: {"device": s.get("device"), "jax": s.get("jax"), **t} for name, s, t in rows}
-        files.write_json(args.json, {"command": command_line("crane_mjx.curves", argv), "git_commit": git_commit(),
-                                     "runs": runs})
+        files.write_json(
+            args.json, {"command": command_line("crane_mjx.curves", argv), "git_commit": git_commit(), "runs": runs}
+        )
     return 0
 
 

@@ -35,9 +35,11 @@ def _time_to_train_line(history: list[dict]) -> str:
         return "never" if r["wall_time_s"] is None else f"{r['wall_time_s'] / 60:.1f} min (step {r['step']:,d})"
 
     few = "" if t["enough_evaluations"] else ", too few for a plateau"
-    return (f"plateau {100 * t['plateau']:.1f} % (mean of the last {t['plateau_evaluations']} evaluations{few}); "
-            f"90 % of it after {reach(t['of_plateau'])}, 90 % of the gain over the initial "
-            f"{100 * t['initial_success']:.1f} % after {reach(t['of_gain'])} (`crane_mjx.curves`)")
+    return (
+        f"plateau {100 * t['plateau']:.1f} % (mean of the last {t['plateau_evaluations']} evaluations{few}); "
+        f"90 % of it after {reach(t['of_plateau'])}, 90 % of the gain over the initial "
+        f"{100 * t['initial_success']:.1f} % after {reach(t['of_gain'])} (`crane_mjx.curves`)"
+    )
 
 
 def export(run: pathlib.Path, dest: pathlib.Path, hardware: str) -> pathlib.Path:
@@ -56,28 +58,39 @@ def export(run: pathlib.Path, dest: pathlib.Path, hardware: str) -> pathlib.Path
             shutil.copy2(run / name, dest / name)
     if (run / "tb").is_dir():
         shutil.copytree(run / "tb", dest / "tb")
-    summary = (files.read_json_dict(run / "train_summary.json", "training summary")
-               if (run / "train_summary.json").is_file() else {})
+    summary = (
+        files.read_json_dict(run / "train_summary.json", "training summary")
+        if (run / "train_summary.json").is_file()
+        else {}
+    )
     history = summary.get("history", [])
-    meta = files.read_json_dict(checkpoint.checkpoint_dir(run) / str(best) / checkpoint.META_FILE, "checkpoint metadata")
-    rows = "\n".join(f"| {h['step']:,d} | {100 * (h['success'] or 0):.1f} | {h['return'] or 0:.1f} | "
-                     f"{h['wall_time_s']:.0f} | {h['sps']:.0f} |" for h in history)
+    meta = files.read_json_dict(
+        checkpoint.checkpoint_dir(run) / str(best) / checkpoint.META_FILE, "checkpoint metadata"
+    )
+    rows = "\n".join(
+        f"| {h['step']:,d} | {100 * (h['success'] or 0):.1f} | {h['return'] or 0:.1f} | "
+        f"{h['wall_time_s']:.0f} | {h['sps']:.0f} |"
+        for h in history
+    )
     success = meta.get("metrics", {}).get("eval/episode_success_at_done")
     init_path = run / checkpoint.INIT_FROM_FILE
     init = files.read_json_dict(init_path, "initialisation marker") if init_path.is_file() else None
-    start = ("the zero residual" if init is None else
-             f"the parameters of `{init['run']}` step {init['step']:,d} (`--init-from`)")
-    text = f"""# {summary.get('variant', run.name)}
+    start = (
+        "the zero residual"
+        if init is None
+        else f"the parameters of `{init['run']}` step {init['step']:,d} (`--init-from`)"
+    )
+    text = f"""# {summary.get("variant", run.name)}
 
-Exported from `{run}` by `{command_line('crane_mjx.export', [run, dest, '--hardware', hardware])}`.
+Exported from `{run}` by `{command_line("crane_mjx.export", [run, dest, "--hardware", hardware])}`.
 
-* hardware: {hardware} (JAX device `{summary.get('device', '?')}`, jax {summary.get('jax', '?')})
+* hardware: {hardware} (JAX device `{summary.get("device", "?")}`, jax {summary.get("jax", "?")})
 * checkpoint used by `crane_mjx.learn.policy.load` (best eval success): step {best:,d}
-  (eval success {'n/a' if success is None else f'{100 * success:.1f} %'}); last checkpoint: step {last:,d}
-* env steps trained: {summary.get('env_steps', last):,d}; wall-clock in total
-  {summary.get('wall_time_s_total') or 0:.0f} s (including compilation and evaluations)
+  (eval success {"n/a" if success is None else f"{100 * success:.1f} %"}); last checkpoint: step {last:,d}
+* env steps trained: {summary.get("env_steps", last):,d}; wall-clock in total
+  {summary.get("wall_time_s_total") or 0:.0f} s (including compilation and evaluations)
 * time-to-train: {_time_to_train_line(history)}
-* training command (last run): `{summary.get('command', '?')}`
+* training command (last run): `{summary.get("command", "?")}`
 * started from: {start}
 
 Training evaluations (deterministic policy, Brax eval envs of the run's config):
@@ -91,8 +104,9 @@ Training evaluations (deterministic policy, Brax eval envs of the run's config):
 
 
 def main(argv=None) -> int:
-    p = cli.ArgumentParser(prog="python -m crane_mjx.export", description=__doc__,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = cli.ArgumentParser(
+        prog="python -m crane_mjx.export", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("run", type=pathlib.Path, help="run directory (with config.json and checkpoints/)")
     p.add_argument("dest", type=pathlib.Path, help="destination folder (replaced if it exists)")
     p.add_argument("--hardware", required=True, help="what trained it, e.g. 'one NVIDIA H100 80GB'")

@@ -39,8 +39,10 @@ def parse_bool(text: str) -> bool:
 def _preset_defaults(get) -> str:
     """A field's value in every training preset ('default: cpu 128, paper 2048, ...'), or the one value all of
     them share."""
+
     def text(v):
         return " ".join(map(str, v)) if isinstance(v, tuple) else str(v).lower() if isinstance(v, bool) else str(v)
+
     values = {preset: text(get(factory())) for preset, factory in sorted(TRAIN_PRESETS.items())}
     if len(set(values.values())) == 1:
         return f"default: {next(iter(values.values()))} in every preset"
@@ -54,62 +56,127 @@ def _add_field_flag(group, f: dataclasses.Field, hint, dest: str, defaults: str)
         hint = next(a for a in typing.get_args(hint) if a is not type(None))
     base = hint
     if base is bool:
-        group.add_argument(flag(f.name), type=parse_bool, default=None, dest=dest, metavar="{true,false}",
-                           help=help_text)
+        group.add_argument(
+            flag(f.name), type=parse_bool, default=None, dest=dest, metavar="{true,false}", help=help_text
+        )
     elif typing.get_origin(base) is tuple:
         elem = typing.get_args(base)[0]
-        group.add_argument(flag(f.name), type=elem, nargs="+", default=None, dest=dest, metavar="WIDTH",
-                           help=help_text)
+        group.add_argument(flag(f.name), type=elem, nargs="+", default=None, dest=dest, metavar="WIDTH", help=help_text)
     else:
-        group.add_argument(flag(f.name), type=base, default=None, dest=dest, metavar=base.__name__.upper(),
-                           help=help_text)
+        group.add_argument(
+            flag(f.name), type=base, default=None, dest=dest, metavar=base.__name__.upper(), help=help_text
+        )
 
 
 def parser(description: str) -> argparse.ArgumentParser:
-    p = cli.ArgumentParser(prog="python -m crane_mjx.train", description=description,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--preset", choices=sorted(TRAIN_PRESETS), default="smoke",
-                   help="smoke (minutes on 2 CPU cores, default), cpu, cpu_tcp_1s (learns on CPU), paper (GPU scale)")
-    p.add_argument("--variant", choices=RRL_VARIANTS, default="tracking_antiswing_rrl",
-                   help="tracking_rrl (no anti-swing) or tracking_antiswing_rrl (full system, default)")
-    p.add_argument("--logdir", type=pathlib.Path, default=None,
-                   help="default: runs/<preset>_<variant>, with --backend native runs/<preset>_<variant>_native")
-    p.add_argument("--backend", choices=BACKENDS, default=None,
-                   help="physics engine: mjx (MuJoCo XLA, the default) or native (MuJoCo C on the host through a "
-                        "callback, several times faster on CPU; not on a GPU; docs/task.md)")
+    p = cli.ArgumentParser(
+        prog="python -m crane_mjx.train", description=description, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument(
+        "--preset",
+        choices=sorted(TRAIN_PRESETS),
+        default="smoke",
+        help="smoke (minutes on 2 CPU cores, default), cpu, cpu_tcp_1s (learns on CPU), paper (GPU scale)",
+    )
+    p.add_argument(
+        "--variant",
+        choices=RRL_VARIANTS,
+        default="tracking_antiswing_rrl",
+        help="tracking_rrl (no anti-swing) or tracking_antiswing_rrl (full system, default)",
+    )
+    p.add_argument(
+        "--logdir",
+        type=pathlib.Path,
+        default=None,
+        help="default: runs/<preset>_<variant>, with --backend native runs/<preset>_<variant>_native",
+    )
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default=None,
+        help="physics engine: mjx (MuJoCo XLA, the default) or native (MuJoCo C on the host through a "
+        "callback, several times faster on CPU; not on a GPU; docs/task.md)",
+    )
     p.add_argument("--resume", action="store_true", help="continue from the last complete checkpoint in --logdir")
-    p.add_argument("--init-from", type=pathlib.Path, default=None, metavar="RUN",
-                   help="start from another run's parameters (normaliser, policy, value; its best checkpoint, or "
-                        "RUN/checkpoints/<step>) instead of the zero residual; the networks must match (ours)")
-    p.add_argument("--scale-range", type=float, nargs=2, default=None, metavar=("LO", "HI"),
-                   help="domain-randomisation scale range (default: the preset's, 0.5 1.5)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override an env config value, e.g. --set termination.episode_steps=600 (JSON value)")
-    p.add_argument("--time-budget-min", type=float, default=None, metavar="MIN",
-                   help="stop cleanly at the first evaluation after this many minutes (resume later; default: none)")
-    p.add_argument("--host-devices", type=int, default=None, metavar="N",
-                   help="CPU: split this machine into N XLA devices and train data-parallel over them (default: "
-                        "$CRANE_MJX_HOST_DEVICES, else 1); a process setting, not part of the run's config")
+    p.add_argument(
+        "--init-from",
+        type=pathlib.Path,
+        default=None,
+        metavar="RUN",
+        help="start from another run's parameters (normaliser, policy, value; its best checkpoint, or "
+        "RUN/checkpoints/<step>) instead of the zero residual; the networks must match (ours)",
+    )
+    p.add_argument(
+        "--scale-range",
+        type=float,
+        nargs=2,
+        default=None,
+        metavar=("LO", "HI"),
+        help="domain-randomisation scale range (default: the preset's, 0.5 1.5)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override an env config value, e.g. --set termination.episode_steps=600 (JSON value)",
+    )
+    p.add_argument(
+        "--time-budget-min",
+        type=float,
+        default=None,
+        metavar="MIN",
+        help="stop cleanly at the first evaluation after this many minutes (resume later; default: none)",
+    )
+    p.add_argument(
+        "--host-devices",
+        type=int,
+        default=None,
+        metavar="N",
+        help="CPU: split this machine into N XLA devices and train data-parallel over them (default: "
+        "$CRANE_MJX_HOST_DEVICES, else 1); a process setting, not part of the run's config",
+    )
     g_hosts = p.add_argument_group("several hosts (jax.distributed; docs/devices.md)")
-    g_hosts.add_argument("--coordinator", default=None, metavar="HOST:PORT",
-                         help="address of process 0: this process joins a training of --num-processes processes")
-    g_hosts.add_argument("--num-processes", type=int, default=None, metavar="N", help="processes in all (with --coordinator)")
+    g_hosts.add_argument(
+        "--coordinator",
+        default=None,
+        metavar="HOST:PORT",
+        help="address of process 0: this process joins a training of --num-processes processes",
+    )
+    g_hosts.add_argument(
+        "--num-processes", type=int, default=None, metavar="N", help="processes in all (with --coordinator)"
+    )
     g_hosts.add_argument("--process-id", type=int, default=None, metavar="I", help="this process's index, 0..N-1")
-    p.add_argument("--no-progress", action="store_true",
-                   help="no status lines between evaluations (compiling, training); the line per evaluation stays")
-    p.add_argument("--dry-run", action="store_true",
-                   help="check the flags and the run's config (and, with --resume, its files), print what would "
-                        "run, and stop before JAX compiles anything")
-    g = p.add_argument_group("PPO hyper-parameters", "default: the chosen preset's value, listed per preset for "
-                             "--variant tracking_antiswing_rrl (cpu_tcp_1s with tracking_rrl: reward-scaling 0.003, "
-                             "8M steps, 17 evaluations); true/false flags take true or false")
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no status lines between evaluations (compiling, training); the line per evaluation stays",
+    )
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check the flags and the run's config (and, with --resume, its files), print what would "
+        "run, and stop before JAX compiles anything",
+    )
+    g = p.add_argument_group(
+        "PPO hyper-parameters",
+        "default: the chosen preset's value, listed per preset for "
+        "--variant tracking_antiswing_rrl (cpu_tcp_1s with tracking_rrl: reward-scaling 0.003, "
+        "8M steps, 17 evaluations); true/false flags take true or false",
+    )
     ppo_hints, net_hints = typing.get_type_hints(PPOConfig), typing.get_type_hints(NetworkConfig)
     for f in PPO_FIELDS:
-        _add_field_flag(g, f, ppo_hints[f.name], f"ppo_{f.name}",
-                        _preset_defaults(lambda c, n=f.name: getattr(c.ppo, n)))
+        _add_field_flag(
+            g, f, ppo_hints[f.name], f"ppo_{f.name}", _preset_defaults(lambda c, n=f.name: getattr(c.ppo, n))
+        )
     for f in NETWORK_FIELDS:
-        _add_field_flag(g, f, net_hints[f.name], f"network_{f.name}",
-                        _preset_defaults(lambda c, n=f.name: getattr(c.ppo.network, n)))
+        _add_field_flag(
+            g,
+            f,
+            net_hints[f.name],
+            f"network_{f.name}",
+            _preset_defaults(lambda c, n=f.name: getattr(c.ppo.network, n)),
+        )
     return p
 
 
@@ -120,8 +187,11 @@ def ppo_changes(args) -> dict:
 
 def network_changes(args) -> dict:
     """Network values given on the command line, by field name."""
-    return {f.name: getattr(args, f"network_{f.name}") for f in NETWORK_FIELDS
-            if getattr(args, f"network_{f.name}") is not None}
+    return {
+        f.name: getattr(args, f"network_{f.name}")
+        for f in NETWORK_FIELDS
+        if getattr(args, f"network_{f.name}") is not None
+    }
 
 
 def config_overrides(args) -> list[str]:

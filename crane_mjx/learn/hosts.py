@@ -27,7 +27,8 @@ def request_host_devices(count: int | None) -> None:
 
 def join_hosts(args) -> bool:
     """``jax.distributed.initialize`` for a multi-host run (``--coordinator``, ``--num-processes``,
-    ``--process-id``; before JAX starts its backends); False, and nothing done, without ``--coordinator``. Brax then splits the envs over every device of every process and averages
+    ``--process-id``; before JAX starts its backends); False, and nothing done, without ``--coordinator``.
+    Brax then splits the envs over every device of every process and averages
     the gradients across all of them; process 0 evaluates, checkpoints and writes the run's files."""
     given = [args.coordinator is not None, args.num_processes is not None, args.process_id is not None]
     if not any(given):
@@ -48,11 +49,14 @@ def join_hosts(args) -> bool:
         pass
     _xla.host_local_pmap_outputs()
     try:
-        jax.distributed.initialize(coordinator_address=args.coordinator, num_processes=args.num_processes,
-                                   process_id=args.process_id)
+        jax.distributed.initialize(
+            coordinator_address=args.coordinator, num_processes=args.num_processes, process_id=args.process_id
+        )
     except Exception as err:  # an unreachable coordinator, a port in use, a second process 0: one line
-        raise ConfigError(f"--coordinator {args.coordinator}: could not join the run ({type(err).__name__}: "
-                          f"{str(err).splitlines()[0] if str(err) else ''})") from None
+        raise ConfigError(
+            f"--coordinator {args.coordinator}: could not join the run ({type(err).__name__}: "
+            f"{str(err).splitlines()[0] if str(err) else ''})"
+        ) from None
     return True
 
 

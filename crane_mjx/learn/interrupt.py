@@ -25,8 +25,7 @@ class StopRequested(Exception):
     """Raised out of the training loop at the first evaluation after a Ctrl-C."""
 
 
-FIRST_MESSAGE = ("Ctrl-C: stopping after the next evaluation (its checkpoint is kept); "
-                 "press Ctrl-C again to stop now")
+FIRST_MESSAGE = "Ctrl-C: stopping after the next evaluation (its checkpoint is kept); press Ctrl-C again to stop now"
 
 
 class InterruptFlag:
@@ -51,8 +50,10 @@ class InterruptFlag:
     def deferred(self):
         """Install the flag handler for the duration of the block (main thread only: signal handlers can
         be set nowhere else, and a library caller that installed its own handler keeps it)."""
-        if (threading.current_thread() is not threading.main_thread()
-                or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        if (
+            threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+        ):
             yield self
             return
         previous = signal.signal(signal.SIGINT, self._handle)

@@ -1,9 +1,9 @@
 """Load a trained residual policy as a jitted, deterministic function -- no training state needed.
 
-    from crane_mjx.learn import policy
-    pi = policy.load("experiments/policies/tracking_antiswing_rrl")   # run dir, checkpoints/ or <step>/
-    action = pi(obs)            # obs (78,) or (B, 78) -> residual action in [-1, 1]^7 (or ^3, residual.space tcp)
-    pi.env_config, pi.step, pi.metrics
+from crane_mjx.learn import policy
+pi = policy.load("experiments/policies/tracking_antiswing_rrl")   # run dir, checkpoints/ or <step>/
+action = pi(obs)            # obs (78,) or (B, 78) -> residual action in [-1, 1]^7 (or ^3, residual.space tcp)
+pi.env_config, pi.step, pi.metrics
 """
 
 from __future__ import annotations
@@ -34,35 +34,35 @@ class Policy:
 
 def build_networks(train_cfg):
     """Brax PPO networks of a training config (sizes, action space, privileged critic)."""
-    from crane_mjx.sim import _mjx  # noqa: F401, PLC0415  (quiet MJX before brax imports it)
-    # isort: split
-    from brax.training.acme import running_statistics  # noqa: PLC0415
-
-    from crane_mjx.learn.ppo_config import network_factory  # noqa: PLC0415
-    from crane_mjx.learn.wrappers import observation_size  # noqa: PLC0415
-    from crane_mjx.sim.config import action_size  # noqa: PLC0415
+    from crane_mjx.learn._brax import running_statistics
+    from crane_mjx.learn.ppo_config import network_factory
+    from crane_mjx.learn.wrappers import observation_size
+    from crane_mjx.sim.config import action_size
 
     factory = network_factory(train_cfg.ppo.network)
     preprocess = running_statistics.normalize if train_cfg.ppo.normalize_observations else (lambda x, y: x)
     # action: 7 joint velocities, or 3 TCP velocity components (residual.space)
-    return factory(observation_size(train_cfg.ppo.network), action_size(train_cfg.env.residual),
-                   preprocess_observations_fn=preprocess)
+    return factory(
+        observation_size(train_cfg.ppo.network),
+        action_size(train_cfg.env.residual),
+        preprocess_observations_fn=preprocess,
+    )
 
 
 def param_template(networks, network=None):
     """(normaliser, policy, value) parameters shaped for ``networks``, built for NetworkConfig ``network``."""
-    import jax  # noqa: PLC0415
-    import jax.numpy as jnp  # noqa: PLC0415
+    import jax
+    import jax.numpy as jnp
 
-    from crane_mjx.sim import _mjx  # noqa: F401, PLC0415  (quiet MJX before brax imports it)
-    # isort: split
-    from brax.training.acme import running_statistics, specs  # noqa: PLC0415
-
-    from crane_mjx.learn.wrappers import observation_size  # noqa: PLC0415
+    from crane_mjx.learn._brax import running_statistics, specs
+    from crane_mjx.learn.wrappers import observation_size
 
     size = observation_size(network)
-    spec = (specs.Array((size,), jnp.dtype("float32")) if isinstance(size, int)
-            else {k: specs.Array(v, jnp.dtype("float32")) for k, v in size.items()})
+    spec = (
+        specs.Array((size,), jnp.dtype("float32"))
+        if isinstance(size, int)
+        else {k: specs.Array(v, jnp.dtype("float32")) for k, v in size.items()}
+    )
     key = jax.random.PRNGKey(0)
     normalizer = running_statistics.init_state(spec)
     return normalizer, networks.policy_network.init(key), networks.value_network.init(key)
@@ -73,14 +73,11 @@ def inference_fn(networks, params, network=None):
 
     A privileged critic's input is not needed; a gated policy (NetworkConfig.gate_policy) runs ungated:
     outside the residual's segments the env ignores the action anyway."""
-    import jax  # noqa: PLC0415
-    import jax.numpy as jnp  # noqa: PLC0415
+    import jax
+    import jax.numpy as jnp
 
-    from crane_mjx.sim import _mjx  # noqa: F401, PLC0415  (quiet MJX before brax imports it)
-    # isort: split
-    from brax.training.agents.ppo import networks as ppo_networks  # noqa: PLC0415
-
-    from crane_mjx.learn.wrappers import observation_size  # noqa: PLC0415
+    from crane_mjx.learn._brax import ppo_networks
+    from crane_mjx.learn.wrappers import observation_size
 
     make_policy = ppo_networks.make_inference_fn(networks)
     policy = make_policy((params[0], params[1]), deterministic=True)
@@ -108,5 +105,11 @@ def load(path: str | pathlib.Path, which: str = "best") -> Policy:
     networks = build_networks(train_cfg)
     net = train_cfg.ppo.network
     params, meta = checkpoint.restore(logdir, step, param_template(networks, net))
-    return Policy(fn=inference_fn(networks, params, net), params=params, step=step,
-                  metrics=meta.get("metrics", {}), train_config=train_cfg, path=logdir)
+    return Policy(
+        fn=inference_fn(networks, params, net),
+        params=params,
+        step=step,
+        metrics=meta.get("metrics", {}),
+        train_config=train_cfg,
+        path=logdir,
+    )

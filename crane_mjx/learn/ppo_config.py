@@ -33,23 +33,22 @@ class NetworkConfig:
 
     policy_hidden: tuple[int, ...] = spec((128, 64, 32), ge=1, help="policy MLP layer widths")  # paper, 3.2.2
     value_hidden: tuple[int, ...] = spec((256, 256, 128), ge=1, help="value MLP layer widths")
-    init_noise_std: float = spec(0.3, gt=0,
-                                 help="initial std of the residual's Gaussian exploration (action units)")
+    init_noise_std: float = spec(0.3, gt=0, help="initial std of the residual's Gaussian exploration (action units)")
     zero_init_mean: bool = True  # mean layer starts at zero: u = u_nor at the first step
     # Asymmetric actor-critic (ours, not the paper): the value network also sees the container state
     # (env.PRIVILEGED_FEATURES); the policy keeps the paper's 78 observations, so a trained policy runs
     # without them.  Why: with only the policy's observation, whether the hooks caught the rings becomes
     # visible to the critic seconds after the insertion, too late for GAE (lambda 0.95: ~20 steps) to
     # credit the insertion actions with the lift.
-    privileged_critic: bool = spec(False, help="value network also sees the container state "
-                                               "(asymmetric actor-critic; ours)")
+    privileged_critic: bool = spec(
+        False, help="value network also sees the container state (asymmetric actor-critic; ours)"
+    )
     # Policy gated to the residual's segments (ours, not the paper): where the env ignores the residual
     # (segments A and C by default, 2/3 of an episode) the policy's mean is 0 and its std a constant without
     # gradient, so those steps add nothing to the policy gradient.  Why: their sampled actions have no
     # effect, so their advantage-weighted log-probabilities are pure noise in the update, and the shared
     # network carries that noise into segment B.  The env computes the gate (wrappers: obs['residual_active']).
-    gate_policy: bool = spec(False, help="policy mean 0 and no policy gradient where the residual does not act "
-                                         "(ours)")
+    gate_policy: bool = spec(False, help="policy mean 0 and no policy gradient where the residual does not act (ours)")
 
     @property
     def dict_observation(self) -> bool:
@@ -62,43 +61,53 @@ class PPOConfig:
     """Brax PPO's settings (``brax.training.agents.ppo.train``'s keyword of the same name unless the help says
     otherwise); every field is a flag of ``crane_mjx.train``."""
 
-    num_timesteps: int = spec(50_000_000, ge=1, help="env steps to train for (control steps, or decisions with "
-                                                     "residual.hold_steps > 1)")
+    num_timesteps: int = spec(
+        50_000_000, ge=1, help="env steps to train for (control steps, or decisions with residual.hold_steps > 1)"
+    )
     num_envs: int = spec(2048, ge=1, help="parallel training envs")
     num_eval_envs: int = spec(256, ge=1, help="episodes per evaluation")
-    num_evals: int = spec(26, ge=2, why="an initial and a final evaluation",
-                          help="evaluations (and checkpoints) over the run, the first at step 0")
+    num_evals: int = spec(
+        26,
+        ge=2,
+        why="an initial and a final evaluation",
+        help="evaluations (and checkpoints) over the run, the first at step 0",
+    )
     learning_rate: float = spec(3e-4, gt=0, help="Adam learning rate")
     entropy_cost: float = spec(1e-3, ge=0, help="weight of the entropy bonus")
     # 0.999: a horizon of ~1000 control steps = 20 s, because the lift that rewards an insertion follows it
     # by seconds (docs/research_log.md has the runs with shorter horizons)
-    discounting: float = spec(0.999, gt=0, le=1, help="discount gamma per env step (per decision with "
-                                                      "residual.hold_steps > 1)")
+    discounting: float = spec(
+        0.999, gt=0, le=1, help="discount gamma per env step (per decision with residual.hold_steps > 1)"
+    )
     gae_lambda: float = spec(0.95, ge=0, le=1, help="GAE lambda")
     unroll_length: int = spec(20, ge=1, help="env steps per env between PPO updates")
     batch_size: int = spec(256, ge=1, help="envs per minibatch")
     num_minibatches: int = spec(16, ge=1, help="minibatches per update")
     num_updates_per_batch: int = spec(4, ge=1, help="passes over the collected data per update")
     clipping_epsilon: float = spec(0.2, gt=0, help="PPO ratio clipping")
-    reward_scaling: float = spec(0.1, gt=0, help="factor on the reward before the losses (sets the value "
-                                                 "targets' scale)")
+    reward_scaling: float = spec(
+        0.1, gt=0, help="factor on the reward before the losses (sets the value targets' scale)"
+    )
     max_grad_norm: float = spec(1.0, gt=0, help="clip of the joint policy+value gradient norm")
     normalize_observations: bool = spec(True, help="running observation normalisation")
     seed: int = spec(0, ge=0, help="training seed")
     # Every evaluation runs the same num_eval_envs episodes (seed eval_seed, the same for every run), so
     # evaluations are paired with each other and with step 0 (= the nominal controller); False = Brax's
     # default, fresh episodes at each evaluation.
-    fixed_eval_episodes: bool = spec(True, help="every evaluation runs the same episodes (ours; false = brax's "
-                                                "fresh episodes)")
+    fixed_eval_episodes: bool = spec(
+        True, help="every evaluation runs the same episodes (ours; false = brax's fresh episodes)"
+    )
     eval_seed: int = spec(20_261_214, ge=0, help="seed of the fixed evaluation episodes")
     # Episode statistics of the *training* envs (stochastic policy), logged as train_episode/* every
     # training_metrics_steps env steps: one host callback per PPO update, negligible next to an update.
-    log_training_metrics: bool = spec(True, help="log the training envs' own episodes (train_episode/*; a host "
-                                                 "callback per update)")
+    log_training_metrics: bool = spec(
+        True, help="log the training envs' own episodes (train_episode/*; a host callback per update)"
+    )
     training_metrics_steps: int = spec(1_000_000, ge=1, help="env steps between two train_episode/* logs")
     # Brax shards the envs over the devices and averages the gradients
-    max_devices_per_host: int | None = spec(None, ge=1, help="local devices to train on, the envs split evenly "
-                                                             "over them (default: all)")
+    max_devices_per_host: int | None = spec(
+        None, ge=1, help="local devices to train on, the envs split evenly over them (default: all)"
+    )
     network: NetworkConfig = NetworkConfig()
 
 
@@ -110,13 +119,28 @@ class TrainConfig:
 
 
 def smoke(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
-    env = replace(PRESETS[variant](), **{
-        "task.tcp_cube_height": 0.6, "task.tcp_cube_edge": 0.4, "task.points_per_segment": (20, 20, 20),
-        "task.lift_height": 0.8, "termination.episode_steps": 450,
-    })
-    ppo = PPOConfig(num_timesteps=300_000, num_envs=32, num_eval_envs=32, num_evals=4, unroll_length=10,
-                    batch_size=32, num_minibatches=4, num_updates_per_batch=4, learning_rate=1e-3,
-                    training_metrics_steps=50_000)
+    env = replace(
+        PRESETS[variant](),
+        **{
+            "task.tcp_cube_height": 0.6,
+            "task.tcp_cube_edge": 0.4,
+            "task.points_per_segment": (20, 20, 20),
+            "task.lift_height": 0.8,
+            "termination.episode_steps": 450,
+        },
+    )
+    ppo = PPOConfig(
+        num_timesteps=300_000,
+        num_envs=32,
+        num_eval_envs=32,
+        num_evals=4,
+        unroll_length=10,
+        batch_size=32,
+        num_minibatches=4,
+        num_updates_per_batch=4,
+        learning_rate=1e-3,
+        training_metrics_steps=50_000,
+    )
     return TrainConfig(variant=variant, env=env, ppo=ppo)
 
 
@@ -127,8 +151,17 @@ def paper(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
 def cpu(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     # 128 envs x 20 steps x 8 minibatches = 20480 env steps per update; an evaluation (64 envs, one full
     # episode) costs about a minute on 2 cores, so one every ~500k steps.
-    ppo = PPOConfig(num_timesteps=20_000_000, num_envs=128, num_eval_envs=64, num_evals=41, unroll_length=20,
-                    batch_size=128, num_minibatches=8, num_updates_per_batch=4, training_metrics_steps=200_000)
+    ppo = PPOConfig(
+        num_timesteps=20_000_000,
+        num_envs=128,
+        num_eval_envs=64,
+        num_evals=41,
+        unroll_length=20,
+        batch_size=128,
+        num_minibatches=8,
+        num_updates_per_batch=4,
+        training_metrics_steps=200_000,
+    )
     return TrainConfig(variant=variant, env=PRESETS[variant](), ppo=ppo)
 
 
@@ -138,10 +171,18 @@ def cpu_tcp_1s(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     # 128 envs x 5 decisions x 50 control steps x (64 x 2 / 128) = 32k control steps per update; an
     # evaluation every 500k steps (~8 min on 2 cores)
     no_antiswing = variant == "tracking_rrl"
-    ppo = dataclasses.replace(base.ppo, num_timesteps=8_000_000 if no_antiswing else 6_000_000,
-                              num_evals=17 if no_antiswing else 13, unroll_length=5, batch_size=64,
-                              num_minibatches=2, discounting=0.99, reward_scaling=0.003 if no_antiswing else 0.01,
-                              learning_rate=1e-3, network=dataclasses.replace(base.ppo.network, gate_policy=True))
+    ppo = dataclasses.replace(
+        base.ppo,
+        num_timesteps=8_000_000 if no_antiswing else 6_000_000,
+        num_evals=17 if no_antiswing else 13,
+        unroll_length=5,
+        batch_size=64,
+        num_minibatches=2,
+        discounting=0.99,
+        reward_scaling=0.003 if no_antiswing else 0.01,
+        learning_rate=1e-3,
+        network=dataclasses.replace(base.ppo.network, gate_policy=True),
+    )
     return TrainConfig(variant=variant, env=env, ppo=ppo)
 
 
@@ -158,8 +199,14 @@ def cpu_tcp_1s_perception(variant: str = "tracking_antiswing_rrl") -> TrainConfi
     return dataclasses.replace(base, env=replace(base.env, **{"perception.enabled": True}))
 
 
-TRAIN_PRESETS = {"smoke": smoke, "paper": paper, "cpu": cpu, "cpu_tcp_1s": cpu_tcp_1s,
-                 "cpu_tcp_1s_hydraulic": cpu_tcp_1s_hydraulic, "cpu_tcp_1s_perception": cpu_tcp_1s_perception}
+TRAIN_PRESETS = {
+    "smoke": smoke,
+    "paper": paper,
+    "cpu": cpu,
+    "cpu_tcp_1s": cpu_tcp_1s,
+    "cpu_tcp_1s_hydraulic": cpu_tcp_1s_hydraulic,
+    "cpu_tcp_1s_perception": cpu_tcp_1s_perception,
+}
 RRL_VARIANTS = ("tracking_rrl", "tracking_antiswing_rrl")
 
 
@@ -178,50 +225,67 @@ def evals_for(p: PPOConfig, remaining: int) -> int:
 def extend_run(cfg: TrainConfig, num_timesteps: int) -> TrainConfig:
     """The run's config with a new total step count (``--resume --num-timesteps``), same eval interval."""
     p = cfg.ppo
-    return dataclasses.replace(cfg, ppo=dataclasses.replace(p, num_timesteps=num_timesteps,
-                                                            num_evals=evals_for(p, num_timesteps)))
+    return dataclasses.replace(
+        cfg, ppo=dataclasses.replace(p, num_timesteps=num_timesteps, num_evals=evals_for(p, num_timesteps))
+    )
 
 
 def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
-    from crane_mjx.sim.config import validate  # noqa: PLC0415
+    from crane_mjx.sim.config import validate
 
     if cfg.variant not in RRL_VARIANTS:
-        raise ConfigError(f"variant must be one of {RRL_VARIANTS} (a configuration with a residual), got {cfg.variant!r}")
+        raise ConfigError(
+            f"variant must be one of {RRL_VARIANTS} (a configuration with a residual), got {cfg.variant!r}"
+        )
     validate(cfg.env)
     fields.check(cfg.ppo, "ppo.")  # every PPO value's type and range, from the field definitions above
     p = cfg.ppo
     if not cfg.env.residual.enabled:
         raise ConfigError("training needs residual.enabled = True", key="residual.enabled")
     if p.num_envs % device_count:
-        raise ConfigError(f"ppo.num_envs ({p.num_envs}) must be divisible by the device count ({device_count}): "
-                          "each device steps the same number of envs", key="ppo.num_envs")
+        raise ConfigError(
+            f"ppo.num_envs ({p.num_envs}) must be divisible by the device count ({device_count}): "
+            "each device steps the same number of envs",
+            key="ppo.num_envs",
+        )
     if p.batch_size % device_count:
-        raise ConfigError(f"ppo.batch_size ({p.batch_size}) must be divisible by the device count ({device_count}): "
-                          "each device takes its share of every minibatch", key="ppo.batch_size")
+        raise ConfigError(
+            f"ppo.batch_size ({p.batch_size}) must be divisible by the device count ({device_count}): "
+            "each device takes its share of every minibatch",
+            key="ppo.batch_size",
+        )
 
     if (p.batch_size * p.num_minibatches) % p.num_envs:
-        raise ConfigError(f"ppo.batch_size * ppo.num_minibatches ({p.batch_size * p.num_minibatches}) must be "
-                          f"divisible by ppo.num_envs ({p.num_envs})", key="ppo.batch_size")
+        raise ConfigError(
+            f"ppo.batch_size * ppo.num_minibatches ({p.batch_size * p.num_minibatches}) must be "
+            f"divisible by ppo.num_envs ({p.num_envs})",
+            key="ppo.batch_size",
+        )
     hold = cfg.env.residual.hold_steps
     if cfg.env.termination.episode_steps % hold:
-        raise ConfigError(f"termination.episode_steps ({cfg.env.termination.episode_steps}) must be divisible by "
-                          f"residual.hold_steps ({hold}): Brax evaluates episode_steps // hold_steps decisions",
-                          key="residual.hold_steps")
+        raise ConfigError(
+            f"termination.episode_steps ({cfg.env.termination.episode_steps}) must be divisible by "
+            f"residual.hold_steps ({hold}): Brax evaluates episode_steps // hold_steps decisions",
+            key="residual.hold_steps",
+        )
     return cfg
 
 
 def network_factory(net: NetworkConfig):
     """``network_factory`` for ppo.train: Brax PPO networks with the configured sizes."""
-    import jax  # noqa: PLC0415
+    import jax
 
-    from crane_mjx.sim import _mjx  # noqa: F401, PLC0415  (quiet MJX before brax imports it)
-    # isort: split
-    from brax.training.agents.ppo import networks as ppo_networks  # noqa: PLC0415
+    from crane_mjx.learn._brax import ppo_networks
 
     # 'normal' (not Brax's default 'tanh_normal'): only that policy module honours init_noise_std and
     # mean_kernel_init; Brax's tanh_normal MLP ignores both silently.  The env clips actions to [-1, 1].
-    kwargs = dict(policy_hidden_layer_sizes=net.policy_hidden, value_hidden_layer_sizes=net.value_hidden,
-                  distribution_type="normal", noise_std_type="scalar", init_noise_std=net.init_noise_std)
+    kwargs = dict(
+        policy_hidden_layer_sizes=net.policy_hidden,
+        value_hidden_layer_sizes=net.value_hidden,
+        distribution_type="normal",
+        noise_std_type="scalar",
+        init_noise_std=net.init_noise_std,
+    )
     if net.zero_init_mean:
         kwargs["mean_kernel_init_fn"] = lambda: jax.nn.initializers.zeros
     if net.privileged_critic:
@@ -234,12 +298,10 @@ def network_factory(net: NetworkConfig):
 
 def gate_policy(networks):
     """PPO networks whose policy outputs mean 0 and a gradient-free std where obs['residual_active'] is 0."""
-    import jax  # noqa: PLC0415
-    import jax.numpy as jnp  # noqa: PLC0415
+    import jax
+    import jax.numpy as jnp
 
-    from crane_mjx.sim import _mjx  # noqa: F401, PLC0415  (quiet MJX before brax imports it)
-    # isort: split
-    from brax.training import networks as brax_networks  # noqa: PLC0415
+    from crane_mjx.learn._brax import brax_networks
 
     inner = networks.policy_network
 
@@ -255,16 +317,29 @@ def ppo_kwargs(cfg: TrainConfig) -> dict:
     """Keyword arguments of brax.training.agents.ppo.train (environment and callbacks excluded)."""
     p = cfg.ppo
     return dict(
-        num_timesteps=p.num_timesteps, num_envs=p.num_envs, num_eval_envs=p.num_eval_envs, num_evals=p.num_evals,
-        episode_length=cfg.env.termination.episode_steps, learning_rate=p.learning_rate,
-        entropy_cost=p.entropy_cost, discounting=p.discounting, gae_lambda=p.gae_lambda,
-        unroll_length=p.unroll_length, batch_size=p.batch_size, num_minibatches=p.num_minibatches,
-        num_updates_per_batch=p.num_updates_per_batch, clipping_epsilon=p.clipping_epsilon,
-        reward_scaling=p.reward_scaling, max_grad_norm=p.max_grad_norm,
-        normalize_observations=p.normalize_observations, seed=p.seed, deterministic_eval=True,
+        num_timesteps=p.num_timesteps,
+        num_envs=p.num_envs,
+        num_eval_envs=p.num_eval_envs,
+        num_evals=p.num_evals,
+        episode_length=cfg.env.termination.episode_steps,
+        learning_rate=p.learning_rate,
+        entropy_cost=p.entropy_cost,
+        discounting=p.discounting,
+        gae_lambda=p.gae_lambda,
+        unroll_length=p.unroll_length,
+        batch_size=p.batch_size,
+        num_minibatches=p.num_minibatches,
+        num_updates_per_batch=p.num_updates_per_batch,
+        clipping_epsilon=p.clipping_epsilon,
+        reward_scaling=p.reward_scaling,
+        max_grad_norm=p.max_grad_norm,
+        normalize_observations=p.normalize_observations,
+        seed=p.seed,
+        deterministic_eval=True,
         log_training_metrics=p.log_training_metrics,
         # Brax's EpisodeMetricsLogger counts decisions (wrapper steps), not control steps
         training_metrics_steps=max(1, p.training_metrics_steps // cfg.env.residual.hold_steps),
-        network_factory=network_factory(p.network), action_repeat=cfg.env.residual.hold_steps,
+        network_factory=network_factory(p.network),
+        action_repeat=cfg.env.residual.hold_steps,
         max_devices_per_host=p.max_devices_per_host,
     )

@@ -38,7 +38,6 @@ def read_history(logdir: pathlib.Path, up_to_step: int) -> list[dict]:
         raise files.FileContentError(f"{path} (training summary): its history is damaged ({err!r})") from err
 
 
-
 class TimeBudgetReached(Exception):
     """Raised from the progress callback (after the checkpoint is written) to stop a run on time."""
 
@@ -57,18 +56,26 @@ class StatusLine:
         self._thread = threading.Thread(target=self._run, name="crane_mjx-status", daemon=True)
 
     def start(self):
-        print("compiling the training and evaluation programs (on 2 CPU cores this takes minutes; the first "
-              "evaluation line follows)", file=self.stream, flush=True)
+        print(
+            "compiling the training and evaluation programs (on 2 CPU cores this takes minutes; the first "
+            "evaluation line follows)",
+            file=self.stream,
+            flush=True,
+        )
         self._thread.start()
         return self
 
     def line(self) -> str:
         now = time.perf_counter()
         if self.last_eval_t is None:
-            return (f"  ... compiling and evaluating step 0: {now - self.t0:5.0f} s, {self.counter.lowerings} programs "
-                    f"traced, {self.counter.backend_compile_s:.0f} s in XLA compiles")
-        return (f"  ... training towards the evaluation at step {self.next_step:,d}: "
-                f"{now - self.last_eval_t:5.0f} s since the last one")
+            return (
+                f"  ... compiling and evaluating step 0: {now - self.t0:5.0f} s, {self.counter.lowerings} programs "
+                f"traced, {self.counter.backend_compile_s:.0f} s in XLA compiles"
+            )
+        return (
+            f"  ... training towards the evaluation at step {self.next_step:,d}: "
+            f"{now - self.last_eval_t:5.0f} s since the last one"
+        )
 
     def evaluated(self, next_step: int | None):
         self.last_eval_t, self.next_step = time.perf_counter(), next_step
@@ -86,9 +93,18 @@ class StatusLine:
 class Logger:
     """Progress line, TensorBoard scalars and checkpoints at every evaluation; status lines between them."""
 
-    def __init__(self, logdir: pathlib.Path, cfg: TrainConfig, step_offset: int = 0, *, progress: bool,
-                 history: list[dict] | None = None, time_budget_s: float | None = None, command: str = "",
-                 writes_files: bool = True):
+    def __init__(
+        self,
+        logdir: pathlib.Path,
+        cfg: TrainConfig,
+        step_offset: int = 0,
+        *,
+        progress: bool,
+        history: list[dict] | None = None,
+        time_budget_s: float | None = None,
+        command: str = "",
+        writes_files: bool = True,
+    ):
         """``cfg`` is the whole run's config (``config.json``), ``step_offset`` the env steps of the earlier
         processes of a resumed run, ``history`` their evaluations (``read_history``)."""
         from tensorboardX import SummaryWriter
@@ -132,14 +148,19 @@ class Logger:
         if self.params is not None:
             checkpoint.save(self.logdir, step, self.params, scalars, elapsed)
         # wall_time_s adds up across resumes (the training's total wall-clock); sps is this run's
-        row = {"step": step, "wall_time_s": self.wall_offset_s + elapsed, "sps": sps,
-               "success": scalars.get(SUCCESS_KEY), "return": scalars.get(RETURN_KEY),
-               "train_success": self.train_episodes.get(TRAIN_SUCCESS_KEY),
-               "train_return": self.train_episodes.get(TRAIN_RETURN_KEY),
-               # jit cache misses since the previous evaluation: 0 once the training epoch and the evaluator
-               # are compiled (a recompiling loop would pay minutes per evaluation on CPU)
-               "compilations": self.compilations.lowerings - self._lowerings_seen,
-               "compile_s_total": self.compilations.backend_compile_s}
+        row = {
+            "step": step,
+            "wall_time_s": self.wall_offset_s + elapsed,
+            "sps": sps,
+            "success": scalars.get(SUCCESS_KEY),
+            "return": scalars.get(RETURN_KEY),
+            "train_success": self.train_episodes.get(TRAIN_SUCCESS_KEY),
+            "train_return": self.train_episodes.get(TRAIN_RETURN_KEY),
+            # jit cache misses since the previous evaluation: 0 once the training epoch and the evaluator
+            # are compiled (a recompiling loop would pay minutes per evaluation on CPU)
+            "compilations": self.compilations.lowerings - self._lowerings_seen,
+            "compile_s_total": self.compilations.backend_compile_s,
+        }
         self._lowerings_seen = self.compilations.lowerings
         self.writer.add_scalar("train/compilations_since_last_eval", row["compilations"], step)
         self.writer.add_scalar("train/xla_compile_s_total", row["compile_s_total"], step)
@@ -149,11 +170,14 @@ class Logger:
         now, compile_s = time.perf_counter(), self.compilations.backend_compile_s
         eta = self.eta_text(step, now, compile_s)
         self.previous_eval = (step, now, compile_s)
-        line = (f"step {step:>11,d}/{self.total:,d}  {sps:8.0f} steps/s  ETA {eta:>9}  "
-                f"eval success {100 * (row['success'] or 0):5.1f} %  return {row['return'] or 0:9.2f}")
+        line = (
+            f"step {step:>11,d}/{self.total:,d}  {sps:8.0f} steps/s  ETA {eta:>9}  "
+            f"eval success {100 * (row['success'] or 0):5.1f} %  return {row['return'] or 0:9.2f}"
+        )
         if row["train_success"] is not None:
-            line += (f"  | training episodes: success {100 * row['train_success']:5.1f} %  "
-                     f"return {row['train_return']:9.2f}")
+            line += (
+                f"  | training episodes: success {100 * row['train_success']:5.1f} %  return {row['train_return']:9.2f}"
+            )
         print(line, flush=True)
         if self.status is not None:
             nxt = step + self.interval
@@ -161,8 +185,9 @@ class Logger:
         if self.interrupt.is_set() and step < self.total:
             raise StopRequested
         if self.time_budget_s is not None and elapsed > self.time_budget_s and step < self.total:
-            raise TimeBudgetReached(f"time budget of {self.time_budget_s:.0f} s reached at step {step:,d}; "
-                                    "continue with --resume")
+            raise TimeBudgetReached(
+                f"time budget of {self.time_budget_s:.0f} s reached at step {step:,d}; continue with --resume"
+            )
 
     def write_summary(self, stopped: str | None = None) -> dict:
         """train_summary.json and training_curve.png: written after every evaluation (so a killed run keeps its
@@ -174,14 +199,20 @@ class Logger:
         devices = hosts.local_devices_used(self.cfg.ppo)
         final_step = self.history[-1]["step"] if self.history else self.offset
         summary = {
-            "variant": self.cfg.variant, "logdir": str(self.logdir), "env_steps": final_step,
-            "wall_time_s_this_run": wall, "steps_this_run": final_step - self.offset,
+            "variant": self.cfg.variant,
+            "logdir": str(self.logdir),
+            "env_steps": final_step,
+            "wall_time_s_this_run": wall,
+            "steps_this_run": final_step - self.offset,
             "wall_time_s_total": self.history[-1]["wall_time_s"] if self.history else None,
             "steps_per_s_this_run": (final_step - self.offset) / wall if wall > 0 else None,
-            "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "devices": devices,
-            "processes": jax.process_count(), "jax": jax.__version__,
+            "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}",
+            "devices": devices,
+            "processes": jax.process_count(),
+            "jax": jax.__version__,
             "best": _best_or_none(self.logdir),
-            "command": self.command, "stopped_early": stopped,
+            "command": self.command,
+            "stopped_early": stopped,
             "time_to_train": time_to_train(self.history) if len(self.history) >= 2 else None,
             "history": self.history,
         }
@@ -207,8 +238,7 @@ class Logger:
         """Brax's EpisodeMetricsLogger: means over the last 100 finished *training* episodes (stochastic
         policy, exploration noise on), every ppo.training_metrics_steps; its step counts this run only."""
         step = int(step) + self.offset
-        scalars = {"train_episode/" + k.removeprefix("episode/"): float(v) for k, v in metrics.items()
-                   if _is_scalar(v)}
+        scalars = {"train_episode/" + k.removeprefix("episode/"): float(v) for k, v in metrics.items() if _is_scalar(v)}
         for k, v in scalars.items():
             self.writer.add_scalar(k, v, step)
         self.train_episodes = scalars
@@ -256,7 +286,6 @@ def plot_curve(history: list[dict], path: pathlib.Path, title: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
 
 
 def _best_or_none(logdir: pathlib.Path) -> dict | None:

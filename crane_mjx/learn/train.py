@@ -52,8 +52,9 @@ class RunPlan:
         """``brax.training.agents.ppo.train``'s keywords for this process's part of the run: the remaining steps
         at the run's own evaluation interval, and fresh randomness after a resume."""
         p = self.cfg.ppo
-        part = dataclasses.replace(p, num_timesteps=self.remaining, num_evals=evals_for(p, self.remaining),
-                                   seed=p.seed + self.offset)
+        part = dataclasses.replace(
+            p, num_timesteps=self.remaining, num_evals=evals_for(p, self.remaining), seed=p.seed + self.offset
+        )
         return ppo_kwargs(dataclasses.replace(self.cfg, ppo=part))
 
     def describe(self) -> str:
@@ -61,9 +62,11 @@ class RunPlan:
         p, what = self.cfg.ppo, "resume" if self.resume else "new run"
         start = f" from step {self.offset:,d}" if self.offset else ""
         init = f", parameters of {self.init_from[0]} step {self.init_from[1]:,d}" if self.init_from else ""
-        return (f"{what}{start}{init}: {self.logdir}, {self.cfg.variant}, {self.cfg.env.backend} physics, "
-                f"{self.remaining:,d} env steps to {p.num_timesteps:,d} in {p.num_envs} envs, "
-                f"{evals_for(p, self.remaining)} evaluations of {p.num_eval_envs} episodes")
+        return (
+            f"{what}{start}{init}: {self.logdir}, {self.cfg.variant}, {self.cfg.env.backend} physics, "
+            f"{self.remaining:,d} env steps to {p.num_timesteps:,d} in {p.num_envs} envs, "
+            f"{evals_for(p, self.remaining)} evaluations of {p.num_eval_envs} episodes"
+        )
 
 
 def default_logdir(args) -> pathlib.Path:
@@ -85,9 +88,11 @@ def prepare(args, argv=None) -> RunPlan:
     if args.resume:
         ignored = [f for f in flags.config_overrides(args) if f != "--num-timesteps"]
         if ignored:
-            raise ConfigError(f"--resume continues the run with its own config.json; these flags would be "
-                              f"ignored: {', '.join(ignored)} (start a new --logdir to change them; "
-                              "--num-timesteps may extend the run)")
+            raise ConfigError(
+                f"--resume continues the run with its own config.json; these flags would be "
+                f"ignored: {', '.join(ignored)} (start a new --logdir to change them; "
+                "--num-timesteps may extend the run)"
+            )
         if args.init_from is not None:
             raise ConfigError("--init-from starts a new run; --resume continues one (give one of them)")
         cfg = checkpoint.read_config(logdir)
@@ -98,26 +103,39 @@ def prepare(args, argv=None) -> RunPlan:
     else:
         cfg = flags.build_config(args)
         if primary and checkpoint.latest_step(logdir) is not None:
-            raise ConfigError(f"{logdir} already holds checkpoints: pass --resume to continue it, "
-                              "or choose another --logdir")
+            raise ConfigError(
+                f"{logdir} already holds checkpoints: pass --resume to continue it, or choose another --logdir"
+            )
         if primary and (logdir / checkpoint.CONFIG_FILE).is_file():
-            raise ConfigError(f"{logdir} holds the {checkpoint.CONFIG_FILE} of a run that has no checkpoint yet "
-                              "(killed before its first evaluation?): pass --resume to start it with that config, "
-                              "or choose another --logdir")
+            raise ConfigError(
+                f"{logdir} holds the {checkpoint.CONFIG_FILE} of a run that has no checkpoint yet "
+                "(killed before its first evaluation?): pass --resume to start it with that config, "
+                "or choose another --logdir"
+            )
         if args.init_from is not None:
             init_from = checkpoint.resolve(args.init_from, "best")
             init_cfg = checkpoint.read_config(init_from[0])
             if (init_cfg.ppo.network, init_cfg.env.residual.space) != (cfg.ppo.network, cfg.env.residual.space):
-                raise ConfigError(f"--init-from {args.init_from}: its network or residual space differs from "
-                                  "this run's (the parameters would not fit)")
+                raise ConfigError(
+                    f"--init-from {args.init_from}: its network or residual space differs from "
+                    "this run's (the parameters would not fit)"
+                )
     import jax  # after the hosts joined and the host device count is set
 
     # Brax splits the envs over every device of every process
     validate_train(cfg, device_count=hosts.local_devices_used(cfg.ppo) * jax.process_count())
-    return RunPlan(cfg=cfg, logdir=logdir, offset=offset, history=tuple(history), resume=args.resume,
-                   init_from=init_from, primary=primary, progress=not args.no_progress,
-                   time_budget_s=None if args.time_budget_min is None else 60.0 * args.time_budget_min,
-                   command=command_line("crane_mjx.train", argv))
+    return RunPlan(
+        cfg=cfg,
+        logdir=logdir,
+        offset=offset,
+        history=tuple(history),
+        resume=args.resume,
+        init_from=init_from,
+        primary=primary,
+        progress=not args.no_progress,
+        time_budget_s=None if args.time_budget_min is None else 60.0 * args.time_budget_min,
+        command=command_line("crane_mjx.train", argv),
+    )
 
 
 def _restore_params(plan: RunPlan):
@@ -129,8 +147,11 @@ def _restore_params(plan: RunPlan):
     template = param_template(build_networks(plan.cfg), plan.cfg.ppo.network)
     run, step = (plan.logdir, plan.offset) if plan.offset else plan.init_from
     params, _ = checkpoint.restore(run, step, template)
-    print(f"resuming {plan.logdir} from step {plan.offset:,d}" if plan.offset
-          else f"starting from the parameters of {run} step {step:,d}")
+    print(
+        f"resuming {plan.logdir} from step {plan.offset:,d}"
+        if plan.offset
+        else f"starting from the parameters of {run} step {step:,d}"
+    )
     return params
 
 
@@ -138,8 +159,10 @@ def run(plan: RunPlan) -> int:
     """Train as planned: 0 when done, 130 after a Ctrl-C (stopped at an evaluation, resumable), 2 for a
     checkpoint that cannot be restored."""
     if plan.remaining <= 0:
-        print(f"{plan.logdir}: already trained for {plan.offset:,d} >= {plan.cfg.ppo.num_timesteps:,d} steps; "
-              "nothing to do")
+        print(
+            f"{plan.logdir}: already trained for {plan.offset:,d} >= {plan.cfg.ppo.num_timesteps:,d} steps; "
+            "nothing to do"
+        )
         return 0
     _xla.enable_compilation_cache()
     from crane_mjx.learn import _compat
@@ -147,14 +170,16 @@ def run(plan: RunPlan) -> int:
     _compat.patch_jax()  # brax 0.14.2: initial training state placed as pmap places it (no second epoch compile)
     _compat.patch_brax_evaluator()  # and its evaluation buffer committed like later ones (no second compile)
     import jax
-    from brax.training.agents.ppo import train as ppo
 
+    from crane_mjx.learn._brax import ppo
     from crane_mjx.learn.wrappers import FixedEpisodes, wrap_for_brax_training
     from crane_mjx.sim.env import CraneLiftEnv
 
     if plan.resume and not plan.offset:
-        print(f"{plan.logdir}: no complete checkpoint yet (nothing was trained); starting the run from its "
-              f"{checkpoint.CONFIG_FILE}")
+        print(
+            f"{plan.logdir}: no complete checkpoint yet (nothing was trained); starting the run from its "
+            f"{checkpoint.CONFIG_FILE}"
+        )
     try:
         restore_params = _restore_params(plan)
     except UserError as err:
@@ -163,19 +188,33 @@ def run(plan: RunPlan) -> int:
     if plan.primary:
         checkpoint.write_config(plan.logdir, plan.cfg)  # creates logdir
         if plan.init_from is not None:
-            files.write_json(plan.logdir / checkpoint.INIT_FROM_FILE,
-                             {"run": str(plan.init_from[0]), "step": plan.init_from[1]})
+            files.write_json(
+                plan.logdir / checkpoint.INIT_FROM_FILE, {"run": str(plan.init_from[0]), "step": plan.init_from[1]}
+            )
     cfg = plan.cfg
-    logger = Logger(plan.logdir, cfg, plan.offset, progress=plan.progress, history=list(plan.history),
-                    time_budget_s=plan.time_budget_s, command=plan.command, writes_files=plan.primary)
+    logger = Logger(
+        plan.logdir,
+        cfg,
+        plan.offset,
+        progress=plan.progress,
+        history=list(plan.history),
+        time_budget_s=plan.time_budget_s,
+        command=plan.command,
+        writes_files=plan.primary,
+    )
     stopped, interrupted = None, False
     try:
         eval_env = FixedEpisodes(CraneLiftEnv(cfg.env), cfg.ppo.eval_seed) if cfg.ppo.fixed_eval_episodes else None
         with logger.interrupt.deferred():  # Ctrl-C: stop at the next evaluation (see learn/interrupt.py)
-            ppo.train(environment=CraneLiftEnv(cfg.env), eval_env=eval_env,
-                      wrap_env_fn=functools.partial(wrap_for_brax_training, network=cfg.ppo.network),
-                      progress_fn=logger.progress_fn, policy_params_fn=logger.policy_params_fn,
-                      restore_params=restore_params, **plan.brax_kwargs())
+            ppo.train(
+                environment=CraneLiftEnv(cfg.env),
+                eval_env=eval_env,
+                wrap_env_fn=functools.partial(wrap_for_brax_training, network=cfg.ppo.network),
+                progress_fn=logger.progress_fn,
+                policy_params_fn=logger.policy_params_fn,
+                restore_params=restore_params,
+                **plan.brax_kwargs(),
+            )
     except TimeBudgetReached as err:
         stopped = str(err)
         print(stopped)
@@ -184,8 +223,10 @@ def run(plan: RunPlan) -> int:
         # KeyboardInterrupt: a Ctrl-C outside the armed block (compilation set-up) or from a caller's handler.
         # What the last evaluation saved (checkpoint, summary, curve) stays; the summary says where it stopped
         last = logger.history[-1]["step"] if logger.history else plan.offset
-        stopped = (f"interrupted (Ctrl-C) after the evaluation at step {last:,d}; continue with "
-                   f"--resume --logdir {plan.logdir}")
+        stopped = (
+            f"interrupted (Ctrl-C) after the evaluation at step {last:,d}; continue with "
+            f"--resume --logdir {plan.logdir}"
+        )
         print(f"\n{stopped}", file=sys.stderr)
         interrupted = True
     finally:
@@ -194,8 +235,10 @@ def run(plan: RunPlan) -> int:
         print(f"process {jax.process_index()} of {jax.process_count()}: done")
         return 130 if interrupted else 0
     summary = logger.write_summary(stopped)
-    print(f"done: {summary['env_steps']:,d} env steps, {summary['wall_time_s_this_run']:.0f} s this run; "
-          f"best {summary['best'] and summary['best']['score']}")
+    print(
+        f"done: {summary['env_steps']:,d} env steps, {summary['wall_time_s_this_run']:.0f} s this run; "
+        f"best {summary['best'] and summary['best']['score']}"
+    )
     return 130 if interrupted else 0
 
 

@@ -96,8 +96,13 @@ class ResamplingAutoReset:
             state = self._reset(keys[:, 0])
         episode_metrics = {"sum_reward": jnp.zeros(n), "length": jnp.zeros(n)}
         episode_metrics.update({k: jnp.zeros(n) for k in state.metrics})
-        info = {"rng": keys[:, 2], "truncation": jnp.zeros(n), "steps": jnp.zeros(n), "episode_done": jnp.zeros(n),
-                "episode_metrics": episode_metrics}
+        info = {
+            "rng": keys[:, 2],
+            "truncation": jnp.zeros(n),
+            "steps": jnp.zeros(n),
+            "episode_done": jnp.zeros(n),
+            "episode_metrics": episode_metrics,
+        }
         if self.restarts:
             info.update(next_start=_start(pool), next_start_fresh=jnp.ones(n))
         return self._observe(state.replace(info=info, done=state.done.astype(jnp.float32)))
@@ -113,8 +118,9 @@ class ResamplingAutoReset:
             # redraw the spent pool entries only when an env with a spent entry has just finished
             spent = info["next_start_fresh"] < 0.5
             refill = jnp.any(done & spent)
-            pool = jax.lax.cond(refill, lambda p: _where(spent, _start(self._reset(keys[:, 1])), p), lambda p: p,
-                                info["next_start"])
+            pool = jax.lax.cond(
+                refill, lambda p: _where(spent, _start(self._reset(keys[:, 1])), p), lambda p: p, info["next_start"]
+            )
             fresh = jnp.where(refill, 1.0, info["next_start_fresh"])
             start = _where(done, pool, _start(stepped))
         else:
@@ -122,8 +128,10 @@ class ResamplingAutoReset:
             # evaluator multiplies them by 0; a further step of a failed state could give NaN, and NaN * 0 stays NaN)
             ended = info["episode_done"] > 0
             start = _where(ended, _start(plain), _start(stepped))
-            stepped = stepped.replace(reward=jnp.where(ended, 0.0, stepped.reward),
-                                      metrics={k: jnp.where(ended, 0.0, v) for k, v in stepped.metrics.items()})
+            stepped = stepped.replace(
+                reward=jnp.where(ended, 0.0, stepped.reward),
+                metrics={k: jnp.where(ended, 0.0, v) for k, v in stepped.metrics.items()},
+            )
             done = done | ended
         # truncated = ended by the time limit alone (PPO bootstraps the value there)
         truncation = jnp.where(done, stepped.metrics["termination/time_limit"] * (1.0 - _any_failure(stepped)), 0.0)
@@ -133,15 +141,25 @@ class ResamplingAutoReset:
         # running sums over the current episode (restarted after a done), as Brax's EpisodeWrapper keeps them
         keep = 1.0 - info["episode_done"]
         prev = info["episode_metrics"]
-        episode_metrics = {"sum_reward": prev["sum_reward"] * keep + stepped.reward,
-                           "length": prev["length"] * keep + substeps}
+        episode_metrics = {
+            "sum_reward": prev["sum_reward"] * keep + stepped.reward,
+            "length": prev["length"] * keep + substeps,
+        }
         episode_metrics.update({k: prev[k] * keep + v for k, v in stepped.metrics.items()})
-        new_info = {"rng": keys[:, 0], "truncation": truncation, "steps": steps,
-                    "episode_done": done.astype(jnp.float32), "episode_metrics": episode_metrics}
+        new_info = {
+            "rng": keys[:, 0],
+            "truncation": truncation,
+            "steps": steps,
+            "episode_done": done.astype(jnp.float32),
+            "episode_metrics": episode_metrics,
+        }
         if self.restarts:
             new_info.update(next_start=pool, next_start_fresh=jnp.where(done, 0.0, fresh))
-        return self._observe(stepped.replace(data=start["data"], task=start["task"], obs=start["obs"],
-                                             done=done.astype(jnp.float32), info=new_info))
+        return self._observe(
+            stepped.replace(
+                data=start["data"], task=start["task"], obs=start["obs"], done=done.astype(jnp.float32), info=new_info
+            )
+        )
 
     def _repeat_step(self, state: State, action: jax.Array) -> tuple[State, jax.Array]:
         """``action_repeat`` control steps with one action: (state, control steps taken per env).
@@ -165,7 +183,8 @@ class ResamplingAutoReset:
         zero_metrics = {k: jnp.zeros(n) for k in METRIC_KEYS}
         state = state.replace(metrics=zero_metrics)
         (final, _, reward, metrics), alive = jax.lax.scan(
-            substep, (state, jnp.ones(n), jnp.zeros(n), zero_metrics), None, length=self.action_repeat)
+            substep, (state, jnp.ones(n), jnp.zeros(n), zero_metrics), None, length=self.action_repeat
+        )
         return final.replace(reward=reward, metrics=metrics), jnp.sum(alive, axis=0)
 
 
@@ -203,6 +222,7 @@ def _start(state: State) -> dict:
 
 def _where(mask, new, old):
     """Per-env select of two pytrees with a leading batch axis."""
+
     def pick(a, b):
         m = jnp.reshape(mask, mask.shape + (1,) * (a.ndim - mask.ndim))
         return jnp.where(m, a, b)
@@ -215,8 +235,13 @@ def _any_failure(state: State) -> jax.Array:
     return jnp.max(flags, axis=-1)
 
 
-def wrap_for_brax_training(env: CraneLiftEnv, episode_length: int | None = None, action_repeat: int = 1,
-                           randomization_fn=None, network: NetworkConfig | None = None) -> ResamplingAutoReset:
+def wrap_for_brax_training(
+    env: CraneLiftEnv,
+    episode_length: int | None = None,
+    action_repeat: int = 1,
+    randomization_fn=None,
+    network: NetworkConfig | None = None,
+) -> ResamplingAutoReset:
     """``wrap_env_fn`` for ``brax.training.agents.ppo.train``.
 
     The episode length is the env's own time limit (``termination.episode_steps``); Brax's argument must
@@ -228,9 +253,12 @@ def wrap_for_brax_training(env: CraneLiftEnv, episode_length: int | None = None,
     if randomization_fn is not None:
         raise ValueError("crane_mjx randomises at every reset inside the env; pass randomization_fn=None")
     if action_repeat != env.cfg.residual.hold_steps:
-        raise ValueError(f"action_repeat ({action_repeat}) must equal the env's residual.hold_steps "
-                         f"({env.cfg.residual.hold_steps}); train.py passes it")
+        raise ValueError(
+            f"action_repeat ({action_repeat}) must equal the env's residual.hold_steps "
+            f"({env.cfg.residual.hold_steps}); train.py passes it"
+        )
     if episode_length is not None and episode_length != env.cfg.termination.episode_steps:
-        raise ValueError(f"episode_length {episode_length} != env termination.episode_steps "
-                         f"{env.cfg.termination.episode_steps}")
+        raise ValueError(
+            f"episode_length {episode_length} != env termination.episode_steps {env.cfg.termination.episode_steps}"
+        )
     return ResamplingAutoReset(env, network=network, fixed_reset_seed=fixed_seed)

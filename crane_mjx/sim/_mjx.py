@@ -6,6 +6,6 @@ import contextlib
 import io
 
 with contextlib.redirect_stdout(io.StringIO()):
-    from mujoco import mjx  # noqa: F401
+    from mujoco import mjx
 
 __all__ = ["mjx"]

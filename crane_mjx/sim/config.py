@@ -42,8 +42,9 @@ class JointPIDConfig:
     omega_i: float = spec(0.5, ge=0)  # integral corner frequency (rad/s): removes steady sag under load slowly
     integral_limit: float = spec(2.0, ge=0)  # |integrator torque| <= integral_limit * torque limit (anti-windup)
     # Joint velocity limits (rad/s, m/s) of the hydraulic valves; the command u is saturated here.
-    velocity_limit: tuple[float, ...] = spec((0.30, 0.20, 0.25, 0.30, 0.30, 0.30, 0.30), gt=0, length=7,
-                                             why="one per crane joint")
+    velocity_limit: tuple[float, ...] = spec(
+        (0.30, 0.20, 0.25, 0.30, 0.30, 0.30, 0.30), gt=0, length=7, why="one per crane joint"
+    )
     # Rotator and latch of the discharge unit: plain PD to their scheduled angle (bandwidth, rad/s).
     rotator_omega: float = spec(10.0, gt=0)
     latch_omega: float = spec(10.0, gt=0)
@@ -83,8 +84,9 @@ class IKConfig:
     nullspace_gain: float = spec(0.3, ge=0)  # k_ns (1/s)
     # Comfortable posture q_c (slew entry unused: the slew has no posture pull).
     posture: tuple[float, ...] = spec((0.0, 0.55, -0.75, 0.5, 0.5, 0.5, 0.5), length=7, why="one per crane joint")
-    posture_weight: tuple[float, ...] = spec((0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0), ge=0, length=7,
-                                             why="one per crane joint")
+    posture_weight: tuple[float, ...] = spec(
+        (0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0), ge=0, length=7, why="one per crane joint"
+    )
     # Reset-time position IK: Gauss-Newton iterations, each a fraction ``step`` of the damped Newton step
     iterations: int = spec(60, ge=1)
     step: float = spec(0.8, gt=0, le=1, why="a fraction of the Newton step")
@@ -98,10 +100,12 @@ class ResidualConfig:
     mode: Literal["add", "blend"] = "add"
     # 'add': u = u_nor + scale * a (a in [-1, 1]^7), only in segment B.
     # 'blend': u = (1 - lam) u_nor + lam * scale_blend * a with lam = lam_max * tanh(err / err_ref).
-    scale: tuple[float, ...] = spec((0.02, 0.02, 0.02, 0.03, 0.03, 0.03, 0.03), ge=0, length=7,
-                                    why="one per crane joint")
-    blend_scale: tuple[float, ...] = spec((0.05, 0.05, 0.05, 0.08, 0.08, 0.08, 0.08), ge=0, length=7,
-                                          why="one per crane joint")
+    scale: tuple[float, ...] = spec(
+        (0.02, 0.02, 0.02, 0.03, 0.03, 0.03, 0.03), ge=0, length=7, why="one per crane joint"
+    )
+    blend_scale: tuple[float, ...] = spec(
+        (0.05, 0.05, 0.05, 0.08, 0.08, 0.08, 0.08), ge=0, length=7, why="one per crane joint"
+    )
     blend_lambda_max: float = spec(0.5, ge=0, le=1, why="a blend weight")
     blend_error_ref: float = spec(0.05, gt=0)  # m
     segments: tuple[int, ...] = spec((1,), ge=0, le=2)  # segment ids where the residual acts (0=A, 1=B, 2=C)
@@ -112,7 +116,9 @@ class ResidualConfig:
     # ~3 cm/s during the insertion) is then one constant output, instead of a function of the joint
     # configuration J+(q) e_z that the policy must learn across the workspace.  Only with mode 'add'.
     space: Literal["joint", "tcp"] = "joint"
-    tcp_scale: tuple[float, float, float] = spec((0.05, 0.05, 0.05), ge=0)  # m/s per unit action; nominal B speed is 0.08
+    tcp_scale: tuple[float, float, float] = spec(
+        (0.05, 0.05, 0.05), ge=0
+    )  # m/s per unit action; nominal B speed is 0.08
     # Decision interval (ours, not the paper; 1 = the paper: a new action every control step).  With k > 1
     # the env takes a new action only on control steps 0, k, 2k, ... of an episode and holds it in between,
     # and PPO decides once per k steps (Brax's action_repeat, set from this).  Why: the correction the task
@@ -131,8 +137,9 @@ class TaskConfig:
     container_x: tuple[float, float] = spec((-2.0, 2.0), ordered=True)
     container_y: tuple[float, float] = spec((4.5, 7.5), ge=2.5, ordered=True, why="clear of the truck")
     # Yaw of the container relative to "insertion direction points away from the truck".
-    container_yaw: tuple[float, float] = spec((-math.radians(20.0), math.radians(20.0)), ge=-math.pi, le=math.pi,
-                                              ordered=True)
+    container_yaw: tuple[float, float] = spec(
+        (-math.radians(20.0), math.radians(20.0)), ge=-math.pi, le=math.pi, ordered=True
+    )
     # TCP start: uniform in a cube of this edge, centred this high above the B-start TCP point.
     tcp_cube_edge: float = spec(1.0, ge=0)
     tcp_cube_height: float = spec(1.8, ge=0)
@@ -236,8 +243,9 @@ class ActuatorConfig:
     pump_flow: float = spec(90.0, gt=0)  # L/min (no randomisation)
     pump_flow_range: tuple[float, float] = spec((70.0, 110.0), gt=0, ordered=True)  # L/min, per episode
     # L/min each function takes at full speed: together 250 L/min, so the pump drives about a third of them at once
-    full_flow: tuple[float, ...] = spec((25.0, 60.0, 45.0, 30.0, 30.0, 30.0, 30.0), gt=0, length=7,
-                                        why="one per crane joint")
+    full_flow: tuple[float, ...] = spec(
+        (25.0, 60.0, 45.0, 30.0, 30.0, 30.0, 30.0), gt=0, length=7, why="one per crane joint"
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -346,17 +354,26 @@ def validate(cfg: EnvConfig) -> EnvConfig:
     Each field's type and range come from its definition above (``crane_mjx.fields``); what follows are
     the checks that relate several fields."""
     fields.check(cfg)
-    _require(pathlib.Path(cfg.model_path).is_file(), f"model_path: model file not found: {cfg.model_path}", "model_path")
+    _require(
+        pathlib.Path(cfg.model_path).is_file(), f"model_path: model file not found: {cfg.model_path}", "model_path"
+    )
     if cfg.backend == "native":
         native_threads()  # a bad CRANE_MJX_NATIVE_THREADS is one line here, not a traceback at env construction
-    _require(cfg.physics_dt <= 0.01, f"physics dt {cfg.physics_dt:.4f} s (control_dt / physics_substeps) is too "
-             "coarse for stable contacts (<= 0.01)", "physics_substeps")
+    _require(
+        cfg.physics_dt <= 0.01,
+        f"physics dt {cfg.physics_dt:.4f} s (control_dt / physics_substeps) is too "
+        "coarse for stable contacts (<= 0.01)",
+        "physics_substeps",
+    )
     r = cfg.residual
     _require(r.space == "joint" or r.mode == "add", "residual.space 'tcp' needs residual.mode 'add'", "residual.mode")
     t = cfg.task
-    _require(t.insertion_start_x < t.insertion_end_x, "task.insertion_start_x must be below task.insertion_end_x "
-             f"(the hooks move along +x into the rings), got {t.insertion_start_x} and {t.insertion_end_x}",
-             "task.insertion_start_x")
+    _require(
+        t.insertion_start_x < t.insertion_end_x,
+        "task.insertion_start_x must be below task.insertion_end_x "
+        f"(the hooks move along +x into the rings), got {t.insertion_start_x} and {t.insertion_end_x}",
+        "task.insertion_start_x",
+    )
     return cfg
 
 

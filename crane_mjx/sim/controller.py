@@ -1,7 +1,8 @@
 """Nominal controller of the paper (section 3.2.1) as pure jnp functions, plus the joint-level PID.
 
 Pipeline per control step:
-  admittance_step      F_cmd = s_g (Kp e_p + Kv e_v + Ki e_i) + M_d a_xy ;  M_d v_d' + D_d v_d + K_d (x_d - x_ref) = F_cmd
+  admittance_step      F_cmd = s_g (Kp e_p + Kv e_v + Ki e_i) + M_d a_xy ;
+                       M_d v_d' + D_d v_d + K_d (x_d - x_ref) = F_cmd
   antiswing_accel      a_xy = w_s [k_th th_x + k_w th_x', k_th th_y + k_w th_y', 0]  on low-pass filtered swing
   dls_ik               u_nor = J+ v_d + (I - J+ J) k_ns W (q_c - q)
   joint_pid_torque     tau = Kp (q_ref - q) + Kd (u - qdot) + Ki int(q_ref - q), torque-limited, q_ref' = u
@@ -52,8 +53,7 @@ def admittance_init(x):
     return AdmittanceState(v_d=jnp.zeros(3), x_d=x, e_i=jnp.zeros(3))
 
 
-def admittance_step(state: AdmittanceState, x, v, x_ref, v_ref, a_xy, gains, params, dt, gain_scale=1.0,
-                    path_dir=None):
+def admittance_step(state: AdmittanceState, x, v, x_ref, v_ref, a_xy, gains, params, dt, gain_scale=1.0, path_dir=None):
     """One explicit-Euler step of the admittance model; returns the new state (v_d saturated).
 
     gains: (kp, kv, ki) ; params: (mass, damping, stiffness, v_max, integral_limit).

@@ -95,14 +95,34 @@ class State:
     info: dict = struct.field(default_factory=dict)
 
 
-PRIVILEGED_FEATURES = ("container_height", "container_tilt", "container_minus_hook_x", "container_minus_hook_y",
-                       "container_minus_hook_z", "container_velocity_z", "segment_a", "segment_b", "segment_c",
-                       "progress")
+PRIVILEGED_FEATURES = (
+    "container_height",
+    "container_tilt",
+    "container_minus_hook_x",
+    "container_minus_hook_y",
+    "container_minus_hook_z",
+    "container_velocity_z",
+    "segment_a",
+    "segment_b",
+    "segment_c",
+    "progress",
+)
 METRIC_KEYS = (
     [f"reward/{k}" for k in rewards.TERMS]
     + [f"termination/{k}" for k in terminations.TERMS]
-    + ["tracking_error", "tube_delta", "swing_angle", "container_height", "container_tilt", "segment",
-       "progress", "success", "success_at_done", "residual_applied", "residual_tcp_vz"]
+    + [
+        "tracking_error",
+        "tube_delta",
+        "swing_angle",
+        "container_height",
+        "container_tilt",
+        "segment",
+        "progress",
+        "success",
+        "success_at_done",
+        "residual_applied",
+        "residual_tcp_vz",
+    ]
 )
 
 
@@ -158,8 +178,11 @@ class CraneLiftEnv:
         else:
             perceived = perception.disabled(cfg.perception, true_pose)
         edge = cfg.task.tcp_cube_edge
-        p0_target = b0 + jnp.array([0.0, 0.0, cfg.task.tcp_cube_height]) + jax.random.uniform(
-            k_tcp, (3,), minval=-edge / 2, maxval=edge / 2)
+        p0_target = (
+            b0
+            + jnp.array([0.0, 0.0, cfg.task.tcp_cube_height])
+            + jax.random.uniform(k_tcp, (3,), minval=-edge / 2, maxval=edge / 2)
+        )
         q0, _ = solve_position_ik(m, p0_target, cfg.ik)
         params = randomize.sample_params(k_par, m, cfg.randomization, scale_range)
 
@@ -168,8 +191,9 @@ class CraneLiftEnv:
         qpos = qpos.at[m.swing_qpos].set(hanging_swing_qpos(q0))
         qpos = qpos.at[m.latch_qpos].set(cfg.task.latch_open)
         half_yaw = 0.5 * c_yaw
-        qpos = qpos.at[m.container_qpos:m.container_qpos + 7].set(
-            jnp.concatenate([c_pos, jnp.array([jnp.cos(half_yaw), 0.0, 0.0, jnp.sin(half_yaw)])]))
+        qpos = qpos.at[m.container_qpos : m.container_qpos + 7].set(
+            jnp.concatenate([c_pos, jnp.array([jnp.cos(half_yaw), 0.0, 0.0, jnp.sin(half_yaw)])])
+        )
         data, bias = self.physics.start(self.physics.episode_model(params), qpos)
 
         kin = self._kinematics(data)
@@ -182,21 +206,36 @@ class CraneLiftEnv:
         gravity = bias[m.crane_dof]
         pid = ctl.JointPIDState(q_ref=q0, integral=gravity / ki)
         active = trajectory.active_index(jnp.int32(0), self.num_points)
-        hist = observations.init_history(q0, jnp.zeros(7), qpos[m.swing_qpos], jnp.zeros(2),
-                                         points[active] - kin.tcp)
+        hist = observations.init_history(q0, jnp.zeros(7), qpos[m.swing_qpos], jnp.zeros(2), points[active] - kin.tcp)
         delta = trajectory.tube_delta(kin.tcp, points[active - 1], points[active], cfg.termination.tube_radius)
         task = TaskState(
-            points=points, segment_ids=seg_ids, reached=jnp.int32(0), step=jnp.int32(0),
-            container_yaw=c_yaw, side=side, params=params,
-            admittance=ctl.admittance_init(kin.tcp), pid=pid,
-            theta_f=jnp.zeros(2), theta_dot_f=jnp.zeros(2),
-            rotator_target=jnp.float32(0.0), latch_target=jnp.float32(cfg.task.latch_open),
-            tube_violations=jnp.int32(0), history=hist,
-            prev_u_nor=jnp.zeros(7), prev_action=jnp.zeros(7), kin=kin,
-            success=jnp.bool_(False), lift_step=jnp.int32(-1), perception=perceived,
+            points=points,
+            segment_ids=seg_ids,
+            reached=jnp.int32(0),
+            step=jnp.int32(0),
+            container_yaw=c_yaw,
+            side=side,
+            params=params,
+            admittance=ctl.admittance_init(kin.tcp),
+            pid=pid,
+            theta_f=jnp.zeros(2),
+            theta_dot_f=jnp.zeros(2),
+            rotator_target=jnp.float32(0.0),
+            latch_target=jnp.float32(cfg.task.latch_open),
+            tube_violations=jnp.int32(0),
+            history=hist,
+            prev_u_nor=jnp.zeros(7),
+            prev_action=jnp.zeros(7),
+            kin=kin,
+            success=jnp.bool_(False),
+            lift_step=jnp.int32(-1),
+            perception=perceived,
             # valve and pump parameters from a key of their own (the other draws stay those of the ideal actuators)
-            hydraulics=hydraulics.init(jax.random.fold_in(key, 0x4D1), cfg.actuator,
-                                       randomize=cfg.actuator.model == "hydraulic" and cfg.randomization.enabled),
+            hydraulics=hydraulics.init(
+                jax.random.fold_in(key, 0x4D1),
+                cfg.actuator,
+                randomize=cfg.actuator.model == "hydraulic" and cfg.randomization.enabled,
+            ),
         )
         obs = observations.build(hist, delta, task.prev_u_nor, task.prev_action)
         metrics = {k: jnp.float32(0.0) for k in METRIC_KEYS}
@@ -226,18 +265,28 @@ class CraneLiftEnv:
         a_xy = ctl.antiswing_accel(theta_f, theta_dot_f, self.k_theta, self.k_omega, sw.weight if sw.enabled else 0.0)
         adm = cfg.admittance
         adm_state = ctl.admittance_step(
-            task.admittance, kin.tcp, kin.tcp_vel, x_ref, v_ref, a_xy, (adm.kp, adm.kv, adm.ki),
-            (adm.mass, adm.damping, adm.stiffness, adm.v_max, adm.integral_limit), dt, params.gain_scale,
-            path_dir=trajectory.segment_direction(task.points, active))
+            task.admittance,
+            kin.tcp,
+            kin.tcp_vel,
+            x_ref,
+            v_ref,
+            a_xy,
+            (adm.kp, adm.kv, adm.ki),
+            (adm.mass, adm.damping, adm.stiffness, adm.v_max, adm.integral_limit),
+            dt,
+            params.gain_scale,
+            path_dir=trajectory.segment_direction(task.points, active),
+        )
         jac = tcp_jacobian(m, q)
         q_c = jnp.asarray(cfg.ik.posture).at[0].set(q[0])
-        u_nor = ctl.dls_ik(jac, adm_state.v_d, q, q_c, cfg.ik.damping, cfg.ik.nullspace_gain,
-                           jnp.asarray(cfg.ik.posture_weight))
+        u_nor = ctl.dls_ik(
+            jac, adm_state.v_d, q, q_c, cfg.ik.damping, cfg.ik.nullspace_gain, jnp.asarray(cfg.ik.posture_weight)
+        )
 
         # 3. residual (with residual.hold_steps = k > 1 a new action only every k control steps)
         k = cfg.residual.hold_steps
         if k > 1:
-            action = jnp.where(task.step % k == 0, action, task.prev_action[:self.action_size])
+            action = jnp.where(task.step % k == 0, action, task.prev_action[: self.action_size])
         u, u_res, a = self._apply_residual(u_nor, action, segment, kin, x_ref, jac)
         v_lim = jnp.asarray(cfg.pid.velocity_limit)
         u = jnp.clip(u, -v_lim, v_lim)
@@ -263,14 +312,27 @@ class CraneLiftEnv:
             qs = data.qpos[m.crane_qpos]
             qds = data.qvel[m.crane_dof]
             tau = ctl.joint_pid_torque(pid, qs, qds, u, kp, kd, ki, torque_limit)
-            tau_rot = ctl.pd_torque(data.qpos[m.rotator_qpos], data.qvel[m.rotator_dof], rotator_target,
-                                    self._rot_kp, self._rot_kd, m.rotator_torque_limit)
-            tau_latch = ctl.pd_torque(data.qpos[m.latch_qpos], data.qvel[m.latch_dof], latch_target,
-                                      self._latch_kp, self._latch_kd, m.latch_torque_limit)
+            tau_rot = ctl.pd_torque(
+                data.qpos[m.rotator_qpos],
+                data.qvel[m.rotator_dof],
+                rotator_target,
+                self._rot_kp,
+                self._rot_kd,
+                m.rotator_torque_limit,
+            )
+            tau_latch = ctl.pd_torque(
+                data.qpos[m.latch_qpos],
+                data.qvel[m.latch_dof],
+                latch_target,
+                self._latch_kp,
+                self._latch_kd,
+                m.latch_torque_limit,
+            )
             ctrl = jnp.zeros(m.nu).at[m.actuator_crane].set(tau)
             ctrl = ctrl.at[m.actuator_rotator].set(tau_rot).at[m.actuator_latch].set(tau_latch)
-            pid = ctl.joint_pid_advance(pid, qs, u, cfg.physics_dt, joint_range, ki, torque_limit,
-                                        cfg.pid.integral_limit)
+            pid = ctl.joint_pid_advance(
+                pid, qs, u, cfg.physics_dt, joint_range, ki, torque_limit, cfg.pid.integral_limit
+            )
             data = self.physics.step(model_ep, data, ctrl)
             return (data, pid), None
 
@@ -287,60 +349,100 @@ class CraneLiftEnv:
         height, tilt = self.container_height_tilt(data)
         tube_violations = task.tube_violations + (delta < 0).astype(jnp.int32)
         step_count = task.step + 1
-        ctx = StepContext(tcp=kin_new.tcp, hook=kin_new.hook, ref=x_ref, ref_prev=p_prev, reached=reached,
-                          num_points=self.num_points, tube_delta=delta, tracking_error=tracking_error,
-                          swing=kin_new.swing, container_height=height, residual=a,
-                          tube_violations=tube_violations, step=step_count, unstable=unstable)
+        ctx = StepContext(
+            tcp=kin_new.tcp,
+            hook=kin_new.hook,
+            ref=x_ref,
+            ref_prev=p_prev,
+            reached=reached,
+            num_points=self.num_points,
+            tube_delta=delta,
+            tracking_error=tracking_error,
+            swing=kin_new.swing,
+            container_height=height,
+            residual=a,
+            tube_violations=tube_violations,
+            step=step_count,
+            unstable=unstable,
+        )
         reward, terms = rewards.compute(ctx, cfg.reward, cfg.termination)
         flags, done = terminations.compute(ctx, cfg.termination)
         reward = jnp.where(jnp.isfinite(reward), reward, 0.0)
         success = jnp.logical_or(task.success, jnp.logical_and(height > SUCCESS_HEIGHT, tilt < SUCCESS_MAX_TILT))
         lift_step = jnp.where((task.lift_step < 0) & (segment == trajectory.SEGMENT_C), task.step, task.lift_step)
 
-        hist = observations.push(task.history, data.qpos[m.crane_qpos], data.qvel[m.crane_dof],
-                                 data.qpos[m.swing_qpos], data.qvel[m.swing_dof], x_ref - kin_new.tcp)
+        hist = observations.push(
+            task.history,
+            data.qpos[m.crane_qpos],
+            data.qvel[m.crane_dof],
+            data.qpos[m.swing_qpos],
+            data.qvel[m.swing_dof],
+            x_ref - kin_new.tcp,
+        )
         obs = observations.build(hist, delta, u_nor, a)
         obs = jnp.where(jnp.isfinite(obs), obs, 0.0)
 
         metrics = {f"reward/{k}": v for k, v in terms.items()}
         metrics.update({f"termination/{k}": v.astype(jnp.float32) for k, v in flags.items()})
-        metrics.update({
-            "tracking_error": tracking_error, "tube_delta": delta, "swing_angle": kin_new.swing,
-            "container_height": height, "container_tilt": tilt, "segment": segment.astype(jnp.float32),
-            "progress": terms["progress"], "success": success.astype(jnp.float32),
-            # 1 only on the step an episode ends successfully: its episode sum is the success flag
-            "success_at_done": jnp.logical_and(success, done).astype(jnp.float32),
-            "residual_applied": jnp.any(u_res != 0).astype(jnp.float32),
-            # vertical TCP velocity (m/s) the residual commands, J u_res: whether a policy learns the lift
-            # that the insertion needs (scripted.lift_bias adds +0.03 m/s in B); its episode sum divided by
-            # residual_applied's is the mean over the residual's steps
-            "residual_tcp_vz": (jac @ u_res)[2],
-        })
+        metrics.update(
+            {
+                "tracking_error": tracking_error,
+                "tube_delta": delta,
+                "swing_angle": kin_new.swing,
+                "container_height": height,
+                "container_tilt": tilt,
+                "segment": segment.astype(jnp.float32),
+                "progress": terms["progress"],
+                "success": success.astype(jnp.float32),
+                # 1 only on the step an episode ends successfully: its episode sum is the success flag
+                "success_at_done": jnp.logical_and(success, done).astype(jnp.float32),
+                "residual_applied": jnp.any(u_res != 0).astype(jnp.float32),
+                # vertical TCP velocity (m/s) the residual commands, J u_res: whether a policy learns the lift
+                # that the insertion needs (scripted.lift_bias adds +0.03 m/s in B); its episode sum divided by
+                # residual_applied's is the mean over the residual's steps
+                "residual_tcp_vz": (jac @ u_res)[2],
+            }
+        )
         new_task = task.replace(
-            reached=reached, step=step_count, admittance=adm_state, pid=pid, theta_f=theta_f,
-            theta_dot_f=theta_dot_f, rotator_target=rotator_target, latch_target=latch_target,
-            tube_violations=tube_violations, history=hist, prev_u_nor=u_nor, prev_action=a, kin=kin_new,
-            success=success, lift_step=lift_step, hydraulics=hyd)
+            reached=reached,
+            step=step_count,
+            admittance=adm_state,
+            pid=pid,
+            theta_f=theta_f,
+            theta_dot_f=theta_dot_f,
+            rotator_target=rotator_target,
+            latch_target=latch_target,
+            tube_violations=tube_violations,
+            history=hist,
+            prev_u_nor=u_nor,
+            prev_action=a,
+            kin=kin_new,
+            success=success,
+            lift_step=lift_step,
+            hydraulics=hyd,
+        )
         return State(data=data, obs=obs, reward=reward, done=done, metrics=metrics, task=new_task, info=state.info)
 
     # ------------------------------------------------------------------ helpers
     def _endpoints(self, pose):
         """Segment end points (B start, B end, C end) for a container pose vector (x, y, z, yaw)."""
-        return trajectory.segment_endpoints(pose[:3], pose[3], self.model.roof_height, self.model.hook_depth,
-                                            self.cfg.task)
+        return trajectory.segment_endpoints(
+            pose[:3], pose[3], self.model.roof_height, self.model.hook_depth, self.cfg.task
+        )
 
     def container_pose(self, data) -> jax.Array:
         """The container's true pose (x, y, z, yaw) in the physics state."""
         c = self.model.container_qpos
         w, x, y, z = (data.qpos[c + 3 + i] for i in range(4))
         yaw = jnp.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        return perception.pose_vector(data.qpos[c:c + 3], yaw)
+        return perception.pose_vector(data.qpos[c : c + 3], yaw)
 
     def _perceive(self, task, data):
         """A new measurement of the container (until the lift starts), the reference rebuilt from the perceived
         pose (the approach from the start TCP, points[0], included), the rotator's target yaw."""
-        perceived = perception.observe(task.perception, self.cfg.perception, self.container_pose(data),
-                                       task.lift_step < 0)
+        perceived = perception.observe(
+            task.perception, self.cfg.perception, self.container_pose(data), task.lift_step < 0
+        )
         points, _ = trajectory.build_reference(task.points[0], *self._endpoints(perceived.perceived), self.cfg.task)
         return task.replace(points=points, container_yaw=perceived.perceived[3], perception=perceived)
 
@@ -348,7 +450,7 @@ class CraneLiftEnv:
         """(u, u_res applied, clipped raw action padded to 7 with zeros) per ResidualConfig."""
         r = self.cfg.residual
         a = jnp.clip(jnp.asarray(action, jnp.float32), -1.0, 1.0)
-        a7 = jnp.zeros(7).at[:a.shape[0]].set(a)  # the observation's and the smoothness term's fixed slot
+        a7 = jnp.zeros(7).at[: a.shape[0]].set(a)  # the observation's and the smoothness term's fixed slot
         if not r.enabled:
             return u_nor, jnp.zeros(7), a7
         active = jnp.any(jnp.asarray(r.segments) == segment)
@@ -367,8 +469,9 @@ class CraneLiftEnv:
 
     def _advance_reference(self, task):
         """(control points reached, index of the active one) at the start of a step from ``task``."""
-        reached = trajectory.advance(task.reached, task.kin.tcp, task.points, task.segment_ids,
-                                     self.cfg.task.switch_radius)
+        reached = trajectory.advance(
+            task.reached, task.kin.tcp, task.points, task.segment_ids, self.cfg.task.switch_radius
+        )
         return reached, trajectory.active_index(reached, self.num_points)
 
     def residual_active_next(self, task) -> jax.Array:
@@ -385,7 +488,7 @@ class CraneLiftEnv:
         the lift; a value function that sees the container can credit the insertion in B right away."""
         m = self.model
         height, tilt = self.container_height_tilt(data)
-        rel = data.qpos[m.container_qpos:m.container_qpos + 3] - task.kin.hook
+        rel = data.qpos[m.container_qpos : m.container_qpos + 3] - task.kin.hook
         vz = data.qvel[m.container_dof + 2]  # free joint: linear velocity first, world frame
         active = trajectory.active_index(task.reached, self.num_points)
         segment = jax.nn.one_hot(task.segment_ids[active], 3)
@@ -399,8 +502,8 @@ class CraneLiftEnv:
     def container_height_tilt(self, data):
         """z^c = height of the container's lowest bottom corner above the ground; tilt to vertical."""
         m = self.model
-        pos = data.qpos[m.container_qpos:m.container_qpos + 3]
-        quat = data.qpos[m.container_qpos + 3:m.container_qpos + 7]
+        pos = data.qpos[m.container_qpos : m.container_qpos + 3]
+        quat = data.qpos[m.container_qpos + 3 : m.container_qpos + 7]
         rot = quat_to_mat(quat)
         hx, hy = m.container_half[0], m.container_half[1]
         corners = jnp.array([[sx * hx, sy * hy, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
@@ -411,14 +514,14 @@ class CraneLiftEnv:
 
 def quat_to_mat(q):
     w, x, y, z = q / (jnp.linalg.norm(q) + 1e-12)
-    return jnp.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return jnp.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def make(cfg: EnvConfig | None = None) -> CraneLiftEnv:
     return CraneLiftEnv(cfg)
-
-

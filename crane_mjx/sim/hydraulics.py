@@ -51,15 +51,20 @@ def init(key, cfg: ActuatorConfig, randomize: bool = True) -> HydraulicState:
     """Valves at rest (spools centred, no command in flight), with this episode's valve and pump parameters."""
     k_tau, k_db, k_pump = jax.random.split(key, 3)
     if randomize:
-        tau = cfg.spool_time_constant * jax.random.uniform(k_tau, (7,), minval=cfg.spool_time_constant_range[0],
-                                                           maxval=cfg.spool_time_constant_range[1])
+        tau = cfg.spool_time_constant * jax.random.uniform(
+            k_tau, (7,), minval=cfg.spool_time_constant_range[0], maxval=cfg.spool_time_constant_range[1]
+        )
         db = jax.random.uniform(k_db, (7,), minval=cfg.deadband_range[0], maxval=cfg.deadband_range[1])
         pump = jax.random.uniform(k_pump, minval=cfg.pump_flow_range[0], maxval=cfg.pump_flow_range[1])
     else:
         tau, db, pump = jnp.full(7, cfg.spool_time_constant), jnp.full(7, cfg.deadband), jnp.asarray(cfg.pump_flow)
-    return HydraulicState(spool=jnp.zeros(7), commands=jnp.zeros((cfg.delay_steps + 1, 7)),
-                          spool_time_constant=jnp.asarray(tau, jnp.float32), deadband=jnp.asarray(db, jnp.float32),
-                          pump_flow=jnp.asarray(pump, jnp.float32))
+    return HydraulicState(
+        spool=jnp.zeros(7),
+        commands=jnp.zeros((cfg.delay_steps + 1, 7)),
+        spool_time_constant=jnp.asarray(tau, jnp.float32),
+        deadband=jnp.asarray(db, jnp.float32),
+        pump_flow=jnp.asarray(pump, jnp.float32),
+    )
 
 
 def metered_opening(spool, deadband):

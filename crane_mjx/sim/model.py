@@ -22,8 +22,18 @@ from crane_mjx.sim.config import EnvConfig
 
 CRANE_JOINTS = ("slew", "main_boom", "outer_boom", "ext1", "ext2", "ext3", "ext4")
 SWING_JOINTS = ("swing_pitch", "swing_roll")
-CHAIN_BODIES = ("column", "main_boom", "outer_boom", "ext1", "ext2", "ext3", "ext4",
-                "du_cardan", "du_hanger", "du_rotator")
+CHAIN_BODIES = (
+    "column",
+    "main_boom",
+    "outer_boom",
+    "ext1",
+    "ext2",
+    "ext3",
+    "ext4",
+    "du_cardan",
+    "du_hanger",
+    "du_rotator",
+)
 GRAVITY = 9.81
 
 
@@ -76,9 +86,16 @@ class CraneModel:
             j = int(b.jntadr[0])
             rot = np.zeros(9)
             mujoco.mju_quat2Mat(rot, b.quat)
-            self.chain.append(ChainLink(pos=b.pos.copy(), rot=rot.reshape(3, 3), joint_type=int(mj.jnt_type[j]),
-                                        axis=mj.jnt_axis[j].copy(), anchor=mj.jnt_pos[j].copy(),
-                                        qpos_adr=int(mj.jnt_qposadr[j])))
+            self.chain.append(
+                ChainLink(
+                    pos=b.pos.copy(),
+                    rot=rot.reshape(3, 3),
+                    joint_type=int(mj.jnt_type[j]),
+                    axis=mj.jnt_axis[j].copy(),
+                    anchor=mj.jnt_pos[j].copy(),
+                    qpos_adr=int(mj.jnt_qposadr[j]),
+                )
+            )
         self.column_base = mj.body("column").pos.copy()
         self.tcp_offset = mj.site("tcp").pos.copy()  # in ext4 frame
         self.hook_offset = mj.site("hook_point").pos.copy() + mj.body("du_rotator").pos  # in hanger frame

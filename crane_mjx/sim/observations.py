@@ -30,8 +30,14 @@ from flax import struct
 HISTORY = 3
 OBS_SIZE = 78
 LAYOUT = {
-    "crane_q": (0, 21), "crane_qd": (21, 42), "unit_q": (42, 48), "unit_qd": (48, 54),
-    "ref_rel": (54, 63), "tube_delta": (63, 64), "prev_u_nor": (64, 71), "prev_action": (71, 78),
+    "crane_q": (0, 21),
+    "crane_qd": (21, 42),
+    "unit_q": (42, 48),
+    "unit_qd": (48, 54),
+    "ref_rel": (54, 63),
+    "tube_delta": (63, 64),
+    "prev_u_nor": (64, 71),
+    "prev_action": (71, 78),
 }
 
 
@@ -51,13 +57,26 @@ def init_history(crane_q, crane_qd, unit_q, unit_qd, ref_rel) -> ObsHistory:
 
 def push(hist: ObsHistory, crane_q, crane_qd, unit_q, unit_qd, ref_rel) -> ObsHistory:
     roll = lambda h, x: jnp.concatenate([x[None], h[:-1]], axis=0)  # noqa: E731
-    return ObsHistory(roll(hist.crane_q, crane_q), roll(hist.crane_qd, crane_qd), roll(hist.unit_q, unit_q),
-                      roll(hist.unit_qd, unit_qd), roll(hist.ref_rel, ref_rel))
+    return ObsHistory(
+        roll(hist.crane_q, crane_q),
+        roll(hist.crane_qd, crane_qd),
+        roll(hist.unit_q, unit_q),
+        roll(hist.unit_qd, unit_qd),
+        roll(hist.ref_rel, ref_rel),
+    )
 
 
 def build(hist: ObsHistory, tube_delta, prev_u_nor, prev_action):
-    obs = jnp.concatenate([
-        hist.crane_q.ravel(), hist.crane_qd.ravel(), hist.unit_q.ravel(), hist.unit_qd.ravel(),
-        hist.ref_rel.ravel(), jnp.atleast_1d(tube_delta), prev_u_nor, prev_action,
-    ])
+    obs = jnp.concatenate(
+        [
+            hist.crane_q.ravel(),
+            hist.crane_qd.ravel(),
+            hist.unit_q.ravel(),
+            hist.unit_qd.ravel(),
+            hist.ref_rel.ravel(),
+            jnp.atleast_1d(tube_delta),
+            prev_u_nor,
+            prev_action,
+        ]
+    )
     return obs

@@ -95,19 +95,32 @@ class NativePhysics:
     def start(self, model_ep, qpos):
         m = self.model
         spec = (jax.ShapeDtypeStruct((m.nv,), jnp.float32),)
-        (bias,) = jax.pure_callback(self.host.start, spec, model_ep, qpos.astype(jnp.float32),
-                                    vmap_method="broadcast_all")
-        data = NativeData(qpos=qpos.astype(jnp.float32), qvel=jnp.zeros(m.nv, jnp.float32),
-                          qacc_warmstart=jnp.zeros(m.nv, jnp.float32))
+        (bias,) = jax.pure_callback(
+            self.host.start, spec, model_ep, qpos.astype(jnp.float32), vmap_method="broadcast_all"
+        )
+        data = NativeData(
+            qpos=qpos.astype(jnp.float32),
+            qvel=jnp.zeros(m.nv, jnp.float32),
+            qacc_warmstart=jnp.zeros(m.nv, jnp.float32),
+        )
         return data, bias
 
     def step(self, model_ep, data: NativeData, ctrl):
-        spec = (jax.ShapeDtypeStruct(data.qpos.shape, jnp.float32),
-                jax.ShapeDtypeStruct(data.qvel.shape, jnp.float32),
-                jax.ShapeDtypeStruct(data.qacc_warmstart.shape, jnp.float32))
-        qpos, qvel, warm = jax.pure_callback(self.host.step, spec, model_ep, data.qpos, data.qvel,
-                                             data.qacc_warmstart, ctrl.astype(jnp.float32),
-                                             vmap_method="broadcast_all")
+        spec = (
+            jax.ShapeDtypeStruct(data.qpos.shape, jnp.float32),
+            jax.ShapeDtypeStruct(data.qvel.shape, jnp.float32),
+            jax.ShapeDtypeStruct(data.qacc_warmstart.shape, jnp.float32),
+        )
+        qpos, qvel, warm = jax.pure_callback(
+            self.host.step,
+            spec,
+            model_ep,
+            data.qpos,
+            data.qvel,
+            data.qacc_warmstart,
+            ctrl.astype(jnp.float32),
+            vmap_method="broadcast_all",
+        )
         return NativeData(qpos=qpos, qvel=qvel, qacc_warmstart=warm)
 
     def keep_state(self, keep, old: NativeData, new: NativeData) -> NativeData:
@@ -172,15 +185,24 @@ class NativeHost:
         pool = self._pool(batch)
         pool.set_values(values)
         state = pool.state
-        state[:, 1:1 + m.nq] = np.asarray(qpos, np.float64).reshape(batch, m.nq)
-        state[:, 1 + m.nq:1 + m.nq + m.nv] = qvel0 = np.asarray(qvel, np.float64).reshape(batch, m.nv)
+        state[:, 1 : 1 + m.nq] = np.asarray(qpos, np.float64).reshape(batch, m.nq)
+        state[:, 1 + m.nq : 1 + m.nq + m.nv] = qvel0 = np.asarray(qvel, np.float64).reshape(batch, m.nv)
         control = np.asarray(ctrl, np.float64).reshape(batch, 1, m.nu)
         warm = np.asarray(warmstart, np.float64).reshape(batch, m.nv)
-        out, _ = self._rollout.rollout(pool.models, pool.data, state, control, nstep=1, initial_warmstart=warm,
-                                       state=pool.out_state, sensordata=pool.out_sensor, skip_checks=True)
+        out, _ = self._rollout.rollout(
+            pool.models,
+            pool.data,
+            state,
+            control,
+            nstep=1,
+            initial_warmstart=warm,
+            state=pool.out_state,
+            sensordata=pool.out_sensor,
+            skip_checks=True,
+        )
         new = out[:, 0]
-        qpos_new = new[:, 1:1 + m.nq]
-        qvel_new = new[:, 1 + m.nq:1 + m.nq + m.nv]
+        qpos_new = new[:, 1 : 1 + m.nq]
+        qvel_new = new[:, 1 + m.nq : 1 + m.nq + m.nv]
         warm_new = (qvel_new - qvel0) / self.dt
         # MuJoCo C resets a diverging simulation (time back to 0) instead of returning NaN: make it NaN
         reset = np.abs(new[:, 0] - (state[:, 0] + self.dt)) > 0.5 * self.dt

@@ -31,8 +31,10 @@ def nominal_params(model: CraneModel) -> EpisodeParams:
     return EpisodeParams(
         container_mass=jnp.asarray(model.container_nominal_mass, jnp.float32),
         container_com=jnp.asarray(model.container_nominal_ipos, jnp.float32),
-        kp_scale=jnp.ones(7), kd_scale=jnp.ones(7),
-        passive_damping_scale=jnp.ones(2), passive_friction_scale=jnp.ones(2),
+        kp_scale=jnp.ones(7),
+        kd_scale=jnp.ones(7),
+        passive_damping_scale=jnp.ones(2),
+        passive_friction_scale=jnp.ones(2),
         gain_scale=jnp.ones(()),
     )
 
@@ -50,8 +52,10 @@ def sample_params(key, model: CraneModel, cfg: RandomizationConfig, scale_range=
     return EpisodeParams(
         container_mass=mass,
         container_com=jnp.concatenate([com_xy, com_z[None]]),
-        kp_scale=scale(k[3], (7,)), kd_scale=scale(k[4], (7,)),
-        passive_damping_scale=scale(k[5], (2,)), passive_friction_scale=scale(k[6], (2,)),
+        kp_scale=scale(k[3], (7,)),
+        kd_scale=scale(k[4], (7,)),
+        passive_damping_scale=scale(k[5], (2,)),
+        passive_friction_scale=scale(k[6], (2,)),
         gain_scale=scale(k[7]),
     )
 
@@ -59,9 +63,13 @@ def sample_params(key, model: CraneModel, cfg: RandomizationConfig, scale_range=
 # the model fields an episode's parameters set: (field of MjModel / mjx.Model, CraneModel attribute naming the
 # row(s), values per env); the MJX back-end writes them into the mjx.Model leaves, the native one into each
 # env's MjModel copy (crane_mjx.sim.physics), both from the same ``model_values``
-MODEL_FIELDS = (("body_mass", "container_body", 1), ("body_ipos", "container_body", 3),
-                ("body_inertia", "container_body", 3), ("dof_damping", "swing_dof", 2),
-                ("dof_frictionloss", "swing_dof", 2))
+MODEL_FIELDS = (
+    ("body_mass", "container_body", 1),
+    ("body_ipos", "container_body", 3),
+    ("body_inertia", "container_body", 3),
+    ("dof_damping", "swing_dof", 2),
+    ("dof_frictionloss", "swing_dof", 2),
+)
 
 
 @struct.dataclass

@@ -25,7 +25,7 @@ def lift_bias(env, v):
     lo = LAYOUT["crane_q"][0]
 
     def act(obs):
-        q = obs[lo:lo + 7]  # newest crane joint positions
+        q = obs[lo : lo + 7]  # newest crane joint positions
         return jnp.clip(jnp.linalg.pinv(tcp_jacobian(env.model, q)) @ up / scale, -1.0, 1.0)
 
     return act

@@ -71,11 +71,13 @@ def build_reference(p0, b0, b1, c1, task: TaskConfig):
     a_pts = _resample(approach_curve(p0, b0, task.approach_descent), n_a)
     lin = lambda p, q, n: p + (q - p) * (jnp.arange(1, n + 1) / n)[:, None]  # noqa: E731
     points = jnp.concatenate([p0[None], a_pts, lin(b0, b1, n_b), lin(b1, c1, n_c)], axis=0)
-    seg = jnp.concatenate([
-        jnp.zeros(1 + n_a, jnp.int32),
-        jnp.full(n_b, SEGMENT_B, jnp.int32),
-        jnp.full(n_c, SEGMENT_C, jnp.int32),
-    ])
+    seg = jnp.concatenate(
+        [
+            jnp.zeros(1 + n_a, jnp.int32),
+            jnp.full(n_b, SEGMENT_B, jnp.int32),
+            jnp.full(n_c, SEGMENT_C, jnp.int32),
+        ]
+    )
     return points, seg
 
 

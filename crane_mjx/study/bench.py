@@ -42,24 +42,39 @@ from crane_mjx.sim.config import BACKENDS, ConfigError, replace
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = cli.ArgumentParser(prog="python -m crane_mjx.bench", description=__doc__,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = cli.ArgumentParser(
+        prog="python -m crane_mjx.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 16, 64, 256])
-    p.add_argument("--backends", nargs="+", choices=BACKENDS, default=list(BACKENDS),
-                   help="physics back-ends of the env and training-wrapper rows (default: mjx native)")
+    p.add_argument(
+        "--backends",
+        nargs="+",
+        choices=BACKENDS,
+        default=list(BACKENDS),
+        help="physics back-ends of the env and training-wrapper rows (default: mjx native)",
+    )
     p.add_argument("--steps", type=int, default=100, help="control steps per timed run (default 100)")
     p.add_argument("--repeats", type=int, default=2, help="timed runs per measurement, best kept (default 2)")
     p.add_argument("--native-batch", type=int, default=256, help="rollouts of the native run (0 = skip)")
     p.add_argument("--threads", type=int, default=None, help="native MuJoCo threads (default: all CPUs)")
     p.add_argument("--no-physics-only", action="store_true", help="skip the physics-only MJX measurement")
     p.add_argument("--no-train-step", action="store_true", help="skip the training-wrapper and reset measurement")
-    p.add_argument("--solver-iterations", type=int, nargs="*", default=[],
-                   help="also time the env step (first batch size) with the Newton solver capped at each of these "
-                        "iteration counts (the model's own: 8); a speed probe, the physics changes below it")
-    p.add_argument("--solver-episodes", type=int, default=0,
-                   help="with --solver-iterations: also run this many nominal episodes (seed 0, the study's "
-                        "randomisation) at each iteration count and at the model's own, and compare the outcomes "
-                        "episode by episode (default 0 = skip)")
+    p.add_argument(
+        "--solver-iterations",
+        type=int,
+        nargs="*",
+        default=[],
+        help="also time the env step (first batch size) with the Newton solver capped at each of these "
+        "iteration counts (the model's own: 8); a speed probe, the physics changes below it",
+    )
+    p.add_argument(
+        "--solver-episodes",
+        type=int,
+        default=0,
+        help="with --solver-iterations: also run this many nominal episodes (seed 0, the study's "
+        "randomisation) at each iteration count and at the model's own, and compare the outcomes "
+        "episode by episode (default 0 = skip)",
+    )
     p.add_argument("--json", type=pathlib.Path, default=None)
     return p.parse_args(argv)
 
@@ -83,7 +98,7 @@ def check_args(args) -> None:
 
 
 def _best_time(fn, repeats: int) -> float:
-    import jax  # noqa: PLC0415
+    import jax
 
     best = float("inf")
     for _ in range(repeats):
@@ -95,7 +110,7 @@ def _best_time(fn, repeats: int) -> float:
 
 def _compile_and_time(fn, arg, repeats: int) -> tuple[float, float]:
     """(compile seconds, best wall seconds of ``repeats`` runs after one warm-up) of jit(fn)(arg)."""
-    import jax  # noqa: PLC0415
+    import jax
 
     t0 = time.perf_counter()
     compiled = jax.jit(fn).lower(arg).compile()
@@ -105,16 +120,16 @@ def _compile_and_time(fn, arg, repeats: int) -> tuple[float, float]:
 
 
 def _peak_bytes():
-    import jax  # noqa: PLC0415
+    import jax
 
     stats = jax.devices()[0].memory_stats() or {}
     return stats.get("peak_bytes_in_use")
 
 
-def holding_controls(env, data) -> "np.ndarray":  # noqa: F821
+def holding_controls(env, data) -> np.ndarray:  # noqa: F821
     """Actuator controls equal to the gravity/bias torques of ``data`` (clipped to the ctrl ranges)."""
-    import mujoco  # noqa: PLC0415
-    import numpy as np  # noqa: PLC0415
+    import mujoco
+    import numpy as np
 
     mj = env.model.mj_model
     d = mujoco.MjData(mj)
@@ -127,7 +142,7 @@ def holding_controls(env, data) -> "np.ndarray":  # noqa: F821
 
 def start_states(env, batch: int):
     """The batched reset of the env timings: ``batch`` episodes from PRNGKey(0)."""
-    import jax  # noqa: PLC0415
+    import jax
 
     return jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), batch))
 
@@ -135,8 +150,8 @@ def start_states(env, batch: int):
 def bench_env(env, batch: int, steps: int, repeats: int, state=None) -> dict:
     """``steps`` env steps of ``batch`` envs from ``state`` (default: ``start_states``; the solver probe gets
     the base env's, the same episodes, and compiles no reset of its own)."""
-    import jax  # noqa: PLC0415
-    import jax.numpy as jnp  # noqa: PLC0415
+    import jax
+    import jax.numpy as jnp
 
     state = start_states(env, batch) if state is None else state
     actions = jnp.zeros((batch, env.action_size))
@@ -149,17 +164,23 @@ def bench_env(env, batch: int, steps: int, repeats: int, state=None) -> dict:
     leaves = jax.tree.leaves(state)
     state_bytes = sum(int(getattr(x, "nbytes", 0)) for x in leaves) / batch
     cps = batch * steps / wall
-    return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "control_steps_per_s": cps,
-            "physics_steps_per_s": cps * env.cfg.physics_substeps, "state_bytes_per_env": state_bytes,
-            "peak_device_bytes": _peak_bytes()}
+    return {
+        "batch": batch,
+        "compile_s": compile_s,
+        "wall_s": wall,
+        "control_steps_per_s": cps,
+        "physics_steps_per_s": cps * env.cfg.physics_substeps,
+        "state_bytes_per_env": state_bytes,
+        "peak_device_bytes": _peak_bytes(),
+    }
 
 
 def bench_train_step(env, batch: int, steps: int, repeats: int) -> dict:
     """The training wrapper's step (auto-reset included) and one batched reset."""
-    import jax  # noqa: PLC0415
-    import jax.numpy as jnp  # noqa: PLC0415
+    import jax
+    import jax.numpy as jnp
 
-    from crane_mjx.learn.wrappers import ResamplingAutoReset  # noqa: PLC0415
+    from crane_mjx.learn.wrappers import ResamplingAutoReset
 
     wrapped = ResamplingAutoReset(env)
     keys = jax.random.split(jax.random.PRNGKey(0), batch)
@@ -171,15 +192,20 @@ def bench_train_step(env, batch: int, steps: int, repeats: int) -> dict:
 
     compile_s, wall = _compile_and_time(run, state, repeats)
     _, reset_wall = _compile_and_time(jax.vmap(env.reset), keys, repeats)
-    return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "control_steps_per_s": batch * steps / wall,
-            "reset_s": reset_wall}
+    return {
+        "batch": batch,
+        "compile_s": compile_s,
+        "wall_s": wall,
+        "control_steps_per_s": batch * steps / wall,
+        "reset_s": reset_wall,
+    }
 
 
 def bench_physics(env, start, ctrl, batch: int, nstep: int, repeats: int) -> dict:
     """``start``: one env's mjx.Data at reset; ``ctrl``: its holding controls (see ``holding_controls``)."""
-    import jax  # noqa: PLC0415
-    import jax.numpy as jnp  # noqa: PLC0415
-    from mujoco import mjx  # noqa: PLC0415
+    import jax
+    import jax.numpy as jnp
+    from mujoco import mjx
 
     held = start.replace(ctrl=jnp.asarray(ctrl, jnp.float32))
     data = jax.tree.map(lambda x: jnp.broadcast_to(x, (batch,) + jnp.shape(x)), held)
@@ -199,9 +225,9 @@ def bench_physics_on_env_states(env, state, batch: int, steps: int, repeats: int
     ``physics_substeps`` ``mjx.step`` calls with those controls held and the episode's randomised model: the
     physics work inside the env row, without the env (MJX's cost depends on the state: its Newton solver stops
     when it converges, so the held crane of the ``physics`` row costs less per step than a moving one)."""
-    import jax  # noqa: PLC0415
-    import jax.numpy as jnp  # noqa: PLC0415
-    from mujoco import mjx  # noqa: PLC0415
+    import jax
+    import jax.numpy as jnp
+    from mujoco import mjx
 
     substeps = env.cfg.physics_substeps
     actions = jnp.zeros((batch, env.action_size))
@@ -211,6 +237,7 @@ def bench_physics_on_env_states(env, state, batch: int, steps: int, repeats: int
         def body(c, _):
             nxt = v_env_step(c, actions)
             return nxt, (c.data.qpos, c.data.qvel, c.data.qacc_warmstart, nxt.data.ctrl)
+
         return jax.lax.scan(body, s, None, length=steps)[1]
 
     recorded = jax.jit(record)(state)
@@ -223,16 +250,22 @@ def bench_physics_on_env_states(env, state, batch: int, steps: int, repeats: int
             d = state.data.replace(qpos=qpos, qvel=qvel, qacc_warmstart=warm, ctrl=ctrl)
             d = jax.lax.scan(lambda x, _: (v_step(models, x), None), d, None, length=substeps)[0]
             return total + jnp.sum(d.qpos[:, 0]), None  # the sum keeps every replayed step live
+
         return jax.lax.scan(body, jnp.float32(0.0), rec)[0]
 
     compile_s, wall = _compile_and_time(replay, recorded, repeats)
-    return {"batch": batch, "compile_s": compile_s, "wall_s": wall, "control_steps_per_s": batch * steps / wall,
-            "physics_steps_per_s": batch * steps * substeps / wall}
+    return {
+        "batch": batch,
+        "compile_s": compile_s,
+        "wall_s": wall,
+        "control_steps_per_s": batch * steps / wall,
+        "physics_steps_per_s": batch * steps * substeps / wall,
+    }
 
 
 def with_solver_iterations(env, iterations: int):
     """A fresh env of the same config whose MJX model caps the Newton solver at ``iterations``."""
-    from mujoco import mjx  # noqa: PLC0415
+    from mujoco import mjx
 
     probe = type(env)(env.cfg)
     probe.model.mj_model.opt.iterations = iterations
@@ -243,27 +276,34 @@ def with_solver_iterations(env, iterations: int):
 def solver_fidelity(env, iterations: list[int], episodes: int) -> list[dict]:
     """Nominal episodes (seed 0) at the model's own iteration count and at each of ``iterations``: success
     rate, and how many episodes end otherwise (success or termination cause) than with the model's own."""
-    import numpy as np  # noqa: PLC0415
+    import numpy as np
 
-    from crane_mjx.study.runner import run_episodes  # noqa: PLC0415
+    from crane_mjx.study.runner import run_episodes
 
     own = int(env.model.mj_model.opt.iterations)
     reference = run_episodes(env, 0, episodes, progress=False)
     rows = []
     for n in [own, *iterations]:
         batch = reference if n == own else run_episodes(with_solver_iterations(env, n), 0, episodes, progress=False)
-        rows.append({"iterations": n, "episodes": episodes, "success_rate": float(batch.success.mean()),
-                     "success_differs": int(np.sum(batch.success != reference.success)),
-                     "cause_differs": int(np.sum(batch.cause != reference.cause)),
-                     "wall_s": batch.wall_time, "compile_s": batch.compile_time})
+        rows.append(
+            {
+                "iterations": n,
+                "episodes": episodes,
+                "success_rate": float(batch.success.mean()),
+                "success_differs": int(np.sum(batch.success != reference.success)),
+                "cause_differs": int(np.sum(batch.cause != reference.cause)),
+                "wall_s": batch.wall_time,
+                "compile_s": batch.compile_time,
+            }
+        )
     return rows
 
 
 def bench_native(env, start, ctrl, batch: int, nstep: int, threads: int, repeats: int) -> dict:
     """The same start state and controls as ``bench_physics``, stepped by MuJoCo C."""
-    import mujoco  # noqa: PLC0415
-    import numpy as np  # noqa: PLC0415
-    from mujoco import rollout  # noqa: PLC0415
+    import mujoco
+    import numpy as np
+    from mujoco import rollout
 
     mj = env.model.mj_model
     d = mujoco.MjData(mj)
@@ -292,11 +332,11 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     _xla.enable_compilation_cache()
-    import jax  # noqa: PLC0415
+    import jax
 
-    from crane_mjx.provenance import command_line, git_commit  # noqa: PLC0415
-    from crane_mjx.sim.env import CraneLiftEnv  # noqa: PLC0415
-    from crane_mjx.study.rollout import environment_info  # noqa: PLC0415
+    from crane_mjx.provenance import command_line, git_commit
+    from crane_mjx.sim.env import CraneLiftEnv
+    from crane_mjx.study.rollout import environment_info
 
     env = CraneLiftEnv()  # MJX: the physics-only and native-reference rows start from its reset state
     envs = {name: env if name == "mjx" else CraneLiftEnv(replace(env.cfg, backend=name)) for name in args.backends}
@@ -306,56 +346,85 @@ def main(argv=None) -> int:
     if not args.no_physics_only or args.native_batch:
         start = jax.jit(env.reset)(jax.random.PRNGKey(0)).data
         ctrl = holding_controls(env, start)
-    out = {"command": command_line("crane_mjx.bench", argv),
-           "git_commit": git_commit(), "environment": environment_info(), "steps": args.steps,
-           "physics_substeps": substeps, "dtype": "float32",
-           "solver_iterations": int(env.model.mj_model.opt.iterations),
-           "env": [], "train": [], "physics": [], "physics_env_states": [], "solver": [], "native": None}
+    out = {
+        "command": command_line("crane_mjx.bench", argv),
+        "git_commit": git_commit(),
+        "environment": environment_info(),
+        "steps": args.steps,
+        "physics_substeps": substeps,
+        "dtype": "float32",
+        "solver_iterations": int(env.model.mj_model.opt.iterations),
+        "env": [],
+        "train": [],
+        "physics": [],
+        "physics_env_states": [],
+        "solver": [],
+        "native": None,
+    }
     starts = {}  # batch -> start states of the MJX env, shared by its env row and the solver probe's rows
     for b in sorted(set(args.batch_sizes)):
         for name, e in envs.items():
             state = starts.setdefault(b, start_states(e, b)) if name == "mjx" else None
             row = {"backend": name, **bench_env(e, b, args.steps, args.repeats, state=state)}
             out["env"].append(row)
-            line = (f"batch {b:>6d}  {name:>6s} env {row['control_steps_per_s']:>11,.0f} control steps/s = "
-                    f"{row['physics_steps_per_s']:>11,.0f} physics steps/s  (compile {row['compile_s']:.1f} s)")
+            line = (
+                f"batch {b:>6d}  {name:>6s} env {row['control_steps_per_s']:>11,.0f} control steps/s = "
+                f"{row['physics_steps_per_s']:>11,.0f} physics steps/s  (compile {row['compile_s']:.1f} s)"
+            )
             if not args.no_train_step:
                 tr = {"backend": name, **bench_train_step(e, b, args.steps, args.repeats)}
                 out["train"].append(tr)
-                line += (f"  | training wrapper {tr['control_steps_per_s']:>11,.0f} control steps/s, "
-                         f"one reset {1e3 * tr['reset_s']:.1f} ms")
+                line += (
+                    f"  | training wrapper {tr['control_steps_per_s']:>11,.0f} control steps/s, "
+                    f"one reset {1e3 * tr['reset_s']:.1f} ms"
+                )
             print(line, flush=True)
         if not args.no_physics_only:
             phys = bench_physics(env, start, ctrl, b, args.steps * substeps, args.repeats)
             out["physics"].append(phys)
-            print(f"batch {b:>6d}  MJX physics only {phys['physics_steps_per_s']:>11,.0f} steps/s (crane held at reset)",
-                  flush=True)
+            print(
+                f"batch {b:>6d}  MJX physics only {phys['physics_steps_per_s']:>11,.0f} steps/s (crane held at reset)",
+                flush=True,
+            )
             if "mjx" in envs:
                 replay = bench_physics_on_env_states(env, starts[b], b, args.steps, args.repeats)
                 mjx_env = next(r for r in out["env"] if r["backend"] == "mjx" and r["batch"] == b)
                 replay["env_over_physics"] = mjx_env["wall_s"] / replay["wall_s"]
                 out["physics_env_states"].append(replay)
-                print(f"batch {b:>6d}  MJX physics only {replay['physics_steps_per_s']:>11,.0f} steps/s on the env's "
-                      f"own states: the env step takes {replay['env_over_physics']:.2f}x its physics", flush=True)
+                print(
+                    f"batch {b:>6d}  MJX physics only {replay['physics_steps_per_s']:>11,.0f} steps/s on the env's "
+                    f"own states: the env step takes {replay['env_over_physics']:.2f}x its physics",
+                    flush=True,
+                )
     for n in args.solver_iterations:
         b = min(args.batch_sizes)
-        row = {"iterations": n, **bench_env(with_solver_iterations(env, n), b, args.steps, args.repeats,
-                                            state=starts[b])}
+        row = {
+            "iterations": n,
+            **bench_env(with_solver_iterations(env, n), b, args.steps, args.repeats, state=starts[b]),
+        }
         out["solver"].append(row)
-        print(f"solver iterations {n:>2d}: batch {b}  env {row['control_steps_per_s']:>11,.0f} control steps/s",
-              flush=True)
+        print(
+            f"solver iterations {n:>2d}: batch {b}  env {row['control_steps_per_s']:>11,.0f} control steps/s",
+            flush=True,
+        )
     if args.solver_episodes:
         out["solver_fidelity"] = solver_fidelity(env, args.solver_iterations, args.solver_episodes)
         for r in out["solver_fidelity"]:
-            print(f"solver iterations {r['iterations']:>2d}: {r['episodes']} nominal episodes, success "
-                  f"{100 * r['success_rate']:.1f} %, {r['success_differs']} end otherwise than with "
-                  f"{out['solver_iterations']} ({r['cause_differs']} by cause), {r['wall_s']:.0f} s", flush=True)
+            print(
+                f"solver iterations {r['iterations']:>2d}: {r['episodes']} nominal episodes, success "
+                f"{100 * r['success_rate']:.1f} %, {r['success_differs']} end otherwise than with "
+                f"{out['solver_iterations']} ({r['cause_differs']} by cause), {r['wall_s']:.0f} s",
+                flush=True,
+            )
     if args.native_batch:
         threads = args.threads or os.cpu_count() or 1
         nat = bench_native(env, start, ctrl, args.native_batch, args.steps * substeps, threads, args.repeats)
         out["native"] = nat
-        print(f"native MuJoCo (mujoco.rollout, {threads} threads, {args.native_batch} rollouts): "
-              f"{nat['physics_steps_per_s']:,.0f} physics steps/s", flush=True)
+        print(
+            f"native MuJoCo (mujoco.rollout, {threads} threads, {args.native_batch} rollouts): "
+            f"{nat['physics_steps_per_s']:,.0f} physics steps/s",
+            flush=True,
+        )
     if args.json:
         files.write_json(args.json, out)
         print(f"wrote {args.json}")

@@ -62,16 +62,26 @@ def agreement(a: dict, b: dict) -> dict:
     same = sum(x == y for x, y in zip(sa, sb, strict=True))
     ma, mb = a["metrics"], b["metrics"]
     side = {}
-    for key, path in (("tracking_error_mean_m", ("tracking_error_m", "mean")),
-                      ("tube_delta_mean_m", ("tube_delta_m", "mean")),
-                      ("swing_at_lift_deg", ("swing_angle_deg", "mean_at_lift")),
-                      ("swing_window_deg", ("swing_angle_deg", "mean_window"))):
+    for key, path in (
+        ("tracking_error_mean_m", ("tracking_error_m", "mean")),
+        ("tube_delta_mean_m", ("tube_delta_m", "mean")),
+        ("swing_at_lift_deg", ("swing_angle_deg", "mean_at_lift")),
+        ("swing_window_deg", ("swing_angle_deg", "mean_window")),
+    ):
         side[key] = [ma[path[0]][path[1]], mb[path[0]][path[1]]]
-    return {"configuration": a["configuration"], "group": a.get("group"), "policy_tag": a.get("policy_tag", ""),
-            "episodes": len(sa),
-            "success": [ma["success_rate"], mb["success_rate"]], "success_ci95": [ma["success_ci95"], mb["success_ci95"]],
-            "same_outcome": same, "only_a": test["a_only"], "only_b": test["b_only"], "p_value": test["p_value"],
-            **side}
+    return {
+        "configuration": a["configuration"],
+        "group": a.get("group"),
+        "policy_tag": a.get("policy_tag", ""),
+        "episodes": len(sa),
+        "success": [ma["success_rate"], mb["success_rate"]],
+        "success_ci95": [ma["success_ci95"], mb["success_ci95"]],
+        "same_outcome": same,
+        "only_a": test["a_only"],
+        "only_b": test["b_only"],
+        "p_value": test["p_value"],
+        **side,
+    }
 
 
 def transfer(runs: dict) -> list[dict]:
@@ -83,10 +93,18 @@ def transfer(runs: dict) -> list[dict]:
             if nom is None or rrl is None:
                 continue
             test = mcnemar_exact(nom["success"], rrl["success"])
-            out.append({"configuration": f"{nominal}_rrl", "group": group,
-                        "nominal": nom["metrics"]["success_rate"], "rrl": rrl["metrics"]["success_rate"],
-                        "gain": rrl["metrics"]["success_rate"] - nom["metrics"]["success_rate"],
-                        "only_rrl": test["b_only"], "only_nominal": test["a_only"], "p_value": test["p_value"]})
+            out.append(
+                {
+                    "configuration": f"{nominal}_rrl",
+                    "group": group,
+                    "nominal": nom["metrics"]["success_rate"],
+                    "rrl": rrl["metrics"]["success_rate"],
+                    "gain": rrl["metrics"]["success_rate"] - nom["metrics"]["success_rate"],
+                    "only_rrl": test["b_only"],
+                    "only_nominal": test["a_only"],
+                    "p_value": test["p_value"],
+                }
+            )
     return out
 
 
@@ -98,13 +116,25 @@ def compare(folder_a: pathlib.Path, folder_b: pathlib.Path) -> dict:
     common = [name for name in header_a["runs"] if name in runs_a and name in runs_b]
     rows = [agreement(runs_a[n], runs_b[n]) for n in common]
     ta, tb = {(t["configuration"], t["group"]): t for t in transfer(runs_a)}, transfer(runs_b)
-    transfers = [{"configuration": t["configuration"], "group": t["group"], "a": ta.get((t["configuration"], t["group"])),
-                  "b": t} for t in tb]
+    transfers = [
+        {
+            "configuration": t["configuration"],
+            "group": t["group"],
+            "a": ta.get((t["configuration"], t["group"])),
+            "b": t,
+        }
+        for t in tb
+    ]
 
     def about(h, folder):
-        return {"folder": str(folder), "backend": h.get("backend", "mjx"), "command": h.get("command"),
-                "git_commit": h.get("git_commit"), "environment": h.get("environment"),
-                "sweep_wall_time_s": h.get("sweep_wall_time_s")}
+        return {
+            "folder": str(folder),
+            "backend": h.get("backend", "mjx"),
+            "command": h.get("command"),
+            "git_commit": h.get("git_commit"),
+            "environment": h.get("environment"),
+            "sweep_wall_time_s": h.get("sweep_wall_time_s"),
+        }
 
     return {"a": about(header_a, folder_a), "b": about(header_b, folder_b), "agreement": rows, "transfer": transfers}
 
@@ -122,44 +152,62 @@ def markdown(report: dict) -> str:
     else:  # the same back-end, e.g. on two machines: columns A and B
         la, lb = "A", "B"
         title = f"# The study twice under {a['backend']} physics: {a['folder']} (A) and {b['folder']} (B)"
-    out = [title, "",
-           f"Produced by `python -m crane_mjx.study.compare {a['folder']} {b['folder']}` from two sweeps of the same "
-           "episodes (same seed and counts):", "",
-           f"- {la}: `{a['command']}` at commit `{a['git_commit']}` on {hw(a)}, {a['backend']} physics, "
-           f"{(a['sweep_wall_time_s'] or 0) / 60:.1f} min",
-           f"- {lb}: `{b['command']}` at commit `{b['git_commit']}` on {hw(b)}, {b['backend']} physics, "
-           f"{(b['sweep_wall_time_s'] or 0) / 60:.1f} min", "",
-           "## Agreement, run by run", "",
-           f"Success in % (95 % Wilson CI); *same*: episodes with the same outcome under both; *only {la}* / "
-           f"*only {lb}*: lifted under one only; p: exact McNemar test of the two studies on the discordant "
-           f"episodes; TE: mean tracking error (m), swing at the lift (deg), tube δ: mean (m), {la} / {lb}.", "",
-           f"| run | episodes | success {la} | success {lb} | same | only {la} | only {lb} | p | TE | swing @lift | "
-           "tube δ |",
-           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    out = [
+        title,
+        "",
+        f"Produced by `python -m crane_mjx.study.compare {a['folder']} {b['folder']}` from two sweeps of the same "
+        "episodes (same seed and counts):",
+        "",
+        f"- {la}: `{a['command']}` at commit `{a['git_commit']}` on {hw(a)}, {a['backend']} physics, "
+        f"{(a['sweep_wall_time_s'] or 0) / 60:.1f} min",
+        f"- {lb}: `{b['command']}` at commit `{b['git_commit']}` on {hw(b)}, {b['backend']} physics, "
+        f"{(b['sweep_wall_time_s'] or 0) / 60:.1f} min",
+        "",
+        "## Agreement, run by run",
+        "",
+        f"Success in % (95 % Wilson CI); *same*: episodes with the same outcome under both; *only {la}* / "
+        f"*only {lb}*: lifted under one only; p: exact McNemar test of the two studies on the discordant "
+        f"episodes; TE: mean tracking error (m), swing at the lift (deg), tube δ: mean (m), {la} / {lb}.",
+        "",
+        f"| run | episodes | success {la} | success {lb} | same | only {la} | only {lb} | p | TE | swing @lift | "
+        "tube δ |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for r in report["agreement"]:
         (ca, cb) = r["success_ci95"]
         out.append(
-            f"| {r['configuration']} {r['group']}{' ' + r['policy_tag'] if r['policy_tag'] else ''} | {r['episodes']} | {_pct(r['success'][0])} ({_pct(ca[0])}–"
+            f"| {r['configuration']} {r['group']}{' ' + r['policy_tag'] if r['policy_tag'] else ''} | "
+            f"{r['episodes']} | {_pct(r['success'][0])} ({_pct(ca[0])}–"
             f"{_pct(ca[1])}) | {_pct(r['success'][1])} ({_pct(cb[0])}–{_pct(cb[1])}) | {r['same_outcome']} | "
             f"{r['only_a']} | {r['only_b']} | {r['p_value']:.2g} | {_num(r['tracking_error_mean_m'][0])} / "
             f"{_num(r['tracking_error_mean_m'][1])} | {_num(r['swing_at_lift_deg'][0], 2)} / "
             f"{_num(r['swing_at_lift_deg'][1], 2)} | {_num(r['tube_delta_mean_m'][0])} / "
-            f"{_num(r['tube_delta_mean_m'][1])} |")
-    out += ["", "## Transfer: each policy's gain over its nominal controller", "",
-            "Success of the nominal controller → with the residual policy on the same episodes, the gain in "
-            "percentage points, the discordant episodes (only RRL lifted / only nominal lifted) and the exact "
-            "McNemar p, under each back-end.", "",
-            f"| policy | group | {la}: success | {la}: gain (pp) | {la}: +/− | {la}: p | {lb}: success | "
-            f"{lb}: gain (pp) | {lb}: +/− | {lb}: p |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+            f"{_num(r['tube_delta_mean_m'][1])} |"
+        )
+    out += [
+        "",
+        "## Transfer: each policy's gain over its nominal controller",
+        "",
+        "Success of the nominal controller → with the residual policy on the same episodes, the gain in "
+        "percentage points, the discordant episodes (only RRL lifted / only nominal lifted) and the exact "
+        "McNemar p, under each back-end.",
+        "",
+        f"| policy | group | {la}: success | {la}: gain (pp) | {la}: +/− | {la}: p | {lb}: success | "
+        f"{lb}: gain (pp) | {lb}: +/− | {lb}: p |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for t in report["transfer"]:
         cells = []
         for s in (t["a"], t["b"]):
             if s is None:
                 cells += ["n/a"] * 4
             else:
-                cells += [f"{_pct(s['nominal'])} → {_pct(s['rrl'])}", f"{100 * s['gain']:+.1f}",
-                          f"{s['only_rrl']}/{s['only_nominal']}", f"{s['p_value']:.2g}"]
+                cells += [
+                    f"{_pct(s['nominal'])} → {_pct(s['rrl'])}",
+                    f"{100 * s['gain']:+.1f}",
+                    f"{s['only_rrl']}/{s['only_nominal']}",
+                    f"{s['p_value']:.2g}",
+                ]
         out.append(f"| {t['configuration']} | {t['group']} | " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
 
@@ -167,25 +215,38 @@ def markdown(report: dict) -> str:
 def paired_runs(path_a: pathlib.Path, path_b: pathlib.Path) -> str:
     """One line per run and the paired test of two evaluations of the same episodes."""
     a, b = (files.read_json_dict(x, "evaluation result") for x in (path_a, path_b))
-    if (a.get("seed"), a.get("episodes"), a.get("scale_range")) != (b.get("seed"), b.get("episodes"),
-                                                                   b.get("scale_range")):
+    if (a.get("seed"), a.get("episodes"), a.get("scale_range")) != (
+        b.get("seed"),
+        b.get("episodes"),
+        b.get("scale_range"),
+    ):
         raise ValueError("the two runs differ in seed, episodes or scale range: they are not the same episodes")
     test = mcnemar_exact(a["success"], b["success"])
     lines = []
     for path, r in ((path_a, a), (path_b, b)):
         m = r["metrics"]
-        lines.append(f"{path}: {r['configuration']} ({r.get('backend', 'mjx')} physics), success "
-                     f"{_pct(m['success_rate'])} % ({_pct(m['success_ci95'][0])}-{_pct(m['success_ci95'][1])})")
-    lines.append(f"lifted only by the first: {test['a_only']}, only by the second: {test['b_only']}, "
-                 f"exact McNemar p = {test['p_value']:.2g}")
+        lines.append(
+            f"{path}: {r['configuration']} ({r.get('backend', 'mjx')} physics), success "
+            f"{_pct(m['success_rate'])} % ({_pct(m['success_ci95'][0])}-{_pct(m['success_ci95'][1])})"
+        )
+    lines.append(
+        f"lifted only by the first: {test['a_only']}, only by the second: {test['b_only']}, "
+        f"exact McNemar p = {test['p_value']:.2g}"
+    )
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
-    p = cli.ArgumentParser(prog="python -m crane_mjx.study.compare", description=__doc__,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("study_a", type=pathlib.Path,
-                   help="a sweep's output folder (e.g. experiments/results), or one run's result JSON")
+    p = cli.ArgumentParser(
+        prog="python -m crane_mjx.study.compare",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "study_a",
+        type=pathlib.Path,
+        help="a sweep's output folder (e.g. experiments/results), or one run's result JSON",
+    )
     p.add_argument("study_b", type=pathlib.Path, help="another one of the same episodes (folder or JSON)")
     p.add_argument("--out", type=pathlib.Path, default=None, help="write the Markdown report here (default: print)")
     p.add_argument("--json", type=pathlib.Path, default=None, help="write the report's numbers here")

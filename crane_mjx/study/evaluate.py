@@ -38,17 +38,29 @@ TRACE_KEYS = ("tcp", "ref", "tracking_error", "tube_delta", "swing_angle", "cont
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = cli.ArgumentParser(prog="python -m crane_mjx.evaluate", description=__doc__,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
-    cli.add_episode_flags(p, episodes_help="episodes, half left, half right (default 300)",
-                          antiswing_help="anti-swing term (default: on, or the policy's variant)",
-                          backend_help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, "
-                                       "several times faster on CPU; docs/task.md)")
-    p.add_argument("--batch-size", type=int, default=None,
-                   help="envs simulated at once (default: the episodes in the fewest batches of at most 150)")
+    p = cli.ArgumentParser(
+        prog="python -m crane_mjx.evaluate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    cli.add_episode_flags(
+        p,
+        episodes_help="episodes, half left, half right (default 300)",
+        antiswing_help="anti-swing term (default: on, or the policy's variant)",
+        backend_help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, "
+        "several times faster on CPU; docs/task.md)",
+    )
+    p.add_argument(
+        "--batch-size",
+        type=int,
+        default=None,
+        help="envs simulated at once (default: the episodes in the fewest batches of at most 150)",
+    )
     p.add_argument("--json", type=pathlib.Path, default=None, help="write the result here")
-    p.add_argument("--traces", type=pathlib.Path, default=None,
-                   help="write per-step traces of the first 3 left and first 3 right episodes here (.npz)")
+    p.add_argument(
+        "--traces",
+        type=pathlib.Path,
+        default=None,
+        help="write per-step traces of the first 3 left and first 3 right episodes here (.npz)",
+    )
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
@@ -58,8 +70,14 @@ def parse_overrides(items) -> dict:
     return dict(parse_set(item) for item in items)
 
 
-def eval_env_config(policy=None, antiswing: bool | None = None, scale_range=(0.5, 1.5),
-                    episode_steps: int | None = None, backend: str = "mjx", overrides: dict | None = None) -> EnvConfig:
+def eval_env_config(
+    policy=None,
+    antiswing: bool | None = None,
+    scale_range=(0.5, 1.5),
+    episode_steps: int | None = None,
+    backend: str = "mjx",
+    overrides: dict | None = None,
+) -> EnvConfig:
     """The paper's task with the controller of the configuration (nominal or the policy's variant), simulated by
     ``backend`` (whatever back-end a policy was trained with); ``overrides`` (dotted keys) change it further
     (perception, hydraulics: conditions the study's episodes are run under)."""
@@ -70,8 +88,13 @@ def eval_env_config(policy=None, antiswing: bool | None = None, scale_range=(0.5
         check_antiswing(variant, antiswing)
         # the policy's residual and the conditions it was trained under (actuators, perception); overrides
         # change the conditions (the study runs every policy under each)
-        cfg = replace(PRESETS[variant](), residual=policy.env_config.residual, model_path=policy.env_config.model_path,
-                      actuator=policy.env_config.actuator, perception=policy.env_config.perception)
+        cfg = replace(
+            PRESETS[variant](),
+            residual=policy.env_config.residual,
+            model_path=policy.env_config.model_path,
+            actuator=policy.env_config.actuator,
+            perception=policy.env_config.perception,
+        )
     changes = {"randomization.scale_range": tuple(scale_range), "backend": backend}
     if episode_steps is not None:
         changes["termination.episode_steps"] = episode_steps
@@ -88,8 +111,10 @@ def conditions_of(cfg: EnvConfig) -> dict:
 def check_antiswing(variant: str, antiswing: bool | None) -> None:
     """ConfigError if ``--antiswing`` contradicts a policy's variant (its nominal controller)."""
     if antiswing is not None and antiswing != PRESETS[variant]().antiswing.enabled:
-        raise ConfigError(f"--antiswing {'on' if antiswing else 'off'} contradicts the policy's variant "
-                          f"{variant!r} (residual policies are trained for one nominal controller)")
+        raise ConfigError(
+            f"--antiswing {'on' if antiswing else 'off'} contradicts the policy's variant "
+            f"{variant!r} (residual policies are trained for one nominal controller)"
+        )
 
 
 def configuration_name(cfg: EnvConfig) -> str:
@@ -118,56 +143,85 @@ def check_episodes(episodes: int, batch_size: int | None, flag: str = "--episode
 def load_policy(path, which: str = "best", antiswing: bool | None = None):
     """The policy of a run (``which``: best, latest or a step); ``antiswing`` (if given) is checked against
     the run's config.json before the networks are built and compiled."""
-    from crane_mjx.learn import checkpoint  # noqa: PLC0415
-    from crane_mjx.learn import policy as policy_lib  # noqa: PLC0415
+    from crane_mjx.learn import checkpoint
+    from crane_mjx.learn import policy as policy_lib
 
     logdir, step = checkpoint.resolve(path, which)
     check_antiswing(checkpoint.read_config(logdir).variant, antiswing)
     return policy_lib.load(logdir, str(step))
 
 
-def evaluate(cfg: EnvConfig, policy=None, episodes: int = 300, seed: int = 0, side: str = "both",
-             batch_size: int | None = None, progress: bool = True, desc: str | None = None,
-             command: str | None = None, env=None):
+def evaluate(
+    cfg: EnvConfig,
+    policy=None,
+    episodes: int = 300,
+    seed: int = 0,
+    side: str = "both",
+    batch_size: int | None = None,
+    progress: bool = True,
+    desc: str | None = None,
+    command: str | None = None,
+    env=None,
+):
     """Run the episodes and return (result dict, EpisodeBatch).
 
     ``env`` (optional) is a ``CraneLiftEnv`` of the same configuration at any scale range: passing the
     same one to several calls reuses its compiled functions (the scale range is a runtime input)."""
     _xla.enable_compilation_cache()
-    from crane_mjx.sim.env import CraneLiftEnv  # noqa: PLC0415
-    from crane_mjx.study.metrics import batch_metrics  # noqa: PLC0415
-    from crane_mjx.study.rollout import environment_info  # noqa: PLC0415
-    from crane_mjx.study.runner import run_episodes, summarize  # noqa: PLC0415
+    from crane_mjx.sim.env import CraneLiftEnv
+    from crane_mjx.study.metrics import batch_metrics
+    from crane_mjx.study.rollout import environment_info
+    from crane_mjx.study.runner import run_episodes, summarize
 
     batch_size = check_episodes(episodes, batch_size)
     name = configuration_name(cfg)
     t0 = time.perf_counter()
     if env is None:
         env = CraneLiftEnv(cfg)
-    elif (configuration_name(env.cfg) != name or env.cfg.termination != cfg.termination
-          or env.cfg.backend != cfg.backend):
-        raise ValueError(f"env of {configuration_name(env.cfg)} ({env.cfg.backend}) passed for a {name} "
-                         f"({cfg.backend}) evaluation")
-    batch = run_episodes(env, seed, episodes, side=side, batch_size=batch_size,
-                         policy=None if policy is None else policy.fn, progress=progress,
-                         desc=desc or f"{name} {cfg.randomization.scale_range}",
-                         scale_range=cfg.randomization.scale_range)
+    elif (
+        configuration_name(env.cfg) != name or env.cfg.termination != cfg.termination or env.cfg.backend != cfg.backend
+    ):
+        raise ValueError(
+            f"env of {configuration_name(env.cfg)} ({env.cfg.backend}) passed for a {name} ({cfg.backend}) evaluation"
+        )
+    batch = run_episodes(
+        env,
+        seed,
+        episodes,
+        side=side,
+        batch_size=batch_size,
+        policy=None if policy is None else policy.fn,
+        progress=progress,
+        desc=desc or f"{name} {cfg.randomization.scale_range}",
+        scale_range=cfg.randomization.scale_range,
+    )
     summary = summarize(batch)
     result = {
         "configuration": name,
-        "antiswing": cfg.antiswing.enabled, "residual": cfg.residual.enabled,
-        "policy": None if policy is None else {"path": str(policy.path), "step": policy.step,
-                                               "variant": policy.train_config.variant},
-        "backend": cfg.backend, "actuator": cfg.actuator.model, "perception": cfg.perception.enabled,
-        "scale_range": list(cfg.randomization.scale_range), "episodes": episodes, "side": side, "seed": seed,
+        "antiswing": cfg.antiswing.enabled,
+        "residual": cfg.residual.enabled,
+        "policy": None
+        if policy is None
+        else {"path": str(policy.path), "step": policy.step, "variant": policy.train_config.variant},
+        "backend": cfg.backend,
+        "actuator": cfg.actuator.model,
+        "perception": cfg.perception.enabled,
+        "scale_range": list(cfg.randomization.scale_range),
+        "episodes": episodes,
+        "side": side,
+        "seed": seed,
         "episode_steps": cfg.termination.episode_steps,
         "metrics": batch_metrics(batch),
         "termination_causes": summary["termination_causes"],
         "reached_lift_share": summary["reached_lift_share"],
         "success": [bool(s) for s in batch.success],  # per episode, for paired comparisons between configs
-        "timing": {"wall_time_s": time.perf_counter() - t0, "simulation_s": summary["wall_time_s"],
-                   "compile_s": summary["compile_time_s"], "batch_size": batch_size,
-                   "control_steps_per_s": summary["control_steps_per_s"]},
+        "timing": {
+            "wall_time_s": time.perf_counter() - t0,
+            "simulation_s": summary["wall_time_s"],
+            "compile_s": summary["compile_time_s"],
+            "batch_size": batch_size,
+            "control_steps_per_s": summary["control_steps_per_s"],
+        },
         "command": command,
         "git_commit": git_commit(),
         "environment": environment_info(),
@@ -177,7 +231,7 @@ def evaluate(cfg: EnvConfig, policy=None, episodes: int = 300, seed: int = 0, si
 
 def representative_episodes(batch, per_side: int = 3) -> list[int]:
     """Indices of the first ``per_side`` left and first ``per_side`` right episodes."""
-    import numpy as np  # noqa: PLC0415
+    import numpy as np
 
     left = np.nonzero(batch.side > 0)[0][:per_side]
     right = np.nonzero(batch.side < 0)[0][:per_side]
@@ -186,12 +240,17 @@ def representative_episodes(batch, per_side: int = 3) -> list[int]:
 
 def save_traces(batch, path: pathlib.Path, indices: list[int] | None = None) -> None:
     """Per-step traces of the chosen episodes (default: representative_episodes) as compressed npz."""
-    import numpy as np  # noqa: PLC0415
+    import numpy as np
 
     idx = np.asarray(representative_episodes(batch) if indices is None else indices, int)
     arrays = {k: np.asarray(batch.traces[k][:, idx], np.float32) for k in TRACE_KEYS}
-    arrays.update(alive=batch.alive[:, idx], success=batch.success[idx], side=batch.side[idx],
-                  lift_step=np.asarray(batch.lift_step)[idx], episode=idx)
+    arrays.update(
+        alive=batch.alive[:, idx],
+        success=batch.success[idx],
+        side=batch.side[idx],
+        lift_step=np.asarray(batch.lift_step)[idx],
+        episode=idx,
+    )
     np.savez_compressed(path, **arrays)
 
 
@@ -210,9 +269,16 @@ def main(argv=None) -> int:
     except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    result, batch = evaluate(cfg, policy, args.episodes, args.seed, args.side, args.batch_size,
-                             progress=not args.no_progress,
-                             command=command_line("crane_mjx.evaluate", argv))
+    result, batch = evaluate(
+        cfg,
+        policy,
+        args.episodes,
+        args.seed,
+        args.side,
+        args.batch_size,
+        progress=not args.no_progress,
+        command=command_line("crane_mjx.evaluate", argv),
+    )
     result["env_overrides"] = overrides
     print(format_result(result))
     if args.json:
@@ -232,21 +298,24 @@ def format_result(result: dict) -> str:
     def f(x, nd=3):
         return "n/a" if x is None else f"{x:.{nd}f}"
 
-    return "\n".join([
-        f"{result['configuration']}  scale {result['scale_range']}  {result.get('backend', 'mjx')} physics  "
-        f"{result.get('actuator', 'pid')} actuators  perception {'on' if result.get('perception') else 'off'}  "
-        f"{m['episodes']} episodes "
-        f"({m['episodes_left']} left / {m['episodes_right']} right), seed {result['seed']}",
-        f"  success         {100 * m['success_rate']:.1f} %  (95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)",
-        f"  tracking error  mean {f(te['mean'])}  std {f(te['std'])}  [700,1200) {f(te['mean_window'])} "
-        f"± {f(te['std_window'])} m",
-        f"  swing angle     @lift {f(sw['mean_at_lift'])} ± {f(sw['std_at_lift'])}  [700,1200) "
-        f"{f(sw['mean_window'])} ± {f(sw['std_window'])} deg",
-        f"  tube delta      mean {f(td['mean'])}  std {f(td['std'])}  [700,1200) {f(td['mean_window'])} "
-        f"± {f(td['std_window'])} m",
-        f"  terminations    {result['termination_causes']}",
-        f"  time            {result['timing']['wall_time_s']:.0f} s ({result['timing']['compile_s']:.0f} s compile)",
-    ])
+    return "\n".join(
+        [
+            f"{result['configuration']}  scale {result['scale_range']}  {result.get('backend', 'mjx')} physics  "
+            f"{result.get('actuator', 'pid')} actuators  perception {'on' if result.get('perception') else 'off'}  "
+            f"{m['episodes']} episodes "
+            f"({m['episodes_left']} left / {m['episodes_right']} right), seed {result['seed']}",
+            f"  success         {100 * m['success_rate']:.1f} %  (95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)",
+            f"  tracking error  mean {f(te['mean'])}  std {f(te['std'])}  [700,1200) {f(te['mean_window'])} "
+            f"± {f(te['std_window'])} m",
+            f"  swing angle     @lift {f(sw['mean_at_lift'])} ± {f(sw['std_at_lift'])}  [700,1200) "
+            f"{f(sw['mean_window'])} ± {f(sw['std_window'])} deg",
+            f"  tube delta      mean {f(td['mean'])}  std {f(td['std'])}  [700,1200) {f(td['mean_window'])} "
+            f"± {f(td['std_window'])} m",
+            f"  terminations    {result['termination_causes']}",
+            f"  time            {result['timing']['wall_time_s']:.0f} s "
+            f"({result['timing']['compile_s']:.0f} s compile)",
+        ]
+    )
 
 
 if __name__ == "__main__":

@@ -39,11 +39,11 @@ def configuration_of(traces_path: str | pathlib.Path) -> str:
 
 
 def _plt():
-    import matplotlib  # noqa: PLC0415
+    import matplotlib
 
     if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
         matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt
 
     return plt
 
@@ -118,7 +118,7 @@ def swing_figure(tr: dict, path=None, controller: str | None = None):
             n = int(tr["alive"][:, j].sum())
             t = np.arange(n) * CONTROL_DT
             deg = np.degrees(tr["swing_angle"][:n, j])
-            line, = axes[col].plot(t, deg, lw=1.1, label=_label(tr, j))
+            (line,) = axes[col].plot(t, deg, lw=1.1, label=_label(tr, j))
             k = int(tr["lift_step"][j])
             if 0 <= k < n:
                 axes[col].plot(t[k], deg[k], "o", color=line.get_color(), ms=5)
@@ -158,7 +158,7 @@ def draw_study_figures(out: pathlib.Path, curve: list[dict] | None = None) -> li
     """Figs. 4-6 from the study's traces (the full system's in the training group, else the nominal
     controller's, named as the sweep names its runs) and the robustness curve (``curve``, or
     ``robustness_curve.json`` in ``out``) into ``out``; returns the files written."""
-    from crane_mjx.study.sweep import FULL, NOMINAL, TRAINING_GROUP  # noqa: PLC0415  (sweep imports this module)
+    from crane_mjx.study.sweep import FULL, NOMINAL, TRAINING_GROUP
 
     study_traces = [f"{configuration}__{TRAINING_GROUP}_traces.npz" for configuration in (FULL, NOMINAL)]
     written = []
@@ -171,17 +171,22 @@ def draw_study_figures(out: pathlib.Path, curve: list[dict] | None = None) -> li
     if traces is not None:
         tr = load_traces(traces)
         shown = controller_name(configuration_of(traces))
-        for name, draw in (("fig4_trajectory.png", lambda p: trajectory_figure(tr, 0, p, controller=shown)),
-                           ("fig5_error_delta.png", lambda p: error_delta_figure(tr, p, controller=shown)),
-                           ("fig6_swing.png", lambda p: swing_figure(tr, p, controller=shown))):
+        for name, draw in (
+            ("fig4_trajectory.png", lambda p: trajectory_figure(tr, 0, p, controller=shown)),
+            ("fig5_error_delta.png", lambda p: error_delta_figure(tr, p, controller=shown)),
+            ("fig6_swing.png", lambda p: swing_figure(tr, p, controller=shown)),
+        ):
             draw(out / name)
             written.append(out / name)
     return written
 
 
 def main(argv=None) -> int:
-    p = cli.ArgumentParser(prog="python -m crane_mjx.study.figures", description=__doc__,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = cli.ArgumentParser(
+        prog="python -m crane_mjx.study.figures",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("results", type=pathlib.Path, help="a sweep's output folder (e.g. experiments/results)")
     args = p.parse_args(argv)
     if not args.results.is_dir():

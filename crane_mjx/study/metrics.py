@@ -78,13 +78,22 @@ def at_index(x: np.ndarray, index: np.ndarray) -> np.ndarray:
     return np.where(valid, vals, np.nan)
 
 
-def paper_metrics(tracking_error: np.ndarray, swing_angle: np.ndarray, tube_delta: np.ndarray,
-                  alive: np.ndarray, lift_index: np.ndarray, success: np.ndarray, side: np.ndarray,
-                  window: tuple[int, int] = WINDOW, unstable: np.ndarray | None = None) -> dict:
+def paper_metrics(
+    tracking_error: np.ndarray,
+    swing_angle: np.ndarray,
+    tube_delta: np.ndarray,
+    alive: np.ndarray,
+    lift_index: np.ndarray,
+    success: np.ndarray,
+    side: np.ndarray,
+    window: tuple[int, int] = WINDOW,
+    unstable: np.ndarray | None = None,
+) -> dict:
     """All columns of the paper's Tables 3/4 (+ Wilson interval, per-side success, counts).
 
     tracking_error, tube_delta in m, swing_angle in rad (reported in degrees), all (T, B); lift_index (B,)
-    0-based trace row of the first step run in segment C, -1 if never reached; success (B,) bool; side (B,) +1 left, -1 right;
+    0-based trace row of the first step run in segment C, -1 if never reached; success (B,) bool; side (B,)
+    +1 left, -1 right;
     unstable (B,) bool: episodes that ended in a numerical failure (left out of all but the success columns).
     """
     unstable = np.zeros(success.shape, bool) if unstable is None else np.asarray(unstable, bool)
@@ -100,14 +109,21 @@ def paper_metrics(tracking_error: np.ndarray, swing_angle: np.ndarray, tube_delt
     left, right = side > 0, side < 0
     return {
         "episodes": n,
-        "episodes_left": int(left.sum()), "episodes_right": int(right.sum()),
+        "episodes_left": int(left.sum()),
+        "episodes_right": int(right.sum()),
         "window": list(window),
         "tracking_error_m": te,
         "tube_delta_m": td,
-        "swing_angle_deg": {"mean_at_lift": lift_mean, "std_at_lift": lift_std,
-                            "n_lift": int(np.isfinite(lift_vals).sum()),
-                            "mean_window": sw["mean_window"], "std_window": sw["std_window"],
-                            "n_window": sw["n_window"], "mean": sw["mean"], "std": sw["std"]},
+        "swing_angle_deg": {
+            "mean_at_lift": lift_mean,
+            "std_at_lift": lift_std,
+            "n_lift": int(np.isfinite(lift_vals).sum()),
+            "mean_window": sw["mean_window"],
+            "std_window": sw["std_window"],
+            "n_window": sw["n_window"],
+            "mean": sw["mean"],
+            "std": sw["std"],
+        },
         "success_rate": k / n if n else None,
         "success_count": k,
         "success_ci95": list(wilson_interval(k, n)),
@@ -121,14 +137,23 @@ def batch_metrics(batch, window: tuple[int, int] = WINDOW) -> dict:
     """paper_metrics of a ``runner.EpisodeBatch``."""
     tr = batch.traces
     unstable = np.asarray(batch.cause_names) == "unstable"
-    return paper_metrics(tr["tracking_error"], tr["swing_angle"], tr["tube_delta"], batch.alive,
-                         np.asarray(batch.lift_step), batch.success, batch.side, window, unstable)
+    return paper_metrics(
+        tr["tracking_error"],
+        tr["swing_angle"],
+        tr["tube_delta"],
+        batch.alive,
+        np.asarray(batch.lift_step),
+        batch.success,
+        batch.side,
+        window,
+        unstable,
+    )
 
 
 def mcnemar_exact(success_a, success_b) -> dict:
     """Paired comparison of two configurations run on the same episodes (same seed): exact two-sided
     McNemar test on the discordant pairs. a_only = episodes only a lifted, b_only = only b lifted."""
-    from math import comb  # noqa: PLC0415
+    from math import comb
 
     a = np.asarray(success_a, bool)
     b = np.asarray(success_b, bool)

@@ -20,10 +20,10 @@ def draw_tcp_path(ax, tcp, ref) -> None:
 
 def plot_episode(batch, index: int, path: str | pathlib.Path, title: str = "", control_dt: float = 0.02):
     """Reference vs executed TCP path (3-D), tracking error / tube delta, swing and z^c over time."""
-    import matplotlib  # noqa: PLC0415
+    import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt
 
     alive = batch.alive[:, index]
     n = int(alive.sum())

@@ -24,26 +24,45 @@ from crane_mjx.sim.config import BACKENDS, ConfigError, EnvConfig, replace, vali
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = cli.ArgumentParser(prog="python -m crane_mjx.rollout", description=__doc__,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = cli.ArgumentParser(
+        prog="python -m crane_mjx.rollout", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--episodes", type=int, default=20, help="number of episodes (default 20)")
     p.add_argument("--batch-size", type=int, default=None, help="envs simulated at once (default: all)")
     p.add_argument("--antiswing", choices=("on", "off"), default="on", help="anti-swing term (default on)")
-    p.add_argument("--side", choices=("left", "right", "both"), default="both",
-                   help="container side; 'both' = first half left, second half right (default)")
-    p.add_argument("--scale-range", type=float, nargs=2, default=(0.5, 1.5), metavar=("LO", "HI"),
-                   help="domain-randomisation scale range (default 0.5 1.5)")
+    p.add_argument(
+        "--side",
+        choices=("left", "right", "both"),
+        default="both",
+        help="container side; 'both' = first half left, second half right (default)",
+    )
+    p.add_argument(
+        "--scale-range",
+        type=float,
+        nargs=2,
+        default=(0.5, 1.5),
+        metavar=("LO", "HI"),
+        help="domain-randomisation scale range (default 0.5 1.5)",
+    )
     p.add_argument("--no-randomization", action="store_true", help="nominal parameters in every episode")
     p.add_argument("--episode-steps", type=int, default=None, help="time limit in control steps")
-    p.add_argument("--policy", type=pathlib.Path, default=None,
-                   help="trained run directory or checkpoint: adds its residual; the env config (anti-swing, "
-                        "task, episode length) is the policy's own, --scale-range/--side still apply")
+    p.add_argument(
+        "--policy",
+        type=pathlib.Path,
+        default=None,
+        help="trained run directory or checkpoint: adds its residual; the env config (anti-swing, "
+        "task, episode length) is the policy's own, --scale-range/--side still apply",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=pathlib.Path, default=None, help="write the summary here")
     p.add_argument("--plot", type=pathlib.Path, default=None, help="plot the first episode to this PNG")
-    p.add_argument("--backend", choices=BACKENDS, default="mjx",
-                   help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, several times "
-                        "faster on CPU; docs/task.md)")
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="mjx",
+        help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, several times "
+        "faster on CPU; docs/task.md)",
+    )
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
@@ -73,12 +92,18 @@ def check_args(args) -> None:
 
 
 def environment_info() -> dict:
-    import jax  # noqa: PLC0415
-    import mujoco  # noqa: PLC0415
+    import jax
+    import mujoco
 
     dev = jax.devices()[0]
-    return {"device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}", "cpu": cpu_model(), "cpu_count": os.cpu_count(),
-            "jax": jax.__version__, "mujoco": mujoco.__version__, "python": platform.python_version()}
+    return {
+        "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}",
+        "cpu": cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "jax": jax.__version__,
+        "mujoco": mujoco.__version__,
+        "python": platform.python_version(),
+    }
 
 
 def cpu_model() -> str:
@@ -97,7 +122,7 @@ def main(argv=None) -> int:
     try:
         check_args(args)
         if args.policy is not None:
-            from crane_mjx.learn import policy as policy_lib  # noqa: PLC0415
+            from crane_mjx.learn import policy as policy_lib
 
             policy = policy_lib.load(args.policy)
         cfg = build_config(args, None if policy is None else policy.env_config)
@@ -105,46 +130,76 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     _xla.enable_compilation_cache()
-    from crane_mjx.sim.env import CraneLiftEnv  # noqa: PLC0415
-    from crane_mjx.study.runner import run_episodes, summarize  # noqa: PLC0415
+    from crane_mjx.sim.env import CraneLiftEnv
+    from crane_mjx.study.runner import run_episodes, summarize
 
     env = CraneLiftEnv(cfg)
     antiswing = "on" if cfg.antiswing.enabled else "off"
     desc = f"rollout antiswing={antiswing}" + ("" if policy is None else f" policy step {policy.step}")
-    batch = run_episodes(env, args.seed, args.episodes, side=args.side, batch_size=args.batch_size,
-                         policy=None if policy is None else policy.fn, progress=not args.no_progress, desc=desc)
+    batch = run_episodes(
+        env,
+        args.seed,
+        args.episodes,
+        side=args.side,
+        batch_size=args.batch_size,
+        policy=None if policy is None else policy.fn,
+        progress=not args.no_progress,
+        desc=desc,
+    )
     summary = summarize(batch)
     batch_size = args.batch_size or args.episodes
     summary["batch_size"] = batch_size
     summary["physics_steps_per_s"] = summary["control_steps_per_s"] * cfg.physics_substeps
-    summary.update({"backend": cfg.backend, "antiswing": cfg.antiswing.enabled, "residual": cfg.residual.enabled,
-                    "policy": None if policy is None else {"path": str(policy.path), "step": policy.step},
-                    "side": args.side, "seed": args.seed,
-                    "scale_range": list(cfg.randomization.scale_range), "randomization": cfg.randomization.enabled,
-                    "episode_steps": cfg.termination.episode_steps,
-                    "command": command_line("crane_mjx.rollout", argv),
-                    "environment": environment_info()})
+    summary.update(
+        {
+            "backend": cfg.backend,
+            "antiswing": cfg.antiswing.enabled,
+            "residual": cfg.residual.enabled,
+            "policy": None if policy is None else {"path": str(policy.path), "step": policy.step},
+            "side": args.side,
+            "seed": args.seed,
+            "scale_range": list(cfg.randomization.scale_range),
+            "randomization": cfg.randomization.enabled,
+            "episode_steps": cfg.termination.episode_steps,
+            "command": command_line("crane_mjx.rollout", argv),
+            "environment": environment_info(),
+        }
+    )
     lo, hi = summary["success_ci95"]
-    print(f"success rate        {100 * summary['success_rate']:.1f} %  (95 % CI {100 * lo:.1f}-{100 * hi:.1f} %, "
-          f"left {100 * (summary['success_left'] or 0):.1f} %, right {100 * (summary['success_right'] or 0):.1f} %)")
+    print(
+        f"success rate        {100 * summary['success_rate']:.1f} %  (95 % CI {100 * lo:.1f}-{100 * hi:.1f} %, "
+        f"left {100 * (summary['success_left'] or 0):.1f} %, right {100 * (summary['success_right'] or 0):.1f} %)"
+    )
     print(f"tracking error      {summary['tracking_error_mean_m']:.4f} m (mean over alive steps)")
-    print(f"swing angle         {summary['swing_mean_deg']:.2f} deg mean, {summary['swing_max_deg_mean']:.2f} deg mean of per-episode max")
+    print(
+        f"swing angle         {summary['swing_mean_deg']:.2f} deg mean, "
+        f"{summary['swing_max_deg_mean']:.2f} deg mean of per-episode max"
+    )
     print(f"tube delta          {summary['tube_delta_mean_m']:.4f} m")
     print(f"terminations        {summary['termination_causes']}")
     if summary["residual_tcp_vz_mean_mps"] is not None:
-        print(f"residual            acts on {100 * summary['residual_steps_share']:.1f} % of the steps; mean upward "
-              f"TCP velocity there {1000 * summary['residual_tcp_vz_mean_mps']:+.2f} mm/s")
-    print(f"throughput          {summary['control_steps_per_s']:.0f} control steps/s = "
-          f"{summary['physics_steps_per_s']:.0f} physics steps/s at batch {batch_size} "
-          f"(compile {summary['compile_time_s']:.1f} s, simulation {summary['wall_time_s']:.1f} s)")
+        print(
+            f"residual            acts on {100 * summary['residual_steps_share']:.1f} % of the steps; mean upward "
+            f"TCP velocity there {1000 * summary['residual_tcp_vz_mean_mps']:+.2f} mm/s"
+        )
+    print(
+        f"throughput          {summary['control_steps_per_s']:.0f} control steps/s = "
+        f"{summary['physics_steps_per_s']:.0f} physics steps/s at batch {batch_size} "
+        f"(compile {summary['compile_time_s']:.1f} s, simulation {summary['wall_time_s']:.1f} s)"
+    )
     if args.json:
         files.write_json(args.json, summary)
         print(f"wrote {args.json}")
     if args.plot:
-        from crane_mjx.study.plotting import plot_episode  # noqa: PLC0415
+        from crane_mjx.study.plotting import plot_episode
 
-        plot_episode(batch, 0, args.plot, title=f"episode 0, antiswing {antiswing}, seed {args.seed}"
-                     + ("" if policy is None else f", residual policy step {policy.step}"))
+        plot_episode(
+            batch,
+            0,
+            args.plot,
+            title=f"episode 0, antiswing {antiswing}, seed {args.seed}"
+            + ("" if policy is None else f", residual policy step {policy.step}"),
+        )
         print(f"wrote {args.plot}")
     return 0
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -20,8 +20,15 @@ from crane_mjx.sim.env import CraneLiftEnv
 from crane_mjx.study.metrics import wilson_interval
 
 # per-step metrics kept as (T, B) traces; reward, tcp, ref and hook are added beside them
-RECORDED = ("tracking_error", "tube_delta", "swing_angle", "container_height", "segment", "residual_applied",
-            "residual_tcp_vz")
+RECORDED = (
+    "tracking_error",
+    "tube_delta",
+    "swing_angle",
+    "container_height",
+    "segment",
+    "residual_applied",
+    "residual_tcp_vz",
+)
 
 PolicyFn = Callable[[jax.Array], jax.Array]  # obs (B, 78) -> action (B, 7)
 
@@ -110,11 +117,20 @@ def _remember(key, value) -> None:
         _COMPILED.popitem(last=False)
 
 
-def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "both",
-                 policy: PolicyFn | None = None, batch_size: int | None = None, chunk: int = 50,
-                 progress: bool = True, desc: str = "episodes",
-                 scale_range: tuple[float, float] | None = None, episodes=None,
-                 record_qpos: bool = False) -> EpisodeBatch:
+def run_episodes(
+    env: CraneLiftEnv,
+    seed: int,
+    num_episodes: int,
+    side: str = "both",
+    policy: PolicyFn | None = None,
+    batch_size: int | None = None,
+    chunk: int = 50,
+    progress: bool = True,
+    desc: str = "episodes",
+    scale_range: tuple[float, float] | None = None,
+    episodes=None,
+    record_qpos: bool = False,
+) -> EpisodeBatch:
     """Run ``num_episodes`` episodes from ``seed``; episode i gets key fold_in(seed, i), whatever the batch.
 
     ``episodes`` (optional) runs only these indices of the ``num_episodes`` (their sides are the ones they have
@@ -146,10 +162,16 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
 
     bar = None
     if progress:
-        from tqdm.auto import tqdm  # noqa: PLC0415
+        from tqdm.auto import tqdm
 
-        bar = tqdm(total=n_batches * batch_size * n_chunks * chunk, desc=desc, unit="step", unit_scale=True,
-                   smoothing=0.1, mininterval=5.0)
+        bar = tqdm(
+            total=n_batches * batch_size * n_chunks * chunk,
+            desc=desc,
+            unit="step",
+            unit_scale=True,
+            smoothing=0.1,
+            mininterval=5.0,
+        )
     out = []
     memo_key = (id(env), id(policy), batch_size, chunk, record_qpos)
     # the env and policy are kept in the value so that their ids cannot be reused while cached
@@ -157,8 +179,11 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
     compile_time = 0.0
     if v_reset is None:  # ahead-of-time compile reset and chunk, so compile time stands on its own
         tc = time.perf_counter()
-        v_reset = jax.jit(jax.vmap(env.reset_side, in_axes=(0, 0, None))).lower(
-            keys[:batch_size], slot_sides[:batch_size], scale).compile()
+        v_reset = (
+            jax.jit(jax.vmap(env.reset_side, in_axes=(0, 0, None)))
+            .lower(keys[:batch_size], slot_sides[:batch_size], scale)
+            .compile()
+        )
         compile_time = time.perf_counter() - tc
     t0 = time.perf_counter()
     for b in range(n_batches):
@@ -192,20 +217,25 @@ def run_episodes(env: CraneLiftEnv, seed: int, num_episodes: int, side: str = "b
     traces = {k: np.concatenate([o[0][k] for o in out], axis=1)[:, :n] for k in out[0][0]}
     alive = traces.pop("alive").astype(bool)
     return EpisodeBatch(
-        traces=traces, alive=alive,
+        traces=traces,
+        alive=alive,
         success=np.concatenate([o[1] for o in out])[:n].astype(bool),
         length=np.concatenate([o[2] for o in out])[:n],
         cause=np.concatenate([o[3] for o in out])[:n],
-        side=sides, lift_step=np.concatenate([o[4] for o in out])[:n],
-        wall_time=wall, compile_time=compile_time,
+        side=sides,
+        lift_step=np.concatenate([o[4] for o in out])[:n],
+        wall_time=wall,
+        compile_time=compile_time,
     )
 
 
 def summarize(batch: EpisodeBatch) -> dict:
     """Success rate (with Wilson 95 % interval), per-side success, means over alive steps, causes."""
     alive = batch.alive
+
     def masked_mean(x):
         return float(np.sum(np.where(alive, x, 0.0)) / max(np.sum(alive), 1))
+
     n = len(batch.success)
     k = int(batch.success.sum())
     lo, hi = wilson_interval(k, n)

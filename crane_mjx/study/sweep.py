@@ -68,47 +68,77 @@ class Run:
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = cli.ArgumentParser(prog="python -m crane_mjx.sweep", description=__doc__,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--policies", type=pathlib.Path, default=pathlib.Path("experiments/policies"),
-                   help="folder with one trained run per RRL variant (default experiments/policies)")
-    p.add_argument("--out", type=pathlib.Path, default=None,
-                   help="output folder (default runs/study, with --backend native runs/study_native; the "
-                        "committed studies are experiments/results and experiments/results_native)")
-    p.add_argument("--backend", choices=BACKENDS, default="mjx",
-                   help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, several times "
-                        "faster on CPU; docs/task.md)")
+    p = cli.ArgumentParser(
+        prog="python -m crane_mjx.sweep", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument(
+        "--policies",
+        type=pathlib.Path,
+        default=pathlib.Path("experiments/policies"),
+        help="folder with one trained run per RRL variant (default experiments/policies)",
+    )
+    p.add_argument(
+        "--out",
+        type=pathlib.Path,
+        default=None,
+        help="output folder (default runs/study, with --backend native runs/study_native; the "
+        "committed studies are experiments/results and experiments/results_native)",
+    )
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="mjx",
+        help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, several times "
+        "faster on CPU; docs/task.md)",
+    )
     p.add_argument("--episodes", type=int, default=300, help="episodes per run (default 300)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--batch-size", type=int, default=None,
-                   help="envs at once (default: the episodes in the fewest batches of at most 150)")
+    p.add_argument(
+        "--batch-size",
+        type=int,
+        default=None,
+        help="envs at once (default: the episodes in the fewest batches of at most 150)",
+    )
     p.add_argument("--curve-bins", type=int, default=10, help="scale bins of the robustness curve (0 = none)")
     p.add_argument("--curve-episodes", type=int, default=40, help="episodes per curve bin and configuration")
-    p.add_argument("--episode-steps", type=int, default=None,
-                   help="time limit in control steps (default: the paper's 1300; smaller only for quick checks)")
+    p.add_argument(
+        "--episode-steps",
+        type=int,
+        default=None,
+        help="time limit in control steps (default: the paper's 1300; smaller only for quick checks)",
+    )
     p.add_argument("--paper-only", action="store_true", help="only the paper's runs (no nominal robustness runs)")
-    p.add_argument("--skip-missing-policies", action="store_true",
-                   help="leave out RRL runs whose policy is missing instead of stopping")
+    p.add_argument(
+        "--skip-missing-policies",
+        action="store_true",
+        help="leave out RRL runs whose policy is missing instead of stopping",
+    )
     p.add_argument("--force", action="store_true", help="rerun runs whose JSON already exists")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
 
-def plan(episodes: int, curve_bins: int, curve_episodes: int, paper_only: bool,
-         extra_policies: dict[str, list[str]] | None = None) -> list[Run]:
+def plan(
+    episodes: int,
+    curve_bins: int,
+    curve_episodes: int,
+    paper_only: bool,
+    extra_policies: dict[str, list[str]] | None = None,
+) -> list[Run]:
     """The study's runs; ``extra_policies`` (variant -> tags of its further policies) adds their RRL runs."""
     runs = [Run(FULL, SCALE_GROUPS[g], g, episodes) for g in SCALE_GROUPS]
     if not paper_only:
         runs += [Run(NOMINAL, SCALE_GROUPS[g], g, episodes) for g in SCALE_GROUPS]
     runs += [Run(c, SCALE_GROUPS[TRAINING_GROUP], TRAINING_GROUP, episodes) for c in ABLATIONS]
     if curve_bins:
-        import numpy as np  # noqa: PLC0415
+        import numpy as np
 
         edges = np.linspace(0.1, 2.0, curve_bins + 1)
         for i in range(curve_bins):
             for c in (FULL, NOMINAL):
-                runs.append(Run(c, (round(float(edges[i]), 4), round(float(edges[i + 1]), 4)), f"curve{i:02d}",
-                                curve_episodes))
+                runs.append(
+                    Run(c, (round(float(edges[i]), 4), round(float(edges[i + 1]), 4)), f"curve{i:02d}", curve_episodes)
+                )
     for variant, tags in sorted((extra_policies or {}).items()):
         groups = list(SCALE_GROUPS) if variant == FULL else [TRAINING_GROUP]
         runs += [Run(variant, SCALE_GROUPS[g], g, episodes, tag) for tag in tags for g in groups]
@@ -137,7 +167,7 @@ def validate_args(args) -> None:
 def policy_tags(folder: pathlib.Path, variant: str) -> list[str]:
     """Tags of the further trained runs of ``variant`` in ``folder`` (``<variant>__<tag>`` directories)."""
     prefix = f"{variant}__"
-    return sorted(p.name[len(prefix):] for p in folder.glob(f"{prefix}*") if p.is_dir())
+    return sorted(p.name[len(prefix) :] for p in folder.glob(f"{prefix}*") if p.is_dir())
 
 
 def default_out(backend: str) -> pathlib.Path:
@@ -152,11 +182,19 @@ def _matches(path: pathlib.Path, run: Run, seed: int, policy, episode_steps: int
     except (OSError, FileContentError):  # damaged: evaluated again
         return False
     old_policy = old.get("policy") or {}
-    same_policy = (not old_policy) if policy is None else (
-        old_policy.get("step") == policy.step and old_policy.get("path") == str(policy.path))
-    return (old.get("episodes") == run.episodes and old.get("seed") == seed and same_policy
-            and [round(x, 4) for x in old.get("scale_range", [])] == [round(x, 4) for x in run.scale_range]
-            and old.get("episode_steps") == episode_steps and old.get("backend", "mjx") == backend)
+    same_policy = (
+        (not old_policy)
+        if policy is None
+        else (old_policy.get("step") == policy.step and old_policy.get("path") == str(policy.path))
+    )
+    return (
+        old.get("episodes") == run.episodes
+        and old.get("seed") == seed
+        and same_policy
+        and [round(x, 4) for x in old.get("scale_range", [])] == [round(x, 4) for x in run.scale_range]
+        and old.get("episode_steps") == episode_steps
+        and old.get("backend", "mjx") == backend
+    )
 
 
 def main(argv=None) -> int:
@@ -176,27 +214,32 @@ def main(argv=None) -> int:
                 if args.skip_missing_policies:
                     print(f"note: no policy at {path}: its runs are left out")
                     continue
-                raise ConfigError(f"no trained policy at {path} (train one: python -m crane_mjx.train --variant "
-                                  f"{variant}; or pass --skip-missing-policies)")
+                raise ConfigError(
+                    f"no trained policy at {path} (train one: python -m crane_mjx.train --variant "
+                    f"{variant}; or pass --skip-missing-policies)"
+                )
             policies[(variant, tag)] = load_policy(path)
             if policies[(variant, tag)].train_config.variant != variant:
-                raise ConfigError(f"{path} holds a {policies[(variant, tag)].train_config.variant} policy, not "
-                                  f"{variant}")
+                raise ConfigError(
+                    f"{path} holds a {policies[(variant, tag)].train_config.variant} policy, not {variant}"
+                )
             trained = policies[(variant, tag)].env_config
             if trained.actuator.model != "pid" or trained.perception.enabled:
                 # the sweep is the paper's study (ideal joints, exact pose) and pairs every policy with a nominal
                 # controller under those conditions
-                raise ConfigError(f"{path} was trained with actuator.model={trained.actuator.model} and perception "
-                                  f"{'on' if trained.perception.enabled else 'off'}; the sweep runs the paper's "
-                                  "conditions only (compare it under its own: scripts/beyond_paper_study.py --policy)")
+                raise ConfigError(
+                    f"{path} was trained with actuator.model={trained.actuator.model} and perception "
+                    f"{'on' if trained.perception.enabled else 'off'}; the sweep runs the paper's "
+                    "conditions only (compare it under its own: scripts/beyond_paper_study.py --policy)"
+                )
         runs = [r for r in runs if not r.uses_policy or (r.configuration, r.policy_tag) in policies]
         args.out.mkdir(parents=True, exist_ok=True)
     except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 
-    from crane_mjx.sim.env import CraneLiftEnv  # noqa: PLC0415
-    from crane_mjx.study.evaluate import evaluate, format_result, save_traces  # noqa: PLC0415
+    from crane_mjx.sim.env import CraneLiftEnv
+    from crane_mjx.study.evaluate import evaluate, format_result, save_traces
 
     envs = {}  # one env per configuration and residual: its compiled reset/step serve every scale range
     t0 = time.perf_counter()
@@ -205,10 +248,18 @@ def main(argv=None) -> int:
     for k, run in enumerate(runs, 1):
         policy = policies.get((run.configuration, run.policy_tag))
         path = args.out / f"{run.name}.json"
-        cfg = eval_env_config(policy, antiswing=None if policy else run.configuration == NOMINAL,
-                              scale_range=run.scale_range, episode_steps=args.episode_steps, backend=args.backend)
-        if not args.force and path.is_file() and _matches(path, run, args.seed, policy,
-                                                          cfg.termination.episode_steps, args.backend):
+        cfg = eval_env_config(
+            policy,
+            antiswing=None if policy else run.configuration == NOMINAL,
+            scale_range=run.scale_range,
+            episode_steps=args.episode_steps,
+            backend=args.backend,
+        )
+        if (
+            not args.force
+            and path.is_file()
+            and _matches(path, run, args.seed, policy, cfg.termination.episode_steps, args.backend)
+        ):
             results[run.name] = files.read_json_dict(path, "evaluation result")
             print(f"[{k}/{len(runs)}] {run.name}: reusing {path}")
             continue
@@ -216,9 +267,18 @@ def main(argv=None) -> int:
         env_key = (run.configuration, cfg.residual)
         if env_key not in envs:
             envs[env_key] = CraneLiftEnv(cfg)
-        result, batch = evaluate(cfg, policy, run.episodes, args.seed, "both", batch_size,
-                                 progress=not args.no_progress, desc=f"[{k}/{len(runs)}] {run.name}",
-                                 command=command, env=envs[env_key])
+        result, batch = evaluate(
+            cfg,
+            policy,
+            run.episodes,
+            args.seed,
+            "both",
+            batch_size,
+            progress=not args.no_progress,
+            desc=f"[{k}/{len(runs)}] {run.name}",
+            command=command,
+            env=envs[env_key],
+        )
         result["group"] = run.group
         result["policy_tag"] = run.policy_tag
         files.write_json(path, result)
@@ -232,20 +292,27 @@ def main(argv=None) -> int:
 
 
 def write_outputs(args, runs: list[Run], results: dict, command: str, wall: float) -> None:
-    from crane_mjx.study import figures, tables  # noqa: PLC0415
+    from crane_mjx.study import figures, tables
 
     main_runs = [results[r.name] for r in runs if not r.group.startswith("curve")]
     curve = [results[r.name] for r in runs if r.group.startswith("curve")]
     env = next(iter(results.values()))["environment"] if results else {}
-    header = {"command": command, "git_commit": git_commit(), "backend": args.backend, "seed": args.seed,
-              "episodes": args.episodes,
-              "environment": env, "sweep_wall_time_s": wall}
+    header = {
+        "command": command,
+        "git_commit": git_commit(),
+        "backend": args.backend,
+        "seed": args.seed,
+        "episodes": args.episodes,
+        "environment": env,
+        "sweep_wall_time_s": wall,
+    }
     tables.write_csv(main_runs + curve, args.out / "results.csv")
     files.write_text(args.out / "tables.md", tables.markdown(main_runs, header))
     if curve:
-        files.write_json(args.out / "robustness_curve.json",
-                         [{k: r[k] for k in ("configuration", "scale_range", "episodes", "seed", "metrics")}
-                          for r in curve])
+        files.write_json(
+            args.out / "robustness_curve.json",
+            [{k: r[k] for k in ("configuration", "scale_range", "episodes", "seed", "metrics")} for r in curve],
+        )
     figures.draw_study_figures(args.out, curve)
     files.write_json(args.out / "sweep.json", dict(header, runs=[r.name for r in runs]))
     print(f"wrote {args.out}/tables.md, results.csv, figures; sweep took {wall / 60:.1f} min")

@@ -10,15 +10,40 @@ from crane_mjx import files
 from crane_mjx.study.metrics import mcnemar_exact
 
 GROUPS = ("scale_0.1_0.49", "scale_0.5_1.5", "scale_1.51_2.0")
-ABLATION_ROWS = (("tracking", False, False), ("tracking_rrl", False, True),
-                 ("tracking_antiswing", True, False), ("tracking_antiswing_rrl", True, True))
+ABLATION_ROWS = (
+    ("tracking", False, False),
+    ("tracking_rrl", False, True),
+    ("tracking_antiswing", True, False),
+    ("tracking_antiswing_rrl", True, True),
+)
 CSV_COLUMNS = (
-    "configuration", "group", "policy_tag", "scale_lo", "scale_hi", "episodes", "seed", "policy_step",
-    "te_mean", "te_std", "te_mean_700_1200", "te_std_700_1200",
-    "swing_mean_at_lift", "swing_std_at_lift", "swing_mean_700_1200", "swing_std_700_1200",
-    "td_mean", "td_std", "td_mean_700_1200", "td_std_700_1200",
-    "success_rate", "success_ci95_lo", "success_ci95_hi", "success_left", "success_right",
-    "n_lift", "n_window",
+    "configuration",
+    "group",
+    "policy_tag",
+    "scale_lo",
+    "scale_hi",
+    "episodes",
+    "seed",
+    "policy_step",
+    "te_mean",
+    "te_std",
+    "te_mean_700_1200",
+    "te_std_700_1200",
+    "swing_mean_at_lift",
+    "swing_std_at_lift",
+    "swing_mean_700_1200",
+    "swing_std_700_1200",
+    "td_mean",
+    "td_std",
+    "td_mean_700_1200",
+    "td_std_700_1200",
+    "success_rate",
+    "success_ci95_lo",
+    "success_ci95_hi",
+    "success_left",
+    "success_right",
+    "n_lift",
+    "n_window",
 )
 
 
@@ -26,20 +51,33 @@ def csv_row(result: dict) -> dict:
     m = result["metrics"]
     te, td, sw = m["tracking_error_m"], m["tube_delta_m"], m["swing_angle_deg"]
     return {
-        "configuration": result["configuration"], "group": result.get("group", ""),
+        "configuration": result["configuration"],
+        "group": result.get("group", ""),
         "policy_tag": result.get("policy_tag", ""),
-        "scale_lo": result["scale_range"][0], "scale_hi": result["scale_range"][1],
-        "episodes": result["episodes"], "seed": result["seed"],
+        "scale_lo": result["scale_range"][0],
+        "scale_hi": result["scale_range"][1],
+        "episodes": result["episodes"],
+        "seed": result["seed"],
         "policy_step": (result.get("policy") or {}).get("step", ""),
-        "te_mean": te["mean"], "te_std": te["std"], "te_mean_700_1200": te["mean_window"],
+        "te_mean": te["mean"],
+        "te_std": te["std"],
+        "te_mean_700_1200": te["mean_window"],
         "te_std_700_1200": te["std_window"],
-        "swing_mean_at_lift": sw["mean_at_lift"], "swing_std_at_lift": sw["std_at_lift"],
-        "swing_mean_700_1200": sw["mean_window"], "swing_std_700_1200": sw["std_window"],
-        "td_mean": td["mean"], "td_std": td["std"], "td_mean_700_1200": td["mean_window"],
+        "swing_mean_at_lift": sw["mean_at_lift"],
+        "swing_std_at_lift": sw["std_at_lift"],
+        "swing_mean_700_1200": sw["mean_window"],
+        "swing_std_700_1200": sw["std_window"],
+        "td_mean": td["mean"],
+        "td_std": td["std"],
+        "td_mean_700_1200": td["mean_window"],
         "td_std_700_1200": td["std_window"],
-        "success_rate": m["success_rate"], "success_ci95_lo": m["success_ci95"][0],
-        "success_ci95_hi": m["success_ci95"][1], "success_left": m["success_left"],
-        "success_right": m["success_right"], "n_lift": sw["n_lift"], "n_window": te["n_window"],
+        "success_rate": m["success_rate"],
+        "success_ci95_lo": m["success_ci95"][0],
+        "success_ci95_hi": m["success_ci95"][1],
+        "success_left": m["success_left"],
+        "success_right": m["success_right"],
+        "n_lift": sw["n_lift"],
+        "n_window": te["n_window"],
     }
 
 
@@ -63,8 +101,16 @@ def _success(m: dict) -> str:
 
 def _error_swing(m: dict) -> list[str]:
     te, sw = m["tracking_error_m"], m["swing_angle_deg"]
-    return [_f(te["mean"]), _f(te["std"]), _f(te["mean_window"]), _f(te["std_window"]),
-            _f(sw["mean_at_lift"]), _f(sw["std_at_lift"]), _f(sw["mean_window"]), _f(sw["std_window"])]
+    return [
+        _f(te["mean"]),
+        _f(te["std"]),
+        _f(te["mean_window"]),
+        _f(te["std_window"]),
+        _f(sw["mean_at_lift"]),
+        _f(sw["std_at_lift"]),
+        _f(sw["mean_window"]),
+        _f(sw["std_window"]),
+    ]
 
 
 def _delta_success(m: dict) -> list[str]:
@@ -76,10 +122,23 @@ def _row(cells: list[str]) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
-ERR_SWING_HEAD = ["TE mean (m)", "TE std", "TE mean [700,1200)", "TE std [700,1200)",
-                  "swing mean @lift (deg)", "swing std @lift", "swing mean [700,1200)", "swing std [700,1200)"]
-DELTA_SUCC_HEAD = ["tube δ mean (m)", "tube δ std", "tube δ mean [700,1200)", "tube δ std [700,1200)",
-                   "success z^c > 0.5 m (Wilson 95 % CI)"]
+ERR_SWING_HEAD = [
+    "TE mean (m)",
+    "TE std",
+    "TE mean [700,1200)",
+    "TE std [700,1200)",
+    "swing mean @lift (deg)",
+    "swing std @lift",
+    "swing mean [700,1200)",
+    "swing std [700,1200)",
+]
+DELTA_SUCC_HEAD = [
+    "tube δ mean (m)",
+    "tube δ std",
+    "tube δ mean [700,1200)",
+    "tube δ std [700,1200)",
+    "success z^c > 0.5 m (Wilson 95 % CI)",
+]
 
 
 def _main(results: list[dict]) -> list[dict]:
@@ -122,12 +181,16 @@ def paired_lines(results: list[dict]) -> list[str]:
         if a is None or b is None or len(a["success"]) != len(b["success"]):
             continue
         t = mcnemar_exact(a["success"], b["success"])
-        lines.append(f"| {rrl} vs {nom} | {g} | {100 * a['metrics']['success_rate']:.1f} % → "
-                     f"{100 * b['metrics']['success_rate']:.1f} % | {t['b_only']} | {t['a_only']} | {t['p_value']:.2g} |")
+        lines.append(
+            f"| {rrl} vs {nom} | {g} | {100 * a['metrics']['success_rate']:.1f} % → "
+            f"{100 * b['metrics']['success_rate']:.1f} % | {t['b_only']} | {t['a_only']} | {t['p_value']:.2g} |"
+        )
     if not lines:
         return []
-    return ["| comparison | group | success | only RRL lifted | only nominal lifted | McNemar exact p |",
-            "| --- | --- | --- | --- | --- | --- |"] + lines
+    return [
+        "| comparison | group | success | only RRL lifted | only nominal lifted | McNemar exact p |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ] + lines
 
 
 def _nominal_of(configuration: str) -> str:
@@ -137,7 +200,7 @@ def _nominal_of(configuration: str) -> str:
 def policy_spread_lines(results: list[dict]) -> list[str]:
     """Every policy of an RRL configuration (the main one and the tagged ones, e.g. other training seeds) per
     scale group: success, its paired gain over the nominal controller, and the mean and spread across them."""
-    import numpy as np  # noqa: PLC0415
+    import numpy as np
 
     nominal = {(r["configuration"], r.get("group")): r for r in _main(results)}
     lines = []
@@ -154,19 +217,41 @@ def policy_spread_lines(results: list[dict]) -> list[str]:
                 where = f"{r['policy']['path']} step {r['policy']['step']:,d}" if r.get("policy") else ""
                 if nom is not None and len(nom["success"]) == len(r["success"]):
                     t = mcnemar_exact(nom["success"], r["success"])
-                    vs = (f"{100 * (m['success_rate'] - nom['metrics']['success_rate']):+.1f} "
-                          f"({t['b_only']} / {t['a_only']}, p {t['p_value']:.2g})")
+                    vs = (
+                        f"{100 * (m['success_rate'] - nom['metrics']['success_rate']):+.1f} "
+                        f"({t['b_only']} / {t['a_only']}, p {t['p_value']:.2g})"
+                    )
                 else:
                     vs = "–"
                 lines.append(_row([configuration, g, label, where, _success(m), vs]))
             rates = np.array([100 * r["metrics"]["success_rate"] for r in runs])
-            lines.append(_row([configuration, g, f"**{len(runs)} policies**", "",
-                               f"mean {rates.mean():.1f} %, s.d. {rates.std(ddof=1):.1f}, "
-                               f"{rates.min():.1f}–{rates.max():.1f}", ""]))
+            lines.append(
+                _row(
+                    [
+                        configuration,
+                        g,
+                        f"**{len(runs)} policies**",
+                        "",
+                        f"mean {rates.mean():.1f} %, s.d. {rates.std(ddof=1):.1f}, {rates.min():.1f}–{rates.max():.1f}",
+                        "",
+                    ]
+                )
+            )
     if not lines:
         return []
-    return [_row(["configuration", "group", "policy", "run", "success (Wilson 95 % CI)",
-                  "vs nominal: points (gained / lost, McNemar p)"]), _row(["---"] * 6)] + lines
+    return [
+        _row(
+            [
+                "configuration",
+                "group",
+                "policy",
+                "run",
+                "success (Wilson 95 % CI)",
+                "vs nominal: points (gained / lost, McNemar p)",
+            ]
+        ),
+        _row(["---"] * 6),
+    ] + lines
 
 
 def markdown(results: list[dict], header: dict) -> str:
@@ -176,32 +261,51 @@ def markdown(results: list[dict], header: dict) -> str:
     results = _main(results)
     env = header.get("environment", {})
     hw = f"{env.get('device', '?')} ({env.get('cpu', '?')}, {env.get('cpu_count', '?')} threads)"
-    policies = sorted({f"{r['policy']['variant']} step {r['policy']['step']:,d} ({r['policy']['path']})"
-                       for r in results if r.get("policy")})
+    policies = sorted(
+        {
+            f"{r['policy']['variant']} step {r['policy']['step']:,d} ({r['policy']['path']})"
+            for r in results
+            if r.get("policy")
+        }
+    )
     out = [
-        "# Evaluation results (paper Tables 3 and 4)", "",
+        "# Evaluation results (paper Tables 3 and 4)",
+        "",
         f"Produced by `{header['command']}` at commit `{header['git_commit']}`, seed {header['seed']}, "
         f"{header['episodes']} episodes per run (half left, half right of the truck), on {hw}, "
         f"jax {env.get('jax', '?')}, mujoco {env.get('mujoco', '?')}, {header.get('backend', 'mjx')} physics; "
         f"the sweep took {header['sweep_wall_time_s'] / 60:.1f} min.",
         "",
-        "Policies: " + ("; ".join(policies) if policies else "none"), "",
+        "Policies: " + ("; ".join(policies) if policies else "none"),
+        "",
         "TE = TCP tracking error (distance to the active reference segment), tube δ = r − TE (> 0 inside the "
         "tube), swing = angle of the discharge unit to gravity. Mean/std: over episodes of per-episode means; "
         "[700,1200): per-episode means over control steps 700–1199; @lift: at the first step of segment C. "
-        "Definitions: `crane_mjx/study/metrics.py` and docs/evaluation.md.", "",
-        "## Table 3 — robustness, full system (tracking + anti-swing + RRL)", "",
+        "Definitions: `crane_mjx/study/metrics.py` and docs/evaluation.md.",
+        "",
+        "## Table 3 — robustness, full system (tracking + anti-swing + RRL)",
+        "",
         robustness_table(results, "tracking_antiswing_rrl"),
-        "### Beyond the paper — nominal controller (tracking + anti-swing) in the same groups", "",
+        "### Beyond the paper — nominal controller (tracking + anti-swing) in the same groups",
+        "",
         robustness_table(results, "tracking_antiswing"),
-        "## Table 4 — ablations, scale_0.5_1.5", "",
+        "## Table 4 — ablations, scale_0.5_1.5",
+        "",
         ablation_table(results),
     ]
     paired = paired_lines(results)
     if paired:
         out += ["## Paired comparisons (same episodes)", ""] + paired + [""]
     if spread:
-        out += ["## Every policy of each RRL configuration (e.g. training seeds)", "",
+        out += (
+            [
+                "## Every policy of each RRL configuration (e.g. training seeds)",
+                "",
                 "The mean and the sample standard deviation of the success rate across the policies say how "
-                "much of a policy's result is its training run's luck.", ""] + spread + [""]
+                "much of a policy's result is its training run's luck.",
+                "",
+            ]
+            + spread
+            + [""]
+        )
     return "\n".join(out)

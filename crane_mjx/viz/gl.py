@@ -47,38 +47,46 @@ def prepare() -> str:
     if backend in PACKAGES:
         library, packages = PACKAGES[backend]
         if ctypes.util.find_library(library) is None:
-            raise RenderSetupError(f"rendering with MUJOCO_GL={backend} needs the system library lib{library}, "
-                                   f"which is not installed: apt-get install {packages} (Debian/Ubuntu)")
+            raise RenderSetupError(
+                f"rendering with MUJOCO_GL={backend} needs the system library lib{library}, "
+                f"which is not installed: apt-get install {packages} (Debian/Ubuntu)"
+            )
     os.environ["MUJOCO_GL"] = backend
     return backend
 
 
 def _check_loaded(backend: str) -> str:
     """mujoco is already imported (a notebook, a test process): its GL back-end was fixed then."""
-    import mujoco  # noqa: PLC0415
+    import mujoco
 
     context = getattr(mujoco, "GLContext", None)
     module = getattr(context, "__module__", "") or ""
     chosen = next((name for name in ("egl", "osmesa", "glfw") if f".{name}" in module or module.endswith(name)), None)
     if chosen is None:
-        raise RenderSetupError(f"mujoco was imported without a usable OpenGL back-end (MUJOCO_GL={backend or 'unset'}); "
-                               f"set MUJOCO_GL=egl before the first import of mujoco ({install_hint('egl')})")
+        raise RenderSetupError(
+            f"mujoco was imported without a usable OpenGL back-end (MUJOCO_GL={backend or 'unset'}); "
+            f"set MUJOCO_GL=egl before the first import of mujoco ({install_hint('egl')})"
+        )
     if chosen == "glfw" and not os.environ.get("DISPLAY"):
-        raise RenderSetupError("mujoco was imported before MUJOCO_GL was set and there is no display: set "
-                               "os.environ['MUJOCO_GL'] = 'egl' before the first import of mujoco (or of crane_mjx.sim)")
+        raise RenderSetupError(
+            "mujoco was imported before MUJOCO_GL was set and there is no display: set "
+            "os.environ['MUJOCO_GL'] = 'egl' before the first import of mujoco (or of crane_mjx.sim)"
+        )
     return chosen
 
 
 def open_renderer(model, height: int, width: int, backend: str):
     """``mujoco.Renderer`` for ``model``, or RenderSetupError naming the packages if the GL context fails."""
-    import mujoco  # noqa: PLC0415
+    import mujoco
 
     if not hasattr(mujoco, "Renderer"):
-        raise RenderSetupError(f"mujoco has no Renderer here (its OpenGL back-end {backend} did not load): "
-                               f"{install_hint(backend)}")
+        raise RenderSetupError(
+            f"mujoco has no Renderer here (its OpenGL back-end {backend} did not load): {install_hint(backend)}"
+        )
     try:
         return mujoco.Renderer(model, height, width)
-    except Exception as err:  # noqa: BLE001  (the GL stack raises anything from FatalError to AttributeError)
+    except Exception as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise RenderSetupError(f"could not open an OpenGL context with MUJOCO_GL={backend} ({first}): "
-                               f"{install_hint(backend)}") from err
+        raise RenderSetupError(
+            f"could not open an OpenGL context with MUJOCO_GL={backend} ({first}): {install_hint(backend)}"
+        ) from err

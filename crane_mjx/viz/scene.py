@@ -53,13 +53,27 @@ def render_model(model_path: str):
     """The MJCF compiled for drawing: the physics' model plus a sky and a checkered ground (motion reads against it).
 
     Only textures and a material are added, so bodies, joints and the qpos layout are those of the physics."""
-    import mujoco  # noqa: PLC0415
+    import mujoco
 
     spec = mujoco.MjSpec.from_file(str(model_path))
-    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-                     rgb1=[0.55, 0.7, 0.9], rgb2=[0.95, 0.97, 1.0], width=256, height=1536)
-    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-                     rgb1=[0.36, 0.41, 0.36], rgb2=[0.31, 0.36, 0.31], width=512, height=512)
+    spec.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=[0.55, 0.7, 0.9],
+        rgb2=[0.95, 0.97, 1.0],
+        width=256,
+        height=1536,
+    )
+    spec.add_texture(
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.36, 0.41, 0.36],
+        rgb2=[0.31, 0.36, 0.31],
+        width=512,
+        height=512,
+    )
     material = spec.add_material(name="grid")
     textures = [""] * len(material.textures)
     textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
@@ -73,8 +87,8 @@ def render_model(model_path: str):
 
 def container_pose(qpos: np.ndarray, container_qpos: int) -> tuple[np.ndarray, float]:
     """Position (3,) of the container frame (bottom-face centre) and its yaw (rad) from a qpos vector."""
-    pos = np.asarray(qpos[container_qpos:container_qpos + 3], float)
-    w, x, y, z = (float(v) for v in qpos[container_qpos + 3:container_qpos + 7])
+    pos = np.asarray(qpos[container_qpos : container_qpos + 3], float)
+    w, x, y, z = (float(v) for v in qpos[container_qpos + 3 : container_qpos + 7])
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return pos, yaw
 
@@ -112,15 +126,23 @@ def overlay_values(traces: dict, episode: int, t: int, control_dt: float) -> dic
     }
 
 
-def overlay_lines(values: dict, title: str, done: str | None, episode: str = "") -> list[tuple[str, tuple[int, int, int]]]:
+def overlay_lines(
+    values: dict, title: str, done: str | None, episode: str = ""
+) -> list[tuple[str, tuple[int, int, int]]]:
     """Text lines (with colours) of the overlay; ``episode`` (e.g. "episode 1, left") opens the time line."""
     status = "LIFTED" if values["lifted"] else ("hooked" if values["hooked"] else "")
     lines = [
         (title, TEXT),
-        (f"{episode + '   ' if episode else ''}t {values['time_s']:5.2f} s   segment {SEGMENT_NAMES[values['segment']]}",
-         TEXT),
+        (
+            f"{episode + '   ' if episode else ''}t {values['time_s']:5.2f} s   "
+            f"segment {SEGMENT_NAMES[values['segment']]}",
+            TEXT,
+        ),
         (f"swing {values['swing_deg']:4.1f} deg   tracking error {1000 * values['tracking_error_m']:3.0f} mm", TEXT),
-        (f"container z {round(values['container_height_m'], 2) + 0.0:.2f} m   {status}", GOOD if values["lifted"] else TEXT),
+        (
+            f"container z {round(values['container_height_m'], 2) + 0.0:.2f} m   {status}",
+            GOOD if values["lifted"] else TEXT,
+        ),
     ]
     if done is not None:
         lines.append((done, GOOD if values["lifted"] else BAD))
@@ -128,7 +150,7 @@ def overlay_lines(values: dict, title: str, done: str | None, episode: str = "")
 
 
 def _font(size: int):
-    from PIL import ImageFont  # noqa: PLC0415
+    from PIL import ImageFont
 
     try:
         return ImageFont.load_default(size=size)
@@ -138,7 +160,7 @@ def _font(size: int):
 
 def draw_text(image: np.ndarray, lines, label_size: int | None = None) -> np.ndarray:
     """``lines`` top-left on a translucent band (a copy of ``image``); text 14 px high at 480 px width, scaled."""
-    from PIL import Image, ImageDraw  # noqa: PLC0415
+    from PIL import Image, ImageDraw
 
     label_size = label_size or max(9, round(image.shape[1] / 34))
     pil = Image.fromarray(image).convert("RGBA")
@@ -157,9 +179,9 @@ class EpisodeRenderer:
     """Renders the recorded states of one episode from the wide and close cameras (``views``)."""
 
     def __init__(self, mj_model, container_qpos: int, width: int, height: int, views=VIEWS, backend: str = "egl"):
-        import mujoco  # noqa: PLC0415
+        import mujoco
 
-        from crane_mjx.viz import gl  # noqa: PLC0415
+        from crane_mjx.viz import gl
 
         self._mujoco = mujoco
         self.model = mj_model

@@ -26,10 +26,10 @@ def check_path(path: pathlib.Path) -> None:
 def check_writer_installed(path: pathlib.Path) -> None:
     """UserError (one line, the pip command) if the writer of ``path``'s format cannot be imported."""
     try:
-        import imageio  # noqa: F401, PLC0415
+        import imageio  # noqa: F401
 
         if path.suffix.lower() == ".mp4":
-            import imageio_ffmpeg  # noqa: F401, PLC0415
+            import imageio_ffmpeg  # noqa: F401
     except ImportError as err:
         raise UserError(MISSING) from err
 
@@ -39,7 +39,7 @@ class VideoWriter:
     kept until the end (Pillow writes a GIF at once; GIFs here are short clips)."""
 
     def __init__(self, path: pathlib.Path, fps: int):
-        import imageio.v2 as imageio  # noqa: PLC0415
+        import imageio.v2 as imageio
 
         self.path = pathlib.Path(path)
         self.fps = fps
@@ -52,8 +52,15 @@ class VideoWriter:
             # but exec follows at once, so none of those threads' locks is ever used in the child
             warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
             # quality 7 of 10 (ffmpeg's -crf about 21): a 25 s episode at 960x360 is a few MB
-            self._writer = imageio.get_writer(self._tmp, fps=fps, codec="libx264", quality=7, pixelformat="yuv420p",
-                                              macro_block_size=2, ffmpeg_log_level="error")
+            self._writer = imageio.get_writer(
+                self._tmp,
+                fps=fps,
+                codec="libx264",
+                quality=7,
+                pixelformat="yuv420p",
+                macro_block_size=2,
+                ffmpeg_log_level="error",
+            )
 
     def append(self, frame) -> None:
         if self.gif:
@@ -64,11 +71,18 @@ class VideoWriter:
     def close(self) -> int:
         """Finish the file, rename it into place; returns its size in bytes."""
         if self.gif:
-            from PIL import Image  # noqa: PLC0415
+            from PIL import Image
 
             images = [Image.fromarray(f) for f in self._frames]
-            images[0].save(self._tmp, format="GIF", save_all=True, append_images=images[1:], loop=0,
-                           duration=round(1000 / self.fps), optimize=True)
+            images[0].save(
+                self._tmp,
+                format="GIF",
+                save_all=True,
+                append_images=images[1:],
+                loop=0,
+                duration=round(1000 / self.fps),
+                optimize=True,
+            )
         else:
             self._writer.close()
         os.replace(self._tmp, self.path)
@@ -78,6 +92,6 @@ class VideoWriter:
         if self._writer is not None:
             try:
                 self._writer.close()
-            except Exception:  # noqa: BLE001  (best effort: the temporary file is removed below)
+            except Exception:
                 pass
         self._tmp.unlink(missing_ok=True)

@@ -9,6 +9,8 @@ angle (rad).  Evidence behind RewardConfig.cross_track (output: experiments/diag
 """
 
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
+
+# isort: split
 import sys
 
 import numpy as np
@@ -36,14 +38,34 @@ for i in range(n):
     lateral = np.array([-along[1], along[0], 0.0])
     e_hook = tr["hook"][i1, i] - (tr["ref"][i1, i] - np.array([0.0, 0.0, hook_depth]))
     e_tcp = tr["tcp"][i1, i] - tr["ref"][i1, i]
-    rows.append((e_hook @ along, e_hook @ lateral, e_hook[2], e_tcp @ along, e_tcp @ lateral, e_tcp[2],
-                 i1 - i0 + 1, tr["swing_angle"][i1, i]))
+    rows.append(
+        (
+            e_hook @ along,
+            e_hook @ lateral,
+            e_hook[2],
+            e_tcp @ along,
+            e_tcp @ lateral,
+            e_tcp[2],
+            i1 - i0 + 1,
+            tr["swing_angle"][i1, i],
+        )
+    )
     ok.append(batch.success[i])
 rows, ok = np.array(rows), np.array(ok)
 print(f"preset {preset}, {n} episodes, seed 0, scale {env.cfg.randomization.scale_range}; {environment_info()}")
 print(f"success {ok.mean():.3f} ({ok.sum()} of {len(ok)} that reached B)")
-names = ["hook_along_m", "hook_lateral_m", "hook_z_m", "tcp_along_m", "tcp_lateral_m", "tcp_z_m", "steps_in_B",
-         "swing_rad"]
+names = [
+    "hook_along_m",
+    "hook_lateral_m",
+    "hook_z_m",
+    "tcp_along_m",
+    "tcp_lateral_m",
+    "tcp_z_m",
+    "steps_in_B",
+    "swing_rad",
+]
 for j, name in enumerate(names):
-    print(f"{name:15s} success mean {rows[ok, j].mean():+.4f} std {rows[ok, j].std():.4f} | "
-          f"failure mean {rows[~ok, j].mean():+.4f} std {rows[~ok, j].std():.4f}")
+    print(
+        f"{name:15s} success mean {rows[ok, j].mean():+.4f} std {rows[ok, j].std():.4f} | "
+        f"failure mean {rows[~ok, j].mean():+.4f} std {rows[~ok, j].std():.4f}"
+    )

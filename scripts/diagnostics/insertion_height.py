@@ -8,6 +8,8 @@ experiments/diagnostics/insertion_height.txt (stdout).
 """
 
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
+
+# isort: split
 import sys
 
 from crane_mjx.sim.config import PRESETS, TaskConfig, replace
@@ -22,5 +24,8 @@ for off in offsets:
     height = TaskConfig.hook_height_above_roof + off
     env = CraneLiftEnv(replace(PRESETS["tracking_antiswing"](), **{"task.hook_height_above_roof": height}))
     batch = run_episodes(env, seed=0, num_episodes=n, progress=False)
-    print(f"insertion height offset {off:+.3f} m (hook_height_above_roof {height:.3f} m): "
-          f"success {batch.success.mean():.3f} ({batch.success.sum()}/{n})", flush=True)
+    print(
+        f"insertion height offset {off:+.3f} m (hook_height_above_roof {height:.3f} m): "
+        f"success {batch.success.mean():.3f} ({batch.success.sum()}/{n})",
+        flush=True,
+    )

@@ -12,6 +12,8 @@ a biased residual.  Output (stdout): committed as experiments/diagnostics/lift_b
 """
 
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
+
+# isort: split
 import os
 import sys
 
@@ -27,9 +29,10 @@ n = int(sys.argv[1]) if len(sys.argv) > 1 else 64
 speeds = [float(x) for x in sys.argv[2:]] or [0.002, 0.005, 0.01]
 variant = os.environ.get("VARIANT", "tracking_antiswing_rrl")
 env = CraneLiftEnv(PRESETS[variant]())
-print(f"preset {variant} (residual in B only), {n} episodes, seed 0, scale (0.5, 1.5); "
-      f"{environment_info()}")
+print(f"preset {variant} (residual in B only), {n} episodes, seed 0, scale (0.5, 1.5); {environment_info()}")
 for v in speeds:
     batch = run_episodes(env, seed=0, num_episodes=n, policy=jax.vmap(lift_bias(env, v)), progress=False)
-    print(f"upward TCP residual {v:.3f} m/s in B: success {batch.success.mean():.3f} ({batch.success.sum()}/{n})",
-          flush=True)
+    print(
+        f"upward TCP residual {v:.3f} m/s in B: success {batch.success.mean():.3f} ({batch.success.sum()}/{n})",
+        flush=True,
+    )

@@ -16,8 +16,8 @@ import sys
 
 
 def worker(pid: int, port: int, no_merge: bool) -> None:
-    import jax  # noqa: PLC0415
-    import jax.numpy as jnp  # noqa: PLC0415
+    import jax
+    import jax.numpy as jnp
 
     if no_merge:
         jax.config.update("jax_pmap_shmap_merge", False)
@@ -41,9 +41,16 @@ def main() -> int:
         sock.bind(("localhost", 0))
         port = sock.getsockname()[1]
     env = dict(os.environ, JAX_PLATFORMS="cpu")
-    procs = [subprocess.Popen(["timeout", "120", sys.executable, __file__, "--worker", str(i), str(port),
-                               "1" if no_merge else "0"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                              text=True) for i in (0, 1)]
+    procs = [
+        subprocess.Popen(
+            ["timeout", "120", sys.executable, __file__, "--worker", str(i), str(port), "1" if no_merge else "0"],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        for i in (0, 1)
+    ]
     rcs = []
     for i, proc in enumerate(procs):
         out, _ = proc.communicate()

@@ -13,6 +13,8 @@ Output (stdout): committed as experiments/diagnostics/policy_transfer.txt.
 """
 
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
+
+# isort: split
 import sys
 
 from crane_mjx.learn import policy as policy_lib
@@ -26,8 +28,10 @@ n = int(sys.argv[2]) if len(sys.argv) > 2 else 300
 pi = policy_lib.load(path)
 cfg = validate(replace(PRESETS["tracking_rrl"](), residual=pi.env_config.residual))
 env = CraneLiftEnv(cfg)
-print(f"policy {path} ({pi.train_config.variant}, step {pi.step:,d}) on the tracking-only nominal controller, "
-      f"{n} episodes, seed 0, scale {cfg.randomization.scale_range}; {environment_info()}")
+print(
+    f"policy {path} ({pi.train_config.variant}, step {pi.step:,d}) on the tracking-only nominal controller, "
+    f"{n} episodes, seed 0, scale {cfg.randomization.scale_range}; {environment_info()}"
+)
 batch = run_episodes(env, seed=0, num_episodes=n, policy=pi.fn, progress=False, batch_size=min(n, 150))
 s, left = batch.success, batch.side > 0
 print(f"success {s.mean():.3f} ({s.sum()}/{n}); left {s[left].mean():.3f}, right {s[~left].mean():.3f}", flush=True)

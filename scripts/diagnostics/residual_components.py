@@ -6,10 +6,13 @@ The full-system policy lifts 99.3 % of the study's left containers but 88.0 % of
 
     python scripts/diagnostics/residual_components.py [policy dir] [episodes]   # default the committed policy, 300
 
-Masks: xyz (the policy as trained), z only, xy only.  Output (stdout): committed as experiments/diagnostics/residual_components.txt.
+Masks: xyz (the policy as trained), z only, xy only.  Output (stdout): committed as
+experiments/diagnostics/residual_components.txt.
 """
 
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
+
+# isort: split
 import sys
 
 import jax.numpy as jnp
@@ -28,8 +31,12 @@ env = CraneLiftEnv(eval_env_config(pi))
 print(f"policy {path} step {pi.step:,d}, {n} episodes, seed 0, scale (0.5, 1.5); {environment_info()}")
 for name, mask in (("xyz", (1.0, 1.0, 1.0)), ("z", (0.0, 0.0, 1.0)), ("xy", (1.0, 1.0, 0.0))):
     m = jnp.asarray(mask)
-    batch = run_episodes(env, seed=0, num_episodes=n, policy=lambda obs, m=m: pi.fn(obs) * m, progress=False,
-                         batch_size=min(n, 150))
+    batch = run_episodes(
+        env, seed=0, num_episodes=n, policy=lambda obs, m=m: pi.fn(obs) * m, progress=False, batch_size=min(n, 150)
+    )
     s, left = batch.success, batch.side > 0
-    print(f"residual {name:>3}: success {s.mean():.3f} ({s.sum()}/{n}); left {s[left].mean():.3f}, "
-          f"right {s[~left].mean():.3f}", flush=True)
+    print(
+        f"residual {name:>3}: success {s.mean():.3f} ({s.sum()}/{n}); left {s[left].mean():.3f}, "
+        f"right {s[~left].mean():.3f}",
+        flush=True,
+    )

@@ -9,6 +9,8 @@ no amount of training will find it.  Output (stdout): committed as experiments/d
 """
 
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
+
+# isort: split
 import sys
 
 import jax
@@ -47,7 +49,7 @@ def episode_sums(v):
         state = jax.vmap(env.step)(state, jax.vmap(act)(state.obs))
         terms = {k: state.metrics[f"reward/{k}"] for k in rewards.TERMS}
         sums = {k: sums[k] + alive * terms[k] for k in terms}
-        ret = ret + alive * gamma ** t * state.reward
+        ret = ret + alive * gamma**t * state.reward
         return (state, alive * (1.0 - state.done), sums, ret), None
 
     init = (state, jnp.ones(n), {k: jnp.zeros(n) for k in rewards.TERMS}, jnp.zeros(n))
@@ -58,6 +60,9 @@ def episode_sums(v):
 for v in speeds:
     sums, ret, success = jax.device_get(episode_sums(jnp.float32(v)))
     weighted = sum(weights[k] * sums[k] for k in sums)
-    print(f"v = {v:.3f} m/s: success {np.mean(success):.3f}; discounted return {np.mean(ret):8.1f} "
-          f"(± {np.std(ret) / np.sqrt(n):.1f} s.e.); undiscounted {np.mean(weighted):8.1f}; per term (unweighted "
-          "episode sums): " + ", ".join(f"{k} {np.mean(sums[k]):.1f}" for k in sums), flush=True)
+    print(
+        f"v = {v:.3f} m/s: success {np.mean(success):.3f}; discounted return {np.mean(ret):8.1f} "
+        f"(± {np.std(ret) / np.sqrt(n):.1f} s.e.); undiscounted {np.mean(weighted):8.1f}; per term (unweighted "
+        "episode sums): " + ", ".join(f"{k} {np.mean(sums[k]):.1f}" for k in sums),
+        flush=True,
+    )

@@ -115,7 +115,6 @@ def main(argv=None) -> int:
     finally:
         shutil.rmtree(cache, ignore_errors=True)
 
-    sys.path.insert(0, str(ROOT))
     from crane_mjx.provenance import git_commit
     from crane_mjx.study.rollout import environment_info
 

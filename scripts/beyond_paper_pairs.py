@@ -18,7 +18,6 @@ import shlex
 import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 STUDIES = ROOT / "experiments" / "beyond_paper"
 
 # (label, (study folder, configuration) of A, (study folder, configuration) of B): B against A, per condition

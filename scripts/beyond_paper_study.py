@@ -34,10 +34,9 @@ import shlex
 import sys
 import time
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import crane_mjx  # noqa: F401  (XLA flags before JAX)
 
-import crane_mjx  # noqa: E402, F401  (XLA flags before JAX)
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 STD_FIELDS = (
     "position_bias_std",

@@ -29,7 +29,6 @@ import sys
 import time
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 DEFAULT_TRAIN = ["--preset", "cpu_tcp_1s", "--num-timesteps", "2048000", "--num-evals", "5"]
 
 

@@ -15,10 +15,9 @@ import shlex
 import sys
 import time
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from crane_mjx.viz import gl
 
-from crane_mjx.viz import gl  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 SETTINGS = (
     ("shadow map 4096 px, 4 samples (MuJoCo's default)", 4096, 4),

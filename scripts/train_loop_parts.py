@@ -28,10 +28,9 @@ import sys
 import tempfile
 import time
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import crane_mjx  # noqa: F401  (XLA flags before JAX)
 
-import crane_mjx  # noqa: E402, F401  (XLA flags before JAX)
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def main(argv=None) -> int:

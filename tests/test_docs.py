@@ -39,11 +39,23 @@ def test_every_module_is_in_the_api_reference(layer):
     assert not missing, f"add these modules to docs/api/{layer}.md: {missing}"
 
 
-def test_readme_links_resolve():
-    text = (ROOT / "README.md").read_text()
-    targets = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
-    assert targets, "the README links nothing"
-    broken = [t for t in targets if "://" not in t and not (ROOT / t).exists()]
+def _markdown_files() -> list[pathlib.Path]:
+    tracked = subprocess.run(["git", "ls-files", "*.md"], cwd=ROOT, capture_output=True, text=True, check=True)
+    return [ROOT / name for name in tracked.stdout.split()]
+
+
+def test_markdown_links_resolve_in_the_repository():
+    """Every relative link of every committed Markdown file (README, docs/, experiments/, models/) names a file
+    that exists where the repository browser looks for it, next to the page; the built site maps them
+    (docs/hooks.py), and test_manual_builds_strictly checks that side."""
+    pages = _markdown_files()
+    assert ROOT / "README.md" in pages and ROOT / "docs" / "index.md" in pages
+    broken = []
+    for page in pages:
+        text = re.sub(r"```.*?```", "", page.read_text(), flags=re.S)  # code blocks hold commands, not links
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):
+            if "://" not in target and not target.startswith("mailto:") and not (page.parent / target).exists():
+                broken.append(f"{page.relative_to(ROOT)}: {target}")
     assert not broken, broken
 
 

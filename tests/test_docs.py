@@ -1,5 +1,6 @@
 """The manual builds strictly (a broken link, anchor or missing page fails), every module has its API page,
-the README's relative links resolve, and the package's layers depend on each other in one direction only."""
+the Markdown files' relative links resolve, the package's layers depend on each other in one direction only,
+and no module imports itself through others (inside a layer too)."""
 
 import ast
 import pathlib
@@ -84,3 +85,65 @@ def test_layers_depend_in_one_direction():
             if extra:
                 wrong.append(f"{path.relative_to(ROOT)} imports {sorted(extra)}")
     assert not wrong, wrong
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the package modules it imports, at the top or inside a function (a function-local import
+    hides a circle from Python at import time, not from the design)."""
+    names = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        names[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph = {}
+    for name, path in names.items():
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                candidates = [f"{node.module}.{a.name}" for a in node.names] + [node.module]
+            elif isinstance(node, ast.Import):
+                candidates = [a.name for a in node.names]
+            else:
+                continue
+            # 'from crane_mjx.study import plan' names the module crane_mjx.study.plan
+            deps.update(c for c in candidates if c in names and c not in (name, "crane_mjx"))
+        graph[name] = deps
+    return graph
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on_stack, cycles = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return cycles
+
+
+def test_no_module_imports_itself_through_others():
+    graph = import_graph()
+    assert len(graph) > 50 and "crane_mjx.study.plan" in graph["crane_mjx.study.figures"]
+    assert import_cycles(graph) == []
+    # the check itself finds a circle
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]

@@ -285,7 +285,7 @@ def test_tables_list_every_policy_of_a_configuration_apart_from_the_main_tables(
 
 
 def test_sweep_plans_the_rrl_runs_of_further_policies(tmp_path):
-    from crane_mjx.study import sweep
+    from crane_mjx.study import plan, sweep
 
     for name in (
         "tracking_antiswing_rrl",
@@ -297,8 +297,8 @@ def test_sweep_plans_the_rrl_runs_of_further_policies(tmp_path):
         (tmp_path / name).mkdir()
     tags = {v: sweep.policy_tags(tmp_path, v) for v in ("tracking_rrl", "tracking_antiswing_rrl")}
     assert tags == {"tracking_rrl": ["seed7"], "tracking_antiswing_rrl": ["seed1", "seed2"]}
-    base = {r.name for r in sweep.plan(300, 0, 40, False)}
-    extra = [r for r in sweep.plan(300, 0, 40, False, tags) if r.name not in base]
+    base = {r.name for r in plan.plan(300, 0, 40, False)}
+    extra = [r for r in plan.plan(300, 0, 40, False, tags) if r.name not in base]
     assert sorted(r.name for r in extra) == sorted(
         [f"tracking_antiswing_rrl__{g}__seed{k}" for k in (1, 2) for g in tables.GROUPS]
         + ["tracking_rrl__scale_0.5_1.5__seed7"]

@@ -16,6 +16,7 @@ import sys
 import numpy as np
 
 from crane_mjx import cli, files
+from crane_mjx.study.plan import FULL, NOMINAL, TRAINING_GROUP
 from crane_mjx.study.plotting import draw_tcp_path
 
 CONTROL_DT = 0.02  # s, the env's control period (EnvConfig.control_dt)
@@ -158,7 +159,6 @@ def draw_study_figures(out: pathlib.Path, curve: list[dict] | None = None) -> li
     """Figs. 4-6 from the study's traces (the full system's in the training group, else the nominal
     controller's, named as the sweep names its runs) and the robustness curve (``curve``, or
     ``robustness_curve.json`` in ``out``) into ``out``; returns the files written."""
-    from crane_mjx.study.sweep import FULL, NOMINAL, TRAINING_GROUP
 
     study_traces = [f"{configuration}__{TRAINING_GROUP}_traces.npz" for configuration in (FULL, NOMINAL)]
     written = []

@@ -31,7 +31,6 @@ reruns), so a stopped sweep continues where it was.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import pathlib
 import sys
 import time
@@ -40,31 +39,9 @@ import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla, cli, files
 from crane_mjx.errors import FileContentError, UserError
 from crane_mjx.provenance import command_line, git_commit
-from crane_mjx.sim.config import BACKENDS, SCALE_GROUPS, ConfigError
+from crane_mjx.sim.config import BACKENDS, ConfigError
 from crane_mjx.study.evaluate import check_episodes, eval_env_config, load_policy
-
-TRAINING_GROUP = "scale_0.5_1.5"
-ABLATIONS = ("tracking", "tracking_rrl", "tracking_antiswing", "tracking_antiswing_rrl")
-FULL = "tracking_antiswing_rrl"
-NOMINAL = "tracking_antiswing"
-
-
-@dataclasses.dataclass(frozen=True)
-class Run:
-    configuration: str  # one of ABLATIONS
-    scale_range: tuple[float, float]
-    group: str  # scale group name, or curve_<i>
-    episodes: int
-    policy_tag: str = ""  # "" = <policies>/<configuration>; else <policies>/<configuration>__<policy_tag>
-
-    @property
-    def name(self) -> str:
-        base = f"{self.configuration}__{self.group}"
-        return f"{base}__{self.policy_tag}" if self.policy_tag else base
-
-    @property
-    def uses_policy(self) -> bool:
-        return self.configuration.endswith("_rrl")
+from crane_mjx.study.plan import ABLATIONS, NOMINAL, TRAINING_GROUP, Run, plan
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -116,38 +93,6 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--force", action="store_true", help="rerun runs whose JSON already exists")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
-
-
-def plan(
-    episodes: int,
-    curve_bins: int,
-    curve_episodes: int,
-    paper_only: bool,
-    extra_policies: dict[str, list[str]] | None = None,
-) -> list[Run]:
-    """The study's runs; ``extra_policies`` (variant -> tags of its further policies) adds their RRL runs."""
-    runs = [Run(FULL, SCALE_GROUPS[g], g, episodes) for g in SCALE_GROUPS]
-    if not paper_only:
-        runs += [Run(NOMINAL, SCALE_GROUPS[g], g, episodes) for g in SCALE_GROUPS]
-    runs += [Run(c, SCALE_GROUPS[TRAINING_GROUP], TRAINING_GROUP, episodes) for c in ABLATIONS]
-    if curve_bins:
-        import numpy as np
-
-        edges = np.linspace(0.1, 2.0, curve_bins + 1)
-        for i in range(curve_bins):
-            for c in (FULL, NOMINAL):
-                runs.append(
-                    Run(c, (round(float(edges[i]), 4), round(float(edges[i + 1]), 4)), f"curve{i:02d}", curve_episodes)
-                )
-    for variant, tags in sorted((extra_policies or {}).items()):
-        groups = list(SCALE_GROUPS) if variant == FULL else [TRAINING_GROUP]
-        runs += [Run(variant, SCALE_GROUPS[g], g, episodes, tag) for tag in tags for g in groups]
-    unique, seen = [], set()
-    for r in runs:
-        if r.name not in seen:
-            seen.add(r.name)
-            unique.append(r)
-    return unique
 
 
 def validate_args(args) -> None:

@@ -79,14 +79,24 @@ def test_xla_flag_set_unless_user_chose():
     assert out.strip() == "--xla_dump_to=/tmp/x --xla_cpu_use_fusion_emitters=false"
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=30)
 def test_rollout_cli_end_to_end(tmp_path):
     out = tmp_path / "summary.json"
     png = tmp_path / "episode.png"
     env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
-    # the configuration and batch of the sweep test's nominal runs: one compiled program (persistent cache)
     proc = run_cli(
-        "--episodes", "2", "--episode-steps", "60", "--json", str(out), "--plot", str(png), "--no-progress", env=env
+        "--episodes",
+        "2",
+        "--episode-steps",
+        "60",
+        "--backend",
+        "native",
+        "--json",
+        str(out),
+        "--plot",
+        str(png),
+        "--no-progress",
+        env=env,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads(out.read_text())

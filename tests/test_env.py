@@ -17,7 +17,7 @@ from crane_mjx.sim.observations import LAYOUT, OBS_SIZE
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=150)
 def test_short_batched_rollout_has_no_nan(env, batched):
     reset, step = batched
     n = 8
@@ -44,12 +44,12 @@ def test_short_batched_rollout_has_no_nan(env, batched):
     np.testing.assert_allclose(np.asarray(state.obs[:, lo + 1 : hi]), 1.0)
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=10)
 def test_residual_only_acts_in_segment_b():
-    from crane_mjx.sim.config import tracking_antiswing_rrl
+    from crane_mjx.sim.config import replace, tracking_antiswing_rrl
     from crane_mjx.sim.env import CraneLiftEnv
 
-    env = CraneLiftEnv(tracking_antiswing_rrl())
+    env = CraneLiftEnv(replace(tracking_antiswing_rrl(), backend="native"))  # the residual's maths, not MJX's
     state = jax.jit(env.reset_side)(jax.random.PRNGKey(1), 1.0)
     u_nor = jnp.ones(7) * 0.01
     task = state.task
@@ -68,14 +68,14 @@ def test_residual_only_acts_in_segment_b():
     np.testing.assert_allclose(np.asarray(jac @ (jnp.asarray(env.cfg.residual.scale) * a)), [0, 0, 0.03], atol=1e-4)
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=25)
 def test_tcp_space_residual_moves_the_tcp_by_the_commanded_velocity():
     """residual.space = 'tcp': a 3-d action is a TCP velocity; J u_res reproduces it (up to the IK's
     damping), it acts only in B like the joint-space residual, and the observation pads it to 7."""
     from crane_mjx.sim.config import replace, tracking_antiswing_rrl
     from crane_mjx.sim.env import CraneLiftEnv
 
-    env = CraneLiftEnv(replace(tracking_antiswing_rrl(), **{"residual.space": "tcp"}))
+    env = CraneLiftEnv(replace(tracking_antiswing_rrl(), backend="native", **{"residual.space": "tcp"}))
     assert env.action_size == 3
     state = jax.jit(env.reset_side)(jax.random.PRNGKey(1), 1.0)
     jac = tcp_jacobian(env.model, state.data.qpos[env.model.crane_qpos])
@@ -93,7 +93,7 @@ def test_tcp_space_residual_moves_the_tcp_by_the_commanded_velocity():
     np.testing.assert_allclose(np.asarray(state.obs[lo:hi]), [1.0, -0.5, 0, 0, 0, 0, 0])
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=100)
 def test_large_batch_multistep_rollout_does_not_hang():
     """Batch 256 x 20 control steps (80 physics steps) in a subprocess under `timeout`.
 

@@ -25,7 +25,7 @@ def untrained_policy_run(logdir, variant="tracking_antiswing_rrl"):
     return logdir
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=90)
 def test_sweep_end_to_end(tmp_path, capsys):
     policies = tmp_path / "policies"
     untrained_policy_run(policies / "tracking_antiswing_rrl")
@@ -44,6 +44,8 @@ def test_sweep_end_to_end(tmp_path, capsys):
         "--episode-steps",
         str(STEPS),
         "--skip-missing-policies",
+        "--backend",
+        "native",  # the study's bookkeeping is the point; MJX's own episodes are test_regression's
         "--no-progress",
     ]
     assert sweep.main(args) == 0
@@ -79,9 +81,9 @@ def test_sweep_end_to_end(tmp_path, capsys):
     assert capsys.readouterr().out.count("reusing") == 11  # 3 full + 3 nominal + tracking + 4 curve
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=20)
 def test_rerun_with_same_seed_is_identical():
-    cfg = evaluate.eval_env_config(None, antiswing=False, episode_steps=STEPS)
+    cfg = evaluate.eval_env_config(None, antiswing=False, episode_steps=STEPS, backend="native")
     from crane_mjx.sim.env import CraneLiftEnv
 
     env = CraneLiftEnv(cfg)

@@ -7,8 +7,10 @@ import dataclasses
 import json
 import os
 import pathlib
+import signal
 import subprocess
 import sys
+import time
 
 import jax
 import jax.numpy as jnp
@@ -61,7 +63,7 @@ def evaluator_lowerings(stderr: str) -> int:
     return stderr.count("Compiling jit(generate_eval_unroll)")
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=35)
 def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
     """One training wrapper (privileged critic and gated policy: dict observation; residual.hold_steps = 2;
     5-step episodes) checked for three things, so that one compiled program serves them all:
@@ -74,7 +76,8 @@ def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
     from crane_mjx.sim.config import replace
     from crane_mjx.sim.env import PRIVILEGED_FEATURES, CraneLiftEnv
 
-    cfg = replace(smoke().env, **{"termination.episode_steps": 5, "residual.hold_steps": 2})
+    # the native engine: the wrapper's bookkeeping is the point, not MJX (which compiles for minutes)
+    cfg = replace(smoke().env, backend="native", **{"termination.episode_steps": 5, "residual.hold_steps": 2})
     env = CraneLiftEnv(cfg)
     wrapped = ResamplingAutoReset(env, network=NetworkConfig(privileged_critic=True, gate_policy=True))
     assert wrapped.action_repeat == 2
@@ -207,13 +210,14 @@ def test_gated_policy_has_no_gradient_where_the_residual_does_not_act():
     assert np.all(np.abs(np.asarray(act(obs["state"][1::2]))) > 0)
 
 
-@pytest.mark.slow
+@pytest.mark.slow(seconds=15)
 def test_residual_gate_matches_where_the_env_applies_the_residual():
     """env.residual_active_next (the gate in the observation) says 1 exactly before the steps on which
     the env adds the residual: through segments A, B and C of a smoke episode."""
+    from crane_mjx.sim.config import replace
     from crane_mjx.sim.env import CraneLiftEnv
 
-    env = CraneLiftEnv(smoke().env)
+    env = CraneLiftEnv(replace(smoke().env, backend="native"))
 
     @jax.jit
     def run(key):
@@ -242,33 +246,141 @@ def test_zero_initialised_residual_mean():
     np.testing.assert_allclose(np.asarray(act(obs)), 0.0, atol=1e-6)
 
 
-# three training/rollout processes, each compiling: 619 s on the 2-core CI machine, too close to the
-# suite's 900 s per-test limit
-@pytest.mark.slow
+def start_train(*args, log: pathlib.Path, log_compiles: bool = False) -> subprocess.Popen:
+    """A training process of its own group (python itself, not under `timeout`, whose child a signal to it
+    would leave running), its output in ``log``."""
+    env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
+    if log_compiles:
+        env["JAX_LOG_COMPILES"] = "1"
+    with open(log, "w") as out:
+        return subprocess.Popen(
+            [sys.executable, "-m", "crane_mjx.train", *args],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            cwd=ROOT,
+            env=env,
+            start_new_session=True,
+        )
+
+
+def wait_for(condition, proc: subprocess.Popen, log: pathlib.Path, what: str, timeout_s: float = 800) -> None:
+    """Poll ``condition`` every 2 ms while ``proc`` runs; fail, with its output, if it ends or times out first."""
+    deadline = time.time() + timeout_s
+    while not condition():
+        if proc.poll() is not None or time.time() > deadline:
+            os.killpg(proc.pid, signal.SIGKILL)
+            pytest.fail(f"{what}: the training ended or stalled first\n{log.read_text()[-3000:]}")
+        time.sleep(0.002)
+
+
+def checkpoint_folders(logdir: pathlib.Path) -> list[int]:
+    """Every checkpoint folder that exists, complete or still being written."""
+    folder = checkpoint.checkpoint_dir(logdir)
+    return sorted(int(p.name) for p in folder.iterdir() if p.name.isdigit()) if folder.is_dir() else []
+
+
+# Three processes, one after the other, on the native engine (compiles in a minute, where MJX takes
+# several): a Ctrl-C, a kill -9, and the resume that ends the run
+@pytest.mark.slow(seconds=250)
 @pytest.mark.timeout(1800)
-def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
+def test_training_lifecycle_ctrl_c_kill_9_resume_restore_export(tmp_path):
+    """A tiny training run through everything a run can go through:
+
+    1. SIGINT (Ctrl-C) after its first checkpoint: it stops at the following evaluation with exit 130, the
+       message and no traceback, its summary saying where it stopped;
+    2. ``--resume``, killed with SIGKILL when its next checkpoint folder appears (complete or not): every file
+       on disk stays whole, the complete checkpoints stay;
+    3. ``--resume --num-timesteps`` extending the run: continues from the last complete checkpoint at the
+       run's own evaluation interval, one evaluation program, no compilation after its first training epoch,
+       the history in order without repeats;
+
+    then the loader restores the saved parameters bit for bit, the rollout and evaluation CLIs run the policy
+    under the physics it was trained with, and the exported folder loads the same parameters."""
+    from crane_mjx.learn import interrupt
+
     logdir = tmp_path / "run"
-    proc = run_train(*TINY, "--num-timesteps", "800", "--num-evals", "3", "--logdir", str(logdir), log_compiles=True)
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
-    # three evaluations, one evaluation program: its second call used to compile it again (_compat)
-    assert evaluator_lowerings(proc.stderr) == 1
-    steps = checkpoint.complete_steps(logdir)
+    args = [*TINY, "--backend", "native", "--num-timesteps", "1600", "--num-evals", "5", "--logdir", str(logdir)]
+
+    # 1. Ctrl-C
+    log = tmp_path / "1_ctrl_c.log"
+    proc = start_train(*args, log=log)
+    wait_for(lambda: checkpoint.complete_steps(logdir), proc, log, "first checkpoint")
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        proc.wait(timeout=300)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail("the training did not stop within 300 s of SIGINT")
+    out = log.read_text()
+    assert proc.returncode == 130, out[-3000:]
+    assert interrupt.FIRST_MESSAGE in out and "Traceback" not in out, out[-3000:]
+    summary = json.loads((logdir / "train_summary.json").read_text())
+    assert summary["stopped_early"].startswith("interrupted (Ctrl-C) after the evaluation at step")
+    assert summary["env_steps"] < 1600 and checkpoint.complete_steps(logdir)[-1] == summary["env_steps"]
+    assert summary["processes"] == 1 and summary["devices"] == 1
     # Brax evaluates at step 0 before handing out parameters: checkpoints at every later evaluation
-    assert len(steps) == 2 and steps[-1] >= 800
     assert (logdir / "config.json").is_file() and (logdir / "checkpoints" / "best.json").is_file()
-    assert (logdir / "training_curve.png").is_file() and any((logdir / "tb").iterdir())
-    meta = json.loads((logdir / "checkpoints" / str(steps[-1]) / "meta.json").read_text())
-    assert "eval/episode_success_at_done" in meta["metrics"]
-    assert "eval/episode_reward/tube" in meta["metrics"]
-    assert "eval/episode_termination/time_limit" in meta["metrics"]
+    assert (logdir / "training_curve.png").is_file() and len(list((logdir / "tb").iterdir())) == 1
+    meta = json.loads((logdir / "checkpoints" / "400" / "meta.json").read_text())
+    for key in ("eval/episode_success_at_done", "eval/episode_reward/tube", "eval/episode_termination/time_limit"):
+        assert key in meta["metrics"], key
+
+    # 2. kill -9 while the resumed run works on (or writes) its next checkpoint
+    before_kill = checkpoint.complete_steps(logdir)
+    log = tmp_path / "2_kill_9.log"
+    proc = start_train("--resume", "--logdir", str(logdir), "--no-progress", log=log)
+    wait_for(lambda: checkpoint_folders(logdir)[-1] > before_kill[-1], proc, log, "next checkpoint folder")
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=60)
+    steps = checkpoint.complete_steps(logdir)
+    assert steps[: len(before_kill)] == before_kill
+    for path in [
+        logdir / "config.json",
+        logdir / "train_summary.json",
+        checkpoint.checkpoint_dir(logdir) / "best.json",
+        *(checkpoint.checkpoint_dir(logdir) / str(s) / "meta.json" for s in steps),
+    ]:
+        json.loads(path.read_text())  # whole: written atomically
+
+    # 3. resume to the end, extended by two evaluation intervals (400 steps each): at least two evaluations
+    # in this process, whichever evaluation the first two processes stopped at
+    log = tmp_path / "3_resume.log"
+    proc = start_train(
+        "--resume", "--logdir", str(logdir), "--num-timesteps", "2400", "--no-progress", log=log, log_compiles=True
+    )
+    assert proc.wait(timeout=900) == 0, log.read_text()[-3000:]
+    out = log.read_text()
+    assert f"resuming {logdir} from step {steps[-1]:,d}" in out
+    # three or more evaluations, one evaluation program: its second call used to compile it again (_compat)
+    assert evaluator_lowerings(out) == 1
+    final = checkpoint.complete_steps(logdir)
+    assert final[: len(steps)] == steps and final[-1] == 2400
+    assert set(final) - set(steps) == set(range(steps[-1] + 400, 2401, 400))  # the run's own interval
+    ppo_cfg = json.loads((logdir / "config.json").read_text())["ppo"]
+    assert (ppo_cfg["num_timesteps"], ppo_cfg["num_evals"]) == (2400, 7)
+    train_summary = json.loads((logdir / "train_summary.json").read_text())
+    history = train_summary["history"]
+    assert [h["step"] for h in history] == sorted({h["step"] for h in history})  # no step twice, in order
+    assert history[-1]["step"] == 2400 and train_summary["stopped_early"] is None
+    assert train_summary["time_to_train"]["evaluations"] == len(history)  # crane_mjx.curves on the whole run
+    walls = [h["wall_time_s"] for h in history]
+    assert walls == sorted(walls)  # the wall-clock adds up across the processes
+    # no jit cache miss once the training epoch and the evaluator exist: every row after this process's
+    # first training epoch counts 0 compilations (the second epoch recompiled the whole epoch before _compat
+    # placed the initial state as the training pmap does)
+    new_rows = [h for h in history if h["step"] > steps[-1]]
+    assert len(new_rows) >= 2 and [h["compilations"] for h in new_rows[1:]] == [0] * (len(new_rows) - 1), history
+    # the training envs' own episodes (exploring policy) are summarised beside each evaluation
+    assert all(h["train_success"] is not None and 0.0 <= h["train_success"] <= 1.0 for h in history[1:])
+    assert checkpoint.best_step(logdir) in final
 
     # the loader restores the saved parameters bit for bit
     import orbax.checkpoint as ocp
 
-    from crane_mjx.learn import policy
+    from crane_mjx.learn import export, policy
 
-    pi = policy.load(logdir, which=str(steps[-1]))
-    raw = ocp.StandardCheckpointer().restore((logdir / "checkpoints" / str(steps[-1]) / "params").absolute())
+    pi = policy.load(logdir, which="2400")
+    raw = ocp.StandardCheckpointer().restore((logdir / "checkpoints" / "2400" / "params").absolute())
     saved = jax.tree.leaves(raw["policy"])
     loaded = jax.tree.leaves(checkpoint.params_to_tree(pi.params)["policy"])
     assert len(saved) == len(loaded)
@@ -277,43 +389,23 @@ def test_smoke_training_checkpoint_restore_and_resume(tmp_path):
     action = pi(jnp.zeros(78))
     assert action.shape == (7,) and np.all(np.abs(np.asarray(action)) <= 1.0)
 
-    # the rollout CLI evaluates nominal + residual with the policy's own env config (in this process: the
-    # CLI as a subprocess is test_config_cli's)
-    from crane_mjx.study import rollout
+    # the rollout CLI evaluates nominal + residual with the policy's own env config (native physics, 40 steps),
+    # the evaluation CLI under the physics asked for (in this process: the CLIs as subprocesses are
+    # test_config_cli's)
+    from crane_mjx.study import evaluate, rollout
 
-    out = tmp_path / "eval.json"
-    assert rollout.main(["--policy", str(logdir), "--episodes", "2", "--json", str(out), "--no-progress"]) == 0
-    summary = json.loads(out.read_text())
+    out_json = tmp_path / "rollout.json"
+    assert rollout.main(["--policy", str(logdir), "--episodes", "2", "--json", str(out_json), "--no-progress"]) == 0
+    summary = json.loads(out_json.read_text())
     assert summary["residual"] is True and summary["policy"]["step"] == checkpoint.best_step(logdir)
     assert summary["episode_steps"] == 40
-
-    # resume continues the step count from the last complete checkpoint; --num-timesteps extends the run
-    # at its own evaluation interval (800 steps, 3 evaluations: one every 400)
-    proc = run_train("--logdir", str(logdir), "--resume", "--num-timesteps", "1600", "--no-progress", log_compiles=True)
-    assert proc.returncode == 0, proc.stderr[-4000:]
-    assert evaluator_lowerings(proc.stderr) == 1
-    assert f"resuming {logdir} from step {steps[-1]:,d}" in proc.stdout
-    new_steps = checkpoint.complete_steps(logdir)
-    assert new_steps[-1] >= 1600 and min(s for s in new_steps if s not in steps) > steps[-1]
-    assert len(new_steps) - len(steps) == 2  # evaluations after ~1200 and ~1600 steps, as before the resume
-    ppo_cfg = json.loads((logdir / "config.json").read_text())["ppo"]
-    assert (ppo_cfg["num_timesteps"], ppo_cfg["num_evals"]) == (1600, 5)
-    # the wall-clock of the history adds up across the two runs
-    train_summary = json.loads((logdir / "train_summary.json").read_text())
-    history = train_summary["history"]
-    assert train_summary["time_to_train"]["evaluations"] == len(history)  # crane_mjx.curves on the whole run
-    walls = [h["wall_time_s"] for h in history]
-    assert walls == sorted(walls) and len(history) >= 4
-    # no jit cache miss once the training epoch and the evaluator exist: the row after each process's
-    # first training epoch (steps 800 and 1600) counts 0 compilations (the second epoch recompiled the
-    # whole epoch before _compat placed the initial state as the training pmap does)
-    assert [h["compilations"] for h in history if h["step"] in (800, 1600)] == [0, 0], history
-    # the training envs' own episodes (exploring policy) are summarised beside each evaluation
-    assert all(h["train_success"] is not None and 0.0 <= h["train_success"] <= 1.0 for h in history[1:])
+    out_json = tmp_path / "evaluate.json"
+    evaluate_args = ["--policy", str(logdir), "--backend", "native", "--episodes", "2", "--episode-steps", "30"]
+    assert evaluate.main([*evaluate_args, "--no-progress", "--json", str(out_json)]) == 0
+    result = json.loads(out_json.read_text())
+    assert result["backend"] == "native" and result["metrics"]["episodes"] == 2
 
     # export: the small folder loads the same parameters as the run it came from
-    from crane_mjx.learn import export
-
     dest = export.export(logdir, tmp_path / "exported", hardware="test CPU")
     text = (dest / "POLICY.md").read_text()
     assert "test CPU" in text and f"step {checkpoint.best_step(logdir):,d}" in text
@@ -407,42 +499,6 @@ def test_device_count_checks():
         )
 
 
-@pytest.mark.slow
-def test_training_on_two_host_devices_then_resume_and_load_on_one(tmp_path):
-    """Data-parallel training over 2 CPU devices (--host-devices 2, native physics), recorded in the summary;
-    the run resumes in a process with one device and its policy loads in this one."""
-    logdir = tmp_path / "run"
-    proc = run_train(
-        *TINY,
-        "--backend",
-        "native",
-        "--num-timesteps",
-        "800",
-        "--num-evals",
-        "3",
-        "--host-devices",
-        "2",
-        "--logdir",
-        str(logdir),
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    summary = json.loads((logdir / "train_summary.json").read_text())
-    assert summary["devices"] == 2 and summary["env_steps"] == 800
-    proc = run_train("--logdir", str(logdir), "--resume", "--num-timesteps", "1200", "--no-progress")
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "resuming" in proc.stdout
-    summary = json.loads((logdir / "train_summary.json").read_text())
-    assert summary["devices"] == 1 and [h["step"] for h in summary["history"]] == [0, 400, 800, 1200]
-    from crane_mjx.learn import policy
-
-    pi = policy.load(logdir, "latest")  # the run's last checkpoint, written by the one-device process
-    assert pi.step == 1200 and pi.fn(jnp.zeros((3, 78))).shape == (3, 7)
-    assert policy.load(logdir).step in (0, 400, 800, 1200)  # its best, whichever process wrote it
-    # a bad count is one line, before anything starts
-    proc = run_train("--host-devices", "-1", "--logdir", str(tmp_path / "x"))
-    assert proc.returncode == 2 and proc.stderr.strip() == "error: --host-devices must be >= 1, got -1"
-
-
 def free_port() -> int:
     import socket
 
@@ -451,11 +507,15 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
-def test_training_across_two_processes_then_resume_in_one(tmp_path):
+# three training processes (native physics): about 200 s on 2 idle cores
+@pytest.mark.slow(seconds=200)
+def test_training_across_two_processes_then_resume_on_two_host_devices(tmp_path):
     """A multi-host run on one machine (jax.distributed over gloo, two processes of one CPU device each, one
-    shared --logdir): both train, process 0 alone writes the run's files and records both processes; the run
-    resumes in a single process. Fails on jax 0.9.2 without the host-local pmap outputs (Brax's epoch
-    metrics) and without process-local checkpointers (orbax's barrier: a deadlock, caught by timeout)."""
+    shared --logdir): both train, process 0 alone writes the run's files (no TensorBoard events file of
+    process 1 beside its own) and records both processes. The run then resumes in a single process that
+    splits the CPU into two XLA devices (--host-devices 2, data-parallel), and its policy loads in this one.
+    Fails on jax 0.9.2 without the host-local pmap outputs (Brax's epoch metrics) and without process-local
+    checkpointers (orbax's barrier: a deadlock, caught by timeout)."""
     logdir = tmp_path / "run"
     hosts = ["--coordinator", f"localhost:{free_port()}", "--num-processes", "2"]
     args = [*TINY, "--backend", "native", "--num-timesteps", "400", "--num-evals", "2", "--logdir", str(logdir), *hosts]
@@ -471,17 +531,34 @@ def test_training_across_two_processes_then_resume_in_one(tmp_path):
     summary = json.loads((logdir / "train_summary.json").read_text())
     assert (summary["processes"], summary["devices"], summary["env_steps"]) == (2, 1, 400)
     assert len(list((logdir / "tb").iterdir())) == 1  # process 1 wrote no events file beside process 0's
-    proc = run_train("--logdir", str(logdir), "--resume", "--num-timesteps", "800", "--no-progress")
+
+    proc = run_train(
+        "--logdir", str(logdir), "--resume", "--num-timesteps", "800", "--host-devices", "2", "--no-progress"
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "resuming" in proc.stdout
     summary = json.loads((logdir / "train_summary.json").read_text())
-    assert summary["processes"] == 1 and [h["step"] for h in summary["history"]] == [0, 400, 800]
-    # the three flags go together, and the process index must be in range: one line each, before JAX starts
+    assert (summary["processes"], summary["devices"]) == (1, 2)
+    assert [h["step"] for h in summary["history"]] == [0, 400, 800]
+    from crane_mjx.learn import policy
+
+    pi = policy.load(logdir, "latest")  # the run's last checkpoint, written by the two-device process
+    assert pi.step == 800 and pi.fn(jnp.zeros((3, 78))).shape == (3, 7)
+    assert policy.load(logdir).step in (0, 400, 800)  # its best, whichever process wrote it
+
+
+def test_device_and_host_flags_give_one_line(tmp_path):
+    """The three multi-host flags go together, the process index must be in range, the host device count
+    positive: one line each, before JAX starts."""
+    proc = run_train("--host-devices", "-1", "--logdir", str(tmp_path / "x"))
+    assert proc.returncode == 2 and proc.stderr.strip() == "error: --host-devices must be >= 1, got -1"
     proc = run_train("--coordinator", "localhost:1", "--logdir", str(tmp_path / "x"))
     assert proc.returncode == 2
     assert (
         proc.stderr.strip() == "error: --coordinator, --num-processes and --process-id go together (a multi-host run)"
     )
-    proc = run_train(*hosts, "--process-id", "2", "--logdir", str(tmp_path / "x"))
+    hosts = ["--coordinator", "localhost:1", "--num-processes", "2", "--process-id", "2"]
+    proc = run_train(*hosts, "--logdir", str(tmp_path / "x"))
     assert (
         proc.returncode == 2 and proc.stderr.strip() == "error: --process-id must be in [0, --num-processes=2), got 2"
     )

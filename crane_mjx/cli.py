@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+import sys
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -54,3 +55,19 @@ def add_episode_flags(
         "actuator.model=hydraulic (dotted EnvConfig names, JSON values; a policy runs under the "
         "conditions it was trained under unless set; recorded as env_overrides)",
     )
+
+
+def note_engine(backend: str, flag: str = "--backend") -> None:
+    """One line on stderr when MJX physics runs on a CPU, where MuJoCo's C engine runs the same episodes several
+    times faster (docs/task.md, physics back-ends): the user chose MJX or left the default."""
+    if backend != "mjx":
+        return
+    import jax
+
+    if jax.default_backend() == "cpu":
+        print(
+            f"note: MJX physics on a CPU (compiles for minutes); {flag} native runs the same episodes several "
+            "times faster here",
+            file=sys.stderr,
+            flush=True,
+        )

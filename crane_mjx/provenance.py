@@ -1,8 +1,10 @@
-"""Where a result came from: the command line that made it and the git commit of the code."""
+"""Where a result came from: the command line that made it, the git commit of the code and the machine."""
 
 from __future__ import annotations
 
+import os
 import pathlib
+import platform
 import shlex
 import subprocess
 import sys
@@ -42,3 +44,30 @@ def git_commit() -> str | None:
     if head.returncode != 0:
         return None
     return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+
+
+def environment_info() -> dict:
+    """The machine and the versions a result was obtained with (JAX device, CPU model and count, jax, mujoco,
+    Python): imports JAX."""
+    import jax
+    import mujoco
+
+    dev = jax.devices()[0]
+    return {
+        "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}",
+        "cpu": cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "jax": jax.__version__,
+        "mujoco": mujoco.__version__,
+        "python": platform.python_version(),
+    }
+
+
+def cpu_model() -> str:
+    try:
+        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()

@@ -79,22 +79,26 @@ live = [
     new_markdown_cell(
         "# crane_mjx — live episodes\n\n"
         "Runs a few randomised episodes of the nominal controller (and, if a trained policy is committed, of "
-        "nominal + residual) on this machine and plots them. On 2 CPU cores the first run compiles for about "
-        "a minute. `CRANE_NB_EPISODES` / `CRANE_NB_STEPS` make it smaller (CI uses 2 episodes of 200 steps)."),
+        "nominal + residual) on this machine and plots them. The physics is MuJoCo's C engine (`native`): on a "
+        "CPU it runs the same episodes as MJX several times faster; `CRANE_NB_BACKEND=mjx` runs them under MJX "
+        "(on 2 CPU cores its first run compiles for minutes). `CRANE_NB_EPISODES` / `CRANE_NB_STEPS` make it "
+        "smaller (the tests use 2 episodes of 60 steps)."),
     new_code_cell(
         "import os, pathlib\n"
         "import crane_mjx  # sets the XLA CPU flags before JAX starts\n"
-        "from crane_mjx.study.evaluate import eval_env_config, evaluate, load_policy\n"
+        "from crane_mjx.study.conditions import eval_env_config, load_policy\n"
+        "from crane_mjx.study.evaluate import evaluate\n"
         "from crane_mjx.study.plotting import plot_episode\n"
         "from IPython.display import Image, display\n\n"
         "EPISODES = int(os.environ.get('CRANE_NB_EPISODES', 4))\n"
         "STEPS = int(os.environ.get('CRANE_NB_STEPS', 1300))\n"
+        "BACKEND = os.environ.get('CRANE_NB_BACKEND', 'native')\n"
         "root = pathlib.Path.cwd() if (pathlib.Path.cwd() / 'experiments').is_dir() else pathlib.Path.cwd().parent\n"
         "POLICY = root / 'experiments' / 'policies' / 'tracking_antiswing_rrl'\n"
         "out = pathlib.Path(os.environ.get('CRANE_NB_OUT', '/tmp'))"),
     new_markdown_cell("## Nominal controller (tracking + anti-swing)"),
     new_code_cell(
-        "cfg = eval_env_config(None, antiswing=True, episode_steps=STEPS)\n"
+        "cfg = eval_env_config(None, antiswing=True, episode_steps=STEPS, backend=BACKEND)\n"
         "result, batch = evaluate(cfg, None, EPISODES, seed=0, batch_size=EPISODES, progress=False)\n"
         "print('success', result['metrics']['success_rate'], '| causes', result['termination_causes'])\n"
         "plot_episode(batch, 0, out / 'live_nominal.png', title='nominal, episode 0')\n"
@@ -103,7 +107,7 @@ live = [
     new_code_cell(
         "if POLICY.exists():\n"
         "    pi = load_policy(POLICY)\n"
-        "    cfg = eval_env_config(pi, episode_steps=STEPS)\n"
+        "    cfg = eval_env_config(pi, episode_steps=STEPS, backend=BACKEND)\n"
         "    result, batch = evaluate(cfg, pi, EPISODES, seed=0, batch_size=EPISODES, progress=False)\n"
         "    print('policy step', pi.step, '| success', result['metrics']['success_rate'])\n"
         "    plot_episode(batch, 0, out / 'live_rrl.png', title=f'nominal + residual (step {pi.step}), episode 0')\n"

@@ -115,8 +115,7 @@ def main(argv=None) -> int:
     finally:
         shutil.rmtree(cache, ignore_errors=True)
 
-    from crane_mjx.provenance import git_commit
-    from crane_mjx.study.rollout import environment_info
+    from crane_mjx.provenance import environment_info, git_commit
 
     bench = json.loads((out / "bench.json").read_text())
     env_rows = {(r["backend"], r["batch"]): r for r in bench["env"]}

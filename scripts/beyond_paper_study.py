@@ -174,9 +174,10 @@ def main(argv=None) -> int:
     from crane_mjx.provenance import git_commit
 
     commit = git_commit()  # the code that runs (a commit made while the study runs does not change it)
-    from crane_mjx.study.evaluate import eval_env_config, evaluate, load_policy
+    from crane_mjx.provenance import environment_info
+    from crane_mjx.study.conditions import eval_env_config, load_policy
+    from crane_mjx.study.evaluate import evaluate
     from crane_mjx.study.metrics import mcnemar_exact
-    from crane_mjx.study.rollout import environment_info
 
     controllers = [("tracking_antiswing", None, True), ("tracking", None, False)]
     for name in ("tracking_antiswing_rrl", "tracking_rrl"):

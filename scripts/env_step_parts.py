@@ -53,11 +53,10 @@ def main(argv=None) -> int:
     import jax.numpy as jnp
 
     from crane_mjx import files
-    from crane_mjx.provenance import git_commit
+    from crane_mjx.provenance import environment_info, git_commit
     from crane_mjx.sim import physics
     from crane_mjx.sim._mjx import mjx
     from crane_mjx.sim.env import CraneLiftEnv
-    from crane_mjx.study.rollout import environment_info
 
     env = CraneLiftEnv()
     batch, steps, substeps = args.batch, args.steps, env.cfg.physics_substeps

@@ -72,8 +72,7 @@ def main(argv=None) -> int:
         return 0
     train = train if sep else DEFAULT_TRAIN
     args.out.mkdir(parents=True, exist_ok=True)
-    from crane_mjx.provenance import git_commit
-    from crane_mjx.study.rollout import environment_info
+    from crane_mjx.provenance import environment_info, git_commit
 
     commit = git_commit()
     runs = []

@@ -38,9 +38,8 @@ def main(argv=None) -> int:
     import mujoco
 
     from crane_mjx import files
-    from crane_mjx.provenance import git_commit
+    from crane_mjx.provenance import environment_info, git_commit
     from crane_mjx.sim.config import EnvConfig
-    from crane_mjx.study.rollout import environment_info
     from crane_mjx.viz import scene
 
     rows = []

@@ -14,8 +14,8 @@ length with the policy network (initial parameters: a network's cost does not de
 more with zero actions and no network (the bare training env). PPO update = epoch - rollout - training-episode
 callbacks. The first epoch and the first evaluation include their compilation and are reported apart.
 
-Ratios of interest: training env steps/s against the bare env's (target >= 0.5 in the GPU issue), and each
-part's share of a steady-state epoch + evaluation.
+Ratios of interest: training env steps/s against the bare env's (a training loop that keeps half the bare
+env's rate or more wastes little), and each part's share of a steady-state epoch + evaluation.
 """
 
 from __future__ import annotations
@@ -174,8 +174,7 @@ def main(argv=None) -> int:
         "wall_env_steps_per_s_with_evaluation": steps_per_epoch / cycle,
     }
     from crane_mjx import files
-    from crane_mjx.provenance import git_commit
-    from crane_mjx.study.rollout import environment_info
+    from crane_mjx.provenance import environment_info, git_commit
 
     result.update(
         git_commit=git_commit(), environment=environment_info(), date=time.strftime("%Y-%m-%d", time.gmtime())

@@ -5,12 +5,10 @@ at one batch size (``BATCH``) instead of compiling their own, and the tests that
 scope run on one worker (``pytest_collection_modifyitems``). The persistent JAX compilation cache lives
 under the clone (``.jax_cache``): reruns, and subprocesses and workers of the same run, skip compiles.
 
-The suite compiles with the XLA settings the commands use. (XLA's backend optimisation level 0 would cut the
-env's compile times by about a quarter -- 130 -> 99 s for ``python -m pytest -n 0
-tests/test_env.py::test_short_batched_rollout_has_no_nan tests/test_regression.py`` with an empty cache,
-without and with ``XLA_FLAGS=--xla_backend_optimization_level=0``, AMD EPYC, 2026-12-16, commit 61a0055 --
-but it changes float rounding between programs: a zero residual then no longer gives bit-identical episodes
-to the nominal controller, which test_evaluate checks at the commands' settings.)
+The suite compiles with the XLA settings the commands use: XLA's backend optimisation level 0 compiles the env
+about a quarter faster, but changes float rounding between programs, and a zero residual then no longer gives
+episodes bit-identical to the nominal controller's, which test_evaluate checks (docs/research_log.md has the
+measurement).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ import pytest
 from crane_mjx.study import bench
 
 
-@pytest.mark.slow(seconds=90)
+@pytest.mark.slow(seconds=120)
 def test_bench_writes_all_measurements(tmp_path, capsys):
     """Every row the benchmark writes, the env and training-wrapper rows through the native engine: the same
     functions (bench_env, bench_train_step) time an MJX env, whose programs compile for minutes on 2 cores; the

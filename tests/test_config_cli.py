@@ -79,7 +79,7 @@ def test_xla_flag_set_unless_user_chose():
     assert out.strip() == "--xla_dump_to=/tmp/x --xla_cpu_use_fusion_emitters=false"
 
 
-@pytest.mark.slow(seconds=30)
+@pytest.mark.slow(seconds=15)
 def test_rollout_cli_end_to_end(tmp_path):
     out = tmp_path / "summary.json"
     png = tmp_path / "episode.png"

@@ -17,7 +17,7 @@ from crane_mjx.sim.observations import LAYOUT, OBS_SIZE
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
-@pytest.mark.slow(seconds=150)
+@pytest.mark.slow(seconds=130)
 def test_short_batched_rollout_has_no_nan(env, batched):
     reset, step = batched
     n = 8
@@ -44,7 +44,7 @@ def test_short_batched_rollout_has_no_nan(env, batched):
     np.testing.assert_allclose(np.asarray(state.obs[:, lo + 1 : hi]), 1.0)
 
 
-@pytest.mark.slow(seconds=10)
+@pytest.mark.slow(seconds=5)
 def test_residual_only_acts_in_segment_b():
     from crane_mjx.sim.config import replace, tracking_antiswing_rrl
     from crane_mjx.sim.env import CraneLiftEnv
@@ -68,7 +68,7 @@ def test_residual_only_acts_in_segment_b():
     np.testing.assert_allclose(np.asarray(jac @ (jnp.asarray(env.cfg.residual.scale) * a)), [0, 0, 0.03], atol=1e-4)
 
 
-@pytest.mark.slow(seconds=25)
+@pytest.mark.slow(seconds=10)
 def test_tcp_space_residual_moves_the_tcp_by_the_commanded_velocity():
     """residual.space = 'tcp': a 3-d action is a TCP velocity; J u_res reproduces it (up to the IK's
     damping), it acts only in B like the joint-space residual, and the observation pads it to 7."""
@@ -93,7 +93,7 @@ def test_tcp_space_residual_moves_the_tcp_by_the_commanded_velocity():
     np.testing.assert_allclose(np.asarray(state.obs[lo:hi]), [1.0, -0.5, 0, 0, 0, 0, 0])
 
 
-@pytest.mark.slow(seconds=100)
+@pytest.mark.slow(seconds=65)
 def test_large_batch_multistep_rollout_does_not_hang():
     """Batch 256 x 20 control steps (80 physics steps) in a subprocess under `timeout`.
 

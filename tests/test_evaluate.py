@@ -10,7 +10,7 @@ import pytest
 from crane_mjx.learn import checkpoint
 from crane_mjx.learn.ppo_config import TrainConfig, paper
 from crane_mjx.sim.config import ConfigError
-from crane_mjx.study import evaluate, sweep
+from crane_mjx.study import conditions, evaluate, sweep
 
 STEPS = 60  # short episodes: this tests the machinery, not the controller
 
@@ -25,7 +25,7 @@ def untrained_policy_run(logdir, variant="tracking_antiswing_rrl"):
     return logdir
 
 
-@pytest.mark.slow(seconds=90)
+@pytest.mark.slow(seconds=45)
 def test_sweep_end_to_end(tmp_path, capsys):
     policies = tmp_path / "policies"
     untrained_policy_run(policies / "tracking_antiswing_rrl")
@@ -81,9 +81,9 @@ def test_sweep_end_to_end(tmp_path, capsys):
     assert capsys.readouterr().out.count("reusing") == 11  # 3 full + 3 nominal + tracking + 4 curve
 
 
-@pytest.mark.slow(seconds=20)
+@pytest.mark.slow(seconds=10)
 def test_rerun_with_same_seed_is_identical():
-    cfg = evaluate.eval_env_config(None, antiswing=False, episode_steps=STEPS, backend="native")
+    cfg = conditions.eval_env_config(None, antiswing=False, episode_steps=STEPS, backend="native")
     from crane_mjx.sim.env import CraneLiftEnv
 
     env = CraneLiftEnv(cfg)
@@ -108,8 +108,8 @@ def test_rerun_with_same_seed_is_identical():
     "episodes,batch", [(1, 1), (150, 150), (151, 76), (200, 100), (300, 150), (302, 101), (600, 150)]
 )
 def test_default_batch_is_the_fewest_equal_batches_of_at_most_150(episodes, batch):
-    assert evaluate.default_batch(episodes) == batch
-    assert evaluate.check_episodes(episodes, None) == batch
+    assert conditions.default_batch(episodes) == batch
+    assert conditions.check_episodes(episodes, None) == batch
 
 
 def test_sweep_refuses_a_further_policy_of_another_variant(tmp_path, capsys):
@@ -138,7 +138,7 @@ def test_bad_values_give_one_clear_error(tmp_path, capsys):
             train_config = paper("tracking_antiswing_rrl")
             env_config = train_config.env
 
-        evaluate.eval_env_config(FakePolicy(), antiswing=False)
+        conditions.eval_env_config(FakePolicy(), antiswing=False)
 
 
 def test_a_policy_is_evaluated_under_the_conditions_it_was_trained_under_unless_set():
@@ -148,9 +148,9 @@ def test_a_policy_is_evaluated_under_the_conditions_it_was_trained_under_unless_
         train_config = paper("tracking_antiswing_rrl")
         env_config = replace(train_config.env, **{"actuator.model": "hydraulic", "perception.enabled": True})
 
-    cfg = evaluate.eval_env_config(HydraulicPolicy())
+    cfg = conditions.eval_env_config(HydraulicPolicy())
     assert cfg.actuator.model == "hydraulic" and cfg.perception.enabled and cfg.residual.enabled
-    cfg = evaluate.eval_env_config(HydraulicPolicy(), overrides={"actuator.model": "pid"})
+    cfg = conditions.eval_env_config(HydraulicPolicy(), overrides={"actuator.model": "pid"})
     assert cfg.actuator.model == "pid" and cfg.perception.enabled
 
 
@@ -181,7 +181,7 @@ def test_the_sweep_refuses_a_policy_trained_beyond_the_papers_conditions(tmp_pat
 
 
 def test_set_changes_the_evaluated_env_and_bad_items_give_one_line(capsys):
-    cfg = evaluate.eval_env_config(
+    cfg = conditions.eval_env_config(
         None, True, overrides=evaluate.parse_overrides(["perception.enabled=true", "perception.latency_steps=2"])
     )
     assert cfg.perception.enabled and cfg.perception.latency_steps == 2 and cfg.antiswing.enabled

@@ -95,7 +95,7 @@ def test_zero_delay_and_the_episode_ranges():
     assert CFG.pump_flow_range[0] <= pump.min() and pump.max() <= CFG.pump_flow_range[1]
 
 
-@pytest.mark.slow(seconds=20)
+@pytest.mark.slow(seconds=25)
 def test_env_with_hydraulics_steps_and_starts_like_the_ideal_one():
     from crane_mjx.sim.config import PRESETS, replace, validate
     from crane_mjx.sim.env import CraneLiftEnv

@@ -91,7 +91,7 @@ def test_ik_converges_on_random_reachable_targets(model):
     assert np.all((np.asarray(q) >= lo - 1e-6) & (np.asarray(q) <= hi + 1e-6))
 
 
-@pytest.mark.slow(seconds=10)
+@pytest.mark.slow(seconds=5)
 def test_episode_start_targets_are_solved_exactly(env, batched):
     """Every reset's IK puts the TCP inside the start cube above the B start (IK converged): 64 episode starts,
     8 at a time through the suite's shared compiled reset."""

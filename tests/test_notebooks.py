@@ -54,7 +54,7 @@ def test_analysis_notebook_on_committed_results(tmp_path):
     assert (ROOT / "experiments" / "videos" / "gained_episode.mp4").stat().st_size > 100_000
 
 
-@pytest.mark.slow(seconds=40)
+@pytest.mark.slow(seconds=30)
 def test_live_notebook_runs_episodes(tmp_path):
     nb = execute(
         "live_episodes.ipynb", tmp_path, CRANE_NB_EPISODES="2", CRANE_NB_STEPS="60", CRANE_NB_OUT=str(tmp_path)

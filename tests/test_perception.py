@@ -70,7 +70,7 @@ def test_zero_latency_uses_the_newest_measurement():
     np.testing.assert_allclose(state.perceived, jnp.array([0.5, 0, 0, 0]) + state.bias, atol=1e-7)
 
 
-@pytest.mark.slow(seconds=40)
+@pytest.mark.slow(seconds=20)
 def test_env_with_perception_starts_alike_and_replans_from_the_perceived_pose():
     from crane_mjx.sim.config import PRESETS, replace, validate
     from crane_mjx.sim.env import CraneLiftEnv

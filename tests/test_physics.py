@@ -34,7 +34,7 @@ def native_batched(native_env):
     return jax.jit(jax.vmap(native_env.reset_side)), jax.jit(jax.vmap(native_env.step))
 
 
-@pytest.mark.slow(seconds=20)
+@pytest.mark.slow(seconds=10)
 def test_native_episodes_match_the_mjx_reference(native_env, native_batched):
     expected = json.loads(REFERENCE.read_text())
     got = compute(native_env, native_batched)
@@ -52,7 +52,7 @@ def test_native_episodes_match_the_mjx_reference(native_env, native_batched):
         assert np.all(np.abs(np.array(g["reached"]) - np.array(e["reached"])) <= 1), (g["reached"], e["reached"])
 
 
-@pytest.mark.slow(seconds=10)
+@pytest.mark.slow(seconds=5)
 def test_a_diverging_native_step_ends_only_that_episode_as_unstable(native_env, native_batched, tmp_path, monkeypatch):
     """MuJoCo C resets a diverging simulation instead of returning NaN; the back-end must report it as NaN so
     that the env keeps the last state and terminates that episode with 'unstable', as it does under MJX."""

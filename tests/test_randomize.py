@@ -29,7 +29,7 @@ def test_disabled_gives_nominal(env):
     assert float(p.container_mass) == env.model.container_nominal_mass
 
 
-@pytest.mark.slow(seconds=10)
+@pytest.mark.slow(seconds=30)
 def test_every_reset_resamples(env, batched):
     reset, _ = batched
     keys = jax.random.split(jax.random.PRNGKey(5), 8)

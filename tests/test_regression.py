@@ -7,7 +7,7 @@ import pytest
 from regression_reference import REFERENCE, compute
 
 
-@pytest.mark.slow(seconds=20)
+@pytest.mark.slow(seconds=5)
 def test_nominal_episode_matches_reference(env, batched):
     expected = json.loads(REFERENCE.read_text())
     got = compute(env, batched)

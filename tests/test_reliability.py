@@ -478,7 +478,7 @@ def test_unstable_episodes_are_left_out_of_the_averages_and_counted():
     assert m["tracking_error_m"]["mean"] == pytest.approx(0.1) and m["swing_angle_deg"]["n_lift"] == 2
 
 
-@pytest.mark.slow(seconds=40)
+@pytest.mark.slow(seconds=5)
 def test_nan_velocity_injected_into_one_env_ends_only_that_episode(batched):
     """NaN in one env's qvel (positions finite): under MJX that env alone ends 'unstable' with its previous
     state kept; the other envs step on."""

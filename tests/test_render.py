@@ -145,7 +145,7 @@ def short_native_episodes():
     return env, all_eight, alone
 
 
-@pytest.mark.slow(seconds=25)
+@pytest.mark.slow(seconds=20)
 def test_recorded_episode_is_the_study_episode(short_native_episodes):
     """run_episodes(episodes=[5]) is episode 5 of the 8 (side, start, randomisation): traces equal to float32."""
     env, all_eight, alone = short_native_episodes
@@ -228,7 +228,7 @@ def test_render_command_writes_video_and_record(tmp_path, capsys, short_native_e
     assert not [p for p in tmp_path.iterdir() if ".tmp" in p.name]
 
 
-@pytest.mark.slow(seconds=25)
+@pytest.mark.slow(seconds=20)
 def test_compare_stacks_nominal_over_the_policy(tmp_path, capsys):
     import imageio.v2 as imageio
 

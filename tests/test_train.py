@@ -63,7 +63,7 @@ def evaluator_lowerings(stderr: str) -> int:
     return stderr.count("Compiling jit(generate_eval_unroll)")
 
 
-@pytest.mark.slow(seconds=35)
+@pytest.mark.slow(seconds=20)
 def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
     """One training wrapper (privileged critic and gated policy: dict observation; residual.hold_steps = 2;
     5-step episodes) checked for three things, so that one compiled program serves them all:
@@ -210,7 +210,7 @@ def test_gated_policy_has_no_gradient_where_the_residual_does_not_act():
     assert np.all(np.abs(np.asarray(act(obs["state"][1::2]))) > 0)
 
 
-@pytest.mark.slow(seconds=15)
+@pytest.mark.slow(seconds=5)
 def test_residual_gate_matches_where_the_env_applies_the_residual():
     """env.residual_active_next (the gate in the observation) says 1 exactly before the steps on which
     the env adds the residual: through segments A, B and C of a smoke episode."""
@@ -281,7 +281,7 @@ def checkpoint_folders(logdir: pathlib.Path) -> list[int]:
 
 # Three processes, one after the other, on the native engine (compiles in a minute, where MJX takes
 # several): a Ctrl-C, a kill -9, and the resume that ends the run
-@pytest.mark.slow(seconds=250)
+@pytest.mark.slow(seconds=280)
 @pytest.mark.timeout(1800)
 def test_training_lifecycle_ctrl_c_kill_9_resume_restore_export(tmp_path):
     """A tiny training run through everything a run can go through:
@@ -465,7 +465,8 @@ def test_train_cli_rejects_bad_values(tmp_path):
     assert proc.returncode == 2 and "must be divisible by ppo.num_envs" in proc.stderr
     proc = run_train("--learning-rate", "-1", "--logdir", str(tmp_path / "x"))
     assert proc.returncode == 2 and "ppo.learning_rate must be > 0" in proc.stderr
-    proc = run_train("--set", "residual.hold_steps=4", "--logdir", str(tmp_path / "x"))  # smoke: 450 % 4 != 0
+    smoke_preset = ["--preset", "smoke"]
+    proc = run_train(*smoke_preset, "--set", "residual.hold_steps=4", "--logdir", str(tmp_path / "x"))  # 450 % 4
     assert proc.returncode == 2 and "must be divisible by residual.hold_steps (4)" in proc.stderr
     proc = run_train("--logdir", str(tmp_path / "missing"), "--resume")
     assert proc.returncode == 2 and "not a crane_mjx training run" in proc.stderr
@@ -475,9 +476,8 @@ def test_train_cli_rejects_bad_values(tmp_path):
     proc = run_train("--logdir", str(tmp_path / "y"), "--init-from", str(tmp_path / "missing"))
     assert proc.returncode == 2 and "checkpoint path does not exist" in proc.stderr
     # the committed policy has a TCP-space residual and a gated policy; the smoke preset has neither
-    proc = run_train(
-        "--logdir", str(tmp_path / "y"), "--init-from", str(ROOT / "experiments/policies/tracking_antiswing_rrl")
-    )
+    committed = str(ROOT / "experiments/policies/tracking_antiswing_rrl")
+    proc = run_train(*smoke_preset, "--logdir", str(tmp_path / "y"), "--init-from", committed)
     assert proc.returncode == 2 and "network or residual space differs" in proc.stderr
     assert "Traceback" not in proc.stderr
 
@@ -507,8 +507,8 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
-# three training processes (native physics): about 200 s on 2 idle cores
-@pytest.mark.slow(seconds=200)
+# three training processes (native physics): about 160 s on 2 cores
+@pytest.mark.slow(seconds=160)
 def test_training_across_two_processes_then_resume_on_two_host_devices(tmp_path):
     """A multi-host run on one machine (jax.distributed over gloo, two processes of one CPU device each, one
     shared --logdir): both train, process 0 alone writes the run's files (no TensorBoard events file of
@@ -650,6 +650,30 @@ def test_cpu_tcp_1s_preset_is_the_committed_run():
         assert run.env.residual.space == "tcp" and run.env.residual.hold_steps == 50 and run.ppo.network.gate_policy
     assert cpu_tcp_1s("tracking_rrl").ppo.reward_scaling == 0.003 and cpu_tcp_1s().ppo.reward_scaling == 0.01
     assert extend_run(cpu_tcp_1s(), 6_000_000) == cpu_tcp_1s()
+    # the first run (quick, the CLI's default preset) is this recipe under native physics, shorter
+    from crane_mjx.learn import flags
+    from crane_mjx.learn.ppo_config import quick
+
+    for variant in ("tracking_antiswing_rrl", "tracking_rrl"):
+        short = quick(variant)
+        assert short.env == replace(cpu_tcp_1s(variant).env, backend="native")
+        assert dataclasses.replace(short.ppo, num_timesteps=0, num_evals=2) == dataclasses.replace(
+            cpu_tcp_1s(variant).ppo, num_timesteps=0, num_evals=2
+        )
+        assert (short.ppo.num_timesteps, short.ppo.num_evals) == (5_120_000, 11)
+    assert flags.build_config(flags.parser("").parse_args([])) == quick()
+
+
+def test_the_end_of_a_run_says_what_it_reached_against_the_nominal():
+    from crane_mjx.learn.train import against_the_nominal
+
+    history = [{"step": 0, "success": 0.75}, {"step": 512, "success": 0.9}, {"step": 1024, "success": 0.85}]
+    assert against_the_nominal(history, started_from_zero=True) == (
+        "eval success: best 90.0 % at step 512, last 85.0 %; the nominal controller (step 0: zero residual) 75.0 % "
+        "on the same episodes (+15.0 points)"
+    )
+    assert "; step 0 75.0 %" in against_the_nominal(history, started_from_zero=False)
+    assert against_the_nominal(history[1:], started_from_zero=True) is None  # a resumed run's part: no step 0
 
 
 def test_the_beyond_paper_presets_are_the_committed_runs():

@@ -9,7 +9,7 @@ depend on them:
 * **plateau**: the mean eval success of the last ``window`` share of the evaluations (at least
   ``MIN_WINDOW`` of them; 20 % by default) -- a mean, because one 64-episode evaluation has a binomial
   s.d. of ~5 points;
-* **time to a fraction f of the plateau** (the issue's measure, f = 0.9): the wall-clock of the first
+* **time to a fraction f of the plateau** (the time-to-train measure, f = 0.9): the wall-clock of the first
   evaluation whose success is >= f x plateau;
 * **time to a fraction f of the gain** (the measure that suits a residual policy, which starts from the
   nominal controller's success s0 rather than from zero): the first evaluation with success

@@ -75,8 +75,9 @@ def parser(description: str) -> argparse.ArgumentParser:
     p.add_argument(
         "--preset",
         choices=sorted(TRAIN_PRESETS),
-        default="smoke",
-        help="smoke (minutes on 2 CPU cores, default), cpu, cpu_tcp_1s (learns on CPU), paper (GPU scale)",
+        default="quick",
+        help="quick (the default: learns in about 10 min on 2 CPU cores, native physics), smoke (seconds-long "
+        "runs for tests), cpu, cpu_tcp_1s (learns on CPU), paper (GPU scale); crane_mjx.learn.ppo_config",
     )
     p.add_argument(
         "--variant",

@@ -1,6 +1,8 @@
 """Typed PPO configuration and presets; ``ppo_kwargs`` maps it onto ``brax.training.agents.ppo.train``.
 
 Presets:
+  quick  - the default: the cpu_tcp_1s recipe below under native physics, 5.12M steps (about 10 min on 2
+           CPU cores); its evaluation success rises above the nominal controller's.
   smoke  - minutes on 2 CPU cores: 32 envs, short episodes (TCP starts 0.6 m over the B start, 450-step
            limit), enough updates that the eval return and the residual penalty move measurably.
   paper  - GPU scale: 2048 envs, full 1300-step episodes, policy MLP [128, 64, 32] as in the paper.
@@ -186,6 +188,15 @@ def cpu_tcp_1s(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     return TrainConfig(variant=variant, env=env, ppo=ppo)
 
 
+def quick(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    """The first run on a CPU: ``cpu_tcp_1s`` under MuJoCo C physics (the same episodes as MJX, several times
+    faster on a CPU) for 5.12M steps with an evaluation every 512k, about 10 min on 2 CPU cores for the full
+    system."""
+    base = cpu_tcp_1s(variant)
+    ppo = dataclasses.replace(base.ppo, num_timesteps=5_120_000, num_evals=11)
+    return TrainConfig(variant=variant, env=replace(base.env, backend="native"), ppo=ppo)
+
+
 def cpu_tcp_1s_hydraulic(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     """``cpu_tcp_1s`` with the hydraulic actuators on (experiments/training_cpu/native_cpu_tcp_1s_hydraulic)."""
     base = cpu_tcp_1s(variant)
@@ -200,6 +211,7 @@ def cpu_tcp_1s_perception(variant: str = "tracking_antiswing_rrl") -> TrainConfi
 
 
 TRAIN_PRESETS = {
+    "quick": quick,
     "smoke": smoke,
     "paper": paper,
     "cpu": cpu,

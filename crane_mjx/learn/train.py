@@ -19,7 +19,7 @@ import pathlib
 import sys
 
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
-from crane_mjx import _xla, files
+from crane_mjx import _xla, cli, files
 from crane_mjx.errors import ConfigError, UserError
 from crane_mjx.learn import checkpoint, flags, hosts
 from crane_mjx.learn.interrupt import StopRequested
@@ -165,6 +165,7 @@ def run(plan: RunPlan) -> int:
         )
         return 0
     _xla.enable_compilation_cache()
+    cli.note_engine(plan.cfg.env.backend)
     from crane_mjx.learn import _compat
 
     _compat.patch_jax()  # brax 0.14.2: initial training state placed as pmap places it (no second epoch compile)
@@ -239,7 +240,26 @@ def run(plan: RunPlan) -> int:
         f"done: {summary['env_steps']:,d} env steps, {summary['wall_time_s_this_run']:.0f} s this run; "
         f"best {summary['best'] and summary['best']['score']}"
     )
+    from_zero = not (plan.logdir / checkpoint.INIT_FROM_FILE).exists()
+    if cfg.ppo.fixed_eval_episodes and (line := against_the_nominal(logger.history, from_zero)):
+        print(line)
     return 130 if interrupted else 0
+
+
+def against_the_nominal(history: list[dict], started_from_zero: bool) -> str | None:
+    """The run's best evaluation success against its step 0, which is the nominal controller on the same
+    episodes when the residual started at zero (fixed evaluation episodes, no --init-from)."""
+    rows = [h for h in history if h.get("success") is not None]
+    if not rows or rows[0]["step"] != 0:
+        return None
+    best = max(rows, key=lambda h: h["success"])
+    start = rows[0]["success"]
+    what = "the nominal controller (step 0: zero residual)" if started_from_zero else "step 0"
+    return (
+        f"eval success: best {100 * best['success']:.1f} % at step {best['step']:,d}, last "
+        f"{100 * rows[-1]['success']:.1f} %; {what} {100 * start:.1f} % on the same episodes "
+        f"({100 * (best['success'] - start):+.1f} points)"
+    )
 
 
 def parse_args(argv=None):

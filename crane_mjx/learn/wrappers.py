@@ -7,8 +7,8 @@ key, so every episode is a new draw.
 
 Cost: ``env.reset`` (60 IK iterations, the reference, the randomisation) is a long chain of small
 sequential ops (on 2 CPU cores 0.72x a step's time at batch 128, ``crane_mjx.bench``; on a GPU
-latency-bound whatever the batch), and our first version computed it at every step, selected where
-``done``.  So each env keeps one *pooled* next-episode start, drawn ahead: an env that finishes takes
+latency-bound whatever the batch), too long to compute at every step and select where ``done``.  So each
+env keeps one *pooled* next-episode start, drawn ahead: an env that finishes takes
 its pooled start, which is then spent; the pool is redrawn (all spent entries at once, under
 ``lax.cond``) only on a step where an env with a spent entry finishes, i.e. about once per episode
 length instead of at every step.  Every episode still gets its own fresh draw.  (Under an outer
@@ -75,7 +75,8 @@ class ResamplingAutoReset:
 
     @property
     def backend(self) -> str:
-        return "mjx"
+        """The physics engine of the wrapped env (``mjx`` or ``native``)."""
+        return self.env.cfg.backend
 
     @property
     def unwrapped(self) -> CraneLiftEnv:

@@ -166,12 +166,11 @@ class TaskConfig:
 class RewardConfig:
     """Weights c_i of the paper's seven reward terms and their shape parameters, plus one term of ours.
 
-    ``cross_track`` is not in the paper and off by default (weight 0 = the paper's reward).  It was
-    added when PPO on the paper's terms lowered the success rate on CPU, on the hypothesis that the
-    target terms reward rushing along the path instead of the insertion height; the measurement that
-    followed (experiments/diagnostics/reward_of_lift_bias.txt) refuted that: the paper's reward already
-    pays a residual that lifts more (+13 % episode return for a hand-written one with 98 % success).
-    It stays available (``--set reward.cross_track=2``) for reward-shaping experiments.
+    ``cross_track`` is not in the paper and off by default (weight 0 = the paper's reward): a reward-shaping
+    option (``--set reward.cross_track=2``) that pays staying on the active segment.  The paper's reward does
+    not need it to pay for a lift: a hand-written residual that lifts more (98 % success) earns 13 % more
+    episode return under the paper's terms (experiments/diagnostics/reward_of_lift_bias.txt;
+    docs/research_log.md has the runs with it on).
     """
 
     # weights c_i, any finite value: a penalty's sign is in its term (rewards.py), and a negative weight turns a

@@ -521,7 +521,3 @@ def quat_to_mat(q):
             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
         ]
     )
-
-
-def make(cfg: EnvConfig | None = None) -> CraneLiftEnv:
-    return CraneLiftEnv(cfg)

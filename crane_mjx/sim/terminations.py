@@ -29,8 +29,8 @@ def swing_misalignment(ctx: StepContext, cfg: TerminationConfig):
 
 def physics_unstable(qpos, qvel, qacc_warmstart, cfg: TerminationConfig):
     """NaN or inf anywhere in the physics state (positions, velocities, the solver's warm start), or a
-    |velocity| beyond ``max_joint_speed``.  The finiteness tests come first because a NaN passes any
-    comparison (``|NaN| > limit`` is false): a NaN in ``qvel`` alone went through when only the limit was tested."""
+    |velocity| beyond ``max_joint_speed``.  The finiteness tests are needed beside the limit because a NaN
+    fails every comparison (``|NaN| > limit`` is false): the limit alone lets a NaN velocity through."""
     finite = jnp.all(jnp.isfinite(qpos)) & jnp.all(jnp.isfinite(qvel)) & jnp.all(jnp.isfinite(qacc_warmstart))
     return jnp.logical_or(~finite, jnp.any(jnp.abs(qvel) > cfg.max_joint_speed))
 

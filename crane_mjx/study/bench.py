@@ -334,9 +334,8 @@ def main(argv=None) -> int:
     _xla.enable_compilation_cache()
     import jax
 
-    from crane_mjx.provenance import command_line, git_commit
+    from crane_mjx.provenance import command_line, environment_info, git_commit
     from crane_mjx.sim.env import CraneLiftEnv
-    from crane_mjx.study.rollout import environment_info
 
     env = CraneLiftEnv()  # MJX: the physics-only and native-reference rows start from its reset state
     envs = {name: env if name == "mjx" else CraneLiftEnv(replace(env.cfg, backend=name)) for name in args.backends}

@@ -25,13 +25,11 @@ from crane_mjx import _xla, cli, files
 from crane_mjx.errors import UserError
 from crane_mjx.provenance import command_line, git_commit
 from crane_mjx.sim.config import (
-    PRESETS,
     ConfigError,
     EnvConfig,
     parse_set,
-    replace,
-    validate,
 )
+from crane_mjx.study.conditions import check_episodes, configuration_name, eval_env_config, load_policy
 
 # per-step traces kept in --traces files (the figures' inputs)
 TRACE_KEYS = ("tcp", "ref", "tracking_error", "tube_delta", "swing_angle", "container_height", "segment")
@@ -70,87 +68,6 @@ def parse_overrides(items) -> dict:
     return dict(parse_set(item) for item in items)
 
 
-def eval_env_config(
-    policy=None,
-    antiswing: bool | None = None,
-    scale_range=(0.5, 1.5),
-    episode_steps: int | None = None,
-    backend: str = "mjx",
-    overrides: dict | None = None,
-) -> EnvConfig:
-    """The paper's task with the controller of the configuration (nominal or the policy's variant), simulated by
-    ``backend`` (whatever back-end a policy was trained with); ``overrides`` (dotted keys) change it further
-    (perception, hydraulics: conditions the study's episodes are run under)."""
-    if policy is None:
-        cfg = PRESETS["tracking_antiswing" if antiswing in (None, True) else "tracking"]()
-    else:
-        variant = policy.train_config.variant
-        check_antiswing(variant, antiswing)
-        # the policy's residual and the conditions it was trained under (actuators, perception); overrides
-        # change the conditions (the study runs every policy under each)
-        cfg = replace(
-            PRESETS[variant](),
-            residual=policy.env_config.residual,
-            model_path=policy.env_config.model_path,
-            actuator=policy.env_config.actuator,
-            perception=policy.env_config.perception,
-        )
-    changes = {"randomization.scale_range": tuple(scale_range), "backend": backend}
-    if episode_steps is not None:
-        changes["termination.episode_steps"] = episode_steps
-    changes.update(overrides or {})
-    return validate(replace(cfg, **changes))
-
-
-def conditions_of(cfg: EnvConfig) -> dict:
-    """The conditions of an env beyond the paper's task (actuators, perception), as overrides for another env
-    config: a nominal controller compared with a policy runs under the policy's conditions."""
-    return {"actuator": cfg.actuator, "perception": cfg.perception}
-
-
-def check_antiswing(variant: str, antiswing: bool | None) -> None:
-    """ConfigError if ``--antiswing`` contradicts a policy's variant (its nominal controller)."""
-    if antiswing is not None and antiswing != PRESETS[variant]().antiswing.enabled:
-        raise ConfigError(
-            f"--antiswing {'on' if antiswing else 'off'} contradicts the policy's variant "
-            f"{variant!r} (residual policies are trained for one nominal controller)"
-        )
-
-
-def configuration_name(cfg: EnvConfig) -> str:
-    return "tracking" + ("_antiswing" if cfg.antiswing.enabled else "") + ("_rrl" if cfg.residual.enabled else "")
-
-
-MAX_DEFAULT_BATCH = 150  # envs at once on CPU: larger batches do not run faster there (docs/performance.md)
-
-
-def default_batch(episodes: int) -> int:
-    """The fewest batches of at most MAX_DEFAULT_BATCH envs, as equal as possible (300 -> 2 x 150, 200 -> 2 x 100,
-    302 -> 3 x 101 with one filler slot: the runner fills a short last batch)."""
-    batches = -(-episodes // MAX_DEFAULT_BATCH)
-    return -(-episodes // batches)
-
-
-def check_episodes(episodes: int, batch_size: int | None, flag: str = "--episodes") -> int:
-    """The batch size to run ``episodes`` with; ConfigError naming ``flag`` for a bad count."""
-    if episodes < 1:
-        raise ConfigError(f"{flag} must be >= 1, got {episodes}")
-    if batch_size is not None and batch_size < 1:
-        raise ConfigError(f"--batch-size must be >= 1, got {batch_size}")
-    return min(batch_size, episodes) if batch_size is not None else default_batch(episodes)
-
-
-def load_policy(path, which: str = "best", antiswing: bool | None = None):
-    """The policy of a run (``which``: best, latest or a step); ``antiswing`` (if given) is checked against
-    the run's config.json before the networks are built and compiled."""
-    from crane_mjx.learn import checkpoint
-    from crane_mjx.learn import policy as policy_lib
-
-    logdir, step = checkpoint.resolve(path, which)
-    check_antiswing(checkpoint.read_config(logdir).variant, antiswing)
-    return policy_lib.load(logdir, str(step))
-
-
 def evaluate(
     cfg: EnvConfig,
     policy=None,
@@ -168,9 +85,9 @@ def evaluate(
     ``env`` (optional) is a ``CraneLiftEnv`` of the same configuration at any scale range: passing the
     same one to several calls reuses its compiled functions (the scale range is a runtime input)."""
     _xla.enable_compilation_cache()
+    from crane_mjx.provenance import environment_info
     from crane_mjx.sim.env import CraneLiftEnv
     from crane_mjx.study.metrics import batch_metrics
-    from crane_mjx.study.rollout import environment_info
     from crane_mjx.study.runner import run_episodes, summarize
 
     batch_size = check_episodes(episodes, batch_size)
@@ -269,6 +186,7 @@ def main(argv=None) -> int:
     except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    cli.note_engine(args.backend)
     result, batch = evaluate(
         cfg,
         policy,

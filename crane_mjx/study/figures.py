@@ -16,10 +16,11 @@ import sys
 import numpy as np
 
 from crane_mjx import cli, files
+from crane_mjx.sim.config import EnvConfig
 from crane_mjx.study.plan import FULL, NOMINAL, TRAINING_GROUP
 from crane_mjx.study.plotting import draw_tcp_path
 
-CONTROL_DT = 0.02  # s, the env's control period (EnvConfig.control_dt)
+CONTROL_DT = EnvConfig().control_dt  # s, the control period of the study's episodes (the paper's task)
 # what a reader calls each configuration (the paper's Table 4 rows); figures never show the code identifiers
 CONTROLLER_NAMES = {
     "tracking": "tracking",

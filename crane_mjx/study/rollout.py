@@ -11,15 +11,13 @@ causes and throughput.
 from __future__ import annotations
 
 import argparse
-import os
 import pathlib
-import platform
 import sys
 
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla, cli, files
 from crane_mjx.errors import UserError
-from crane_mjx.provenance import command_line
+from crane_mjx.provenance import command_line, environment_info
 from crane_mjx.sim.config import BACKENDS, ConfigError, EnvConfig, replace, validate
 
 
@@ -91,31 +89,6 @@ def check_args(args) -> None:
             raise ConfigError(f"output folder does not exist: {path.parent}")
 
 
-def environment_info() -> dict:
-    import jax
-    import mujoco
-
-    dev = jax.devices()[0]
-    return {
-        "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}",
-        "cpu": cpu_model(),
-        "cpu_count": os.cpu_count(),
-        "jax": jax.__version__,
-        "mujoco": mujoco.__version__,
-        "python": platform.python_version(),
-    }
-
-
-def cpu_model() -> str:
-    try:
-        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def main(argv=None) -> int:
     args = parse_args(argv)
     policy = None
@@ -130,6 +103,7 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     _xla.enable_compilation_cache()
+    cli.note_engine(cfg.backend)
     from crane_mjx.sim.env import CraneLiftEnv
     from crane_mjx.study.runner import run_episodes, summarize
 

@@ -172,6 +172,7 @@ def run_episodes(
             smoothing=0.1,
             mininterval=5.0,
         )
+        bar.set_postfix_str("compiling the episode programs (minutes under MJX on a CPU)", refresh=True)
     out = []
     memo_key = (id(env), id(policy), batch_size, chunk, record_qpos)
     # the env and policy are kept in the value so that their ids cannot be reused while cached
@@ -197,6 +198,8 @@ def run_episodes(
             compile_time += time.perf_counter() - tc
             t0 += time.perf_counter() - tc
             _remember(memo_key, (v_reset, compiled, env, policy))
+        if bar is not None and b == 0:
+            bar.reset(total=bar.total)  # rate and ETA from here on: the compilation is not simulation
         recs = []
         for _ in range(n_chunks):
             carry, rec = compiled(carry)

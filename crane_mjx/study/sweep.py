@@ -40,7 +40,7 @@ from crane_mjx import _xla, cli, files
 from crane_mjx.errors import FileContentError, UserError
 from crane_mjx.provenance import command_line, git_commit
 from crane_mjx.sim.config import BACKENDS, ConfigError
-from crane_mjx.study.evaluate import check_episodes, eval_env_config, load_policy
+from crane_mjx.study.conditions import check_episodes, eval_env_config, load_policy
 from crane_mjx.study.plan import ABLATIONS, NOMINAL, TRAINING_GROUP, Run, plan
 
 
@@ -182,6 +182,7 @@ def main(argv=None) -> int:
     except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    cli.note_engine(args.backend)
 
     from crane_mjx.sim.env import CraneLiftEnv
     from crane_mjx.study.evaluate import evaluate, format_result, save_traces

@@ -171,7 +171,7 @@ def build_rows(args, policy) -> list[dict]:
     """One row per controller shown: its env (the paper's task, like evaluate), its policy function, its title."""
     from crane_mjx.sim.config import PRESETS
     from crane_mjx.sim.env import CraneLiftEnv
-    from crane_mjx.study.evaluate import conditions_of, eval_env_config
+    from crane_mjx.study.conditions import conditions_of, eval_env_config
 
     antiswing = None if args.antiswing is None else args.antiswing == "on"
     overrides = env_overrides(args)
@@ -216,7 +216,7 @@ def main(argv=None) -> int:
         video.check_writer_installed(out)
         gl_backend = gl.prepare()  # before the first import of mujoco
         from crane_mjx import _xla
-        from crane_mjx.study.evaluate import load_policy
+        from crane_mjx.study.conditions import load_policy
 
         _xla.enable_compilation_cache()
         antiswing = None if args.antiswing is None else args.antiswing == "on"
@@ -233,6 +233,7 @@ def main(argv=None) -> int:
     except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    cli.note_engine(args.backend)
     try:
         return _render(args, rows, renderer, out, policy, argv)
     except UserError as err:
@@ -246,9 +247,8 @@ def _render(args, rows, renderer, out: pathlib.Path, policy, argv) -> int:
     import numpy as np
 
     from crane_mjx import files
-    from crane_mjx.provenance import command_line, git_commit
+    from crane_mjx.provenance import command_line, environment_info, git_commit
     from crane_mjx.sim import terminations
-    from crane_mjx.study.rollout import environment_info
     from crane_mjx.study.runner import run_episodes, split_sides
     from crane_mjx.viz import scene, video
 

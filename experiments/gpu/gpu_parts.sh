@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One call on a GPU machine (one command, its output folder in $OUT), run from the repository root, carry [".whl"]:
 #   bash experiments/gpu/gpu_parts.sh [num-envs ...]        (default: 2048 8192)
-# The training-throughput table of the GPU issue, one GPU, one process per row:
+# Where a training run's time goes on one GPU (docs/performance.md), one process per row:
 # 1) crane_mjx.bench (MJX) at the same batch sizes: the bare env's control steps/s, MJX physics alone, and the
 #    host's native MuJoCo on 1,024 rollouts (16 threads)  -> $OUT/bench_gpu.json
 # 2) scripts/train_loop_parts.py with the paper preset (full system, MJX) at each env count: a real training

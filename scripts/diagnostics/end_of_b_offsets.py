@@ -15,9 +15,9 @@ import sys
 
 import numpy as np
 
+from crane_mjx.provenance import environment_info
 from crane_mjx.sim.config import PRESETS
 from crane_mjx.sim.env import CraneLiftEnv
-from crane_mjx.study.rollout import environment_info
 from crane_mjx.study.runner import run_episodes
 
 preset = sys.argv[1] if len(sys.argv) > 1 else "tracking_antiswing"

@@ -12,9 +12,9 @@ import crane_mjx  # noqa: F401  (XLA flags before JAX)
 # isort: split
 import sys
 
+from crane_mjx.provenance import environment_info
 from crane_mjx.sim.config import PRESETS, TaskConfig, replace
 from crane_mjx.sim.env import CraneLiftEnv
-from crane_mjx.study.rollout import environment_info
 from crane_mjx.study.runner import run_episodes
 
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 64

@@ -19,10 +19,10 @@ import sys
 
 import jax
 
+from crane_mjx.provenance import environment_info
 from crane_mjx.sim.config import PRESETS
 from crane_mjx.sim.env import CraneLiftEnv
 from crane_mjx.sim.scripted import lift_bias
-from crane_mjx.study.rollout import environment_info
 from crane_mjx.study.runner import run_episodes
 
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 64

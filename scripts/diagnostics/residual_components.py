@@ -18,9 +18,9 @@ import sys
 import jax.numpy as jnp
 
 from crane_mjx.learn import policy as policy_lib
+from crane_mjx.provenance import environment_info
 from crane_mjx.sim.env import CraneLiftEnv
-from crane_mjx.study.evaluate import eval_env_config
-from crane_mjx.study.rollout import environment_info
+from crane_mjx.study.conditions import eval_env_config
 from crane_mjx.study.runner import run_episodes
 
 path = sys.argv[1] if len(sys.argv) > 1 else "experiments/policies/tracking_antiswing_rrl"

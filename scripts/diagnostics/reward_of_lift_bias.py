@@ -18,11 +18,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from crane_mjx.learn.ppo_config import PPOConfig
+from crane_mjx.provenance import environment_info
 from crane_mjx.sim import rewards
 from crane_mjx.sim.config import PRESETS
 from crane_mjx.sim.env import CraneLiftEnv
 from crane_mjx.sim.scripted import lift_bias
-from crane_mjx.study.rollout import environment_info
 from crane_mjx.study.runner import split_sides
 
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 64

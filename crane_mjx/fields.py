@@ -193,3 +193,35 @@ def leaf_fields(cls, prefix: str = "") -> list[tuple[str, Any, dataclasses.Field
         else:
             out.append((prefix + f.name, hint, f))
     return out
+
+
+def replace(cfg, **changes):
+    """``dataclasses.replace`` that also takes dotted keys: replace(cfg, **{"antiswing.enabled": False})."""
+    for key, value in changes.items():
+        cfg = _replace_path(cfg, key.split("."), value, key)
+    return cfg
+
+
+def _replace_path(obj, path: list[str], value, key: str):
+    if not dataclasses.is_dataclass(obj) or path[0] not in {f.name for f in dataclasses.fields(obj)}:
+        where = type(obj).__name__ if dataclasses.is_dataclass(obj) else f"a {type(obj).__name__} value"
+        raise ConfigError(f"unknown config field {key!r} (no {path[0]!r} in {where})", key=key)
+    if len(path) == 1:
+        return dataclasses.replace(obj, **{path[0]: tuplify(value)})
+    return dataclasses.replace(obj, **{path[0]: _replace_path(getattr(obj, path[0]), path[1:], value, key)})
+
+
+def parse_set(item: str) -> tuple[str, object]:
+    """``KEY=VALUE`` of ``--set``: the value as JSON (numbers, lists, true/false, null), else as a string."""
+    key, sep, raw = item.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"--set needs KEY=VALUE (a dotted config name, e.g. task.side=left), got {item!r}")
+    try:
+        return key.strip(), json.loads(raw)
+    except (json.JSONDecodeError, RecursionError):
+        return key.strip(), raw
+
+
+def tuplify(value):
+    """JSON lists (of lists) as the tuples the frozen configs hold; anything else unchanged."""
+    return tuple(tuplify(v) for v in value) if isinstance(value, list) else value

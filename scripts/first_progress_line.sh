@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Seconds from the start of `python -m crane_mjx.train` (default smoke preset, cold compilation cache, fresh
+# Seconds from the start of `python -m crane_mjx.train` (the preset its flags name, cold compilation cache, fresh
 # logdir) to its first evaluation line, and the XLA compile time of each program it compiled on the way
 # (JAX_LOG_COMPILES=1); the run is stopped there.
 #   bash scripts/first_progress_line.sh [output.log] [extra train flags...]

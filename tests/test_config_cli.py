@@ -8,7 +8,9 @@ import sys
 
 import pytest
 
-from crane_mjx.sim.config import ConfigError, EnvConfig, replace, validate
+from crane_mjx.errors import ConfigError
+from crane_mjx.fields import replace
+from crane_mjx.sim.config import EnvConfig, validate
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 

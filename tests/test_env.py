@@ -46,7 +46,8 @@ def test_short_batched_rollout_has_no_nan(env, batched):
 
 @pytest.mark.slow(seconds=5)
 def test_residual_only_acts_in_segment_b():
-    from crane_mjx.sim.config import replace, tracking_antiswing_rrl
+    from crane_mjx.fields import replace
+    from crane_mjx.sim.config import tracking_antiswing_rrl
     from crane_mjx.sim.env import CraneLiftEnv
 
     env = CraneLiftEnv(replace(tracking_antiswing_rrl(), backend="native"))  # the residual's maths, not MJX's
@@ -72,7 +73,8 @@ def test_residual_only_acts_in_segment_b():
 def test_tcp_space_residual_moves_the_tcp_by_the_commanded_velocity():
     """residual.space = 'tcp': a 3-d action is a TCP velocity; J u_res reproduces it (up to the IK's
     damping), it acts only in B like the joint-space residual, and the observation pads it to 7."""
-    from crane_mjx.sim.config import replace, tracking_antiswing_rrl
+    from crane_mjx.fields import replace
+    from crane_mjx.sim.config import tracking_antiswing_rrl
     from crane_mjx.sim.env import CraneLiftEnv
 
     env = CraneLiftEnv(replace(tracking_antiswing_rrl(), backend="native", **{"residual.space": "tcp"}))

@@ -7,9 +7,9 @@ import pathlib
 import numpy as np
 import pytest
 
+from crane_mjx.errors import ConfigError
 from crane_mjx.learn import checkpoint
 from crane_mjx.learn.ppo_config import TrainConfig, paper
-from crane_mjx.sim.config import ConfigError
 from crane_mjx.study import conditions, evaluate, sweep
 
 STEPS = 60  # short episodes: this tests the machinery, not the controller
@@ -142,7 +142,7 @@ def test_bad_values_give_one_clear_error(tmp_path, capsys):
 
 
 def test_a_policy_is_evaluated_under_the_conditions_it_was_trained_under_unless_set():
-    from crane_mjx.sim.config import replace
+    from crane_mjx.fields import replace
 
     class HydraulicPolicy:
         train_config = paper("tracking_antiswing_rrl")

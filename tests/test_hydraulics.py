@@ -97,7 +97,8 @@ def test_zero_delay_and_the_episode_ranges():
 
 @pytest.mark.slow(seconds=25)
 def test_env_with_hydraulics_steps_and_starts_like_the_ideal_one():
-    from crane_mjx.sim.config import PRESETS, replace, validate
+    from crane_mjx.fields import replace
+    from crane_mjx.sim.config import PRESETS, validate
     from crane_mjx.sim.env import CraneLiftEnv
 
     base = validate(replace(PRESETS["tracking_antiswing"](), backend="native", **{"termination.episode_steps": 40}))
@@ -121,7 +122,8 @@ def test_env_with_hydraulics_steps_and_starts_like_the_ideal_one():
 def test_the_ablation_switches_remove_each_effect_and_all_of_them_the_whole_model():
     """effect_overrides: with all five effects removed the valve chain passes the command through exactly
     (the ablation rows measure what they say); with one left on, that effect alone shows."""
-    from crane_mjx.sim.config import EnvConfig, replace
+    from crane_mjx.fields import replace
+    from crane_mjx.sim.config import EnvConfig
 
     def actuator(**kw):
         return replace(EnvConfig(), **hydraulics.effect_overrides(**kw)).actuator
@@ -165,7 +167,8 @@ def test_the_study_conditions_are_valid_configs_and_its_committed_table_is_repro
     the committed study.json byte for byte."""
     import shutil
 
-    from crane_mjx.sim.config import EnvConfig, replace, validate
+    from crane_mjx.fields import replace
+    from crane_mjx.sim.config import EnvConfig, validate
 
     study = _study_script()
     conditions = study.conditions_for(["paper", "hydraulic", "hydraulic-effects", "perception"], [0.0, 1.0])

@@ -72,7 +72,8 @@ def test_zero_latency_uses_the_newest_measurement():
 
 @pytest.mark.slow(seconds=20)
 def test_env_with_perception_starts_alike_and_replans_from_the_perceived_pose():
-    from crane_mjx.sim.config import PRESETS, replace, validate
+    from crane_mjx.fields import replace
+    from crane_mjx.sim.config import PRESETS, validate
     from crane_mjx.sim.env import CraneLiftEnv
 
     base = validate(replace(PRESETS["tracking_antiswing"](), backend="native", **{"termination.episode_steps": 30}))

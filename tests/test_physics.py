@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 from regression_reference import REFERENCE, compute
 
+from crane_mjx.errors import ConfigError
+from crane_mjx.fields import replace
 from crane_mjx.sim import randomize
-from crane_mjx.sim.config import ConfigError, EnvConfig, replace, validate
+from crane_mjx.sim.config import EnvConfig, validate
 
 # The regression reference (tests/data/regression_nominal.json) was computed with MJX. Until the hooks touch
 # the rings (the only contacts before are the container's four corners resting on the ground; new ones appear

@@ -60,8 +60,8 @@ def test_bad_flags_give_one_line(argv, flag, capsys):
 def test_compare_runs_the_nominal_under_the_policys_conditions():
     """--compare with a policy trained under hydraulics: the nominal row runs under hydraulics too (a pair
     under different conditions would say nothing), and --set changes both rows."""
+    from crane_mjx.fields import replace
     from crane_mjx.learn.ppo_config import paper
-    from crane_mjx.sim.config import replace
 
     class HydraulicPolicy:
         train_config = paper("tracking_antiswing_rrl")
@@ -134,7 +134,8 @@ def test_camera_and_overlay_maths():
 @pytest.fixture(scope="module")
 def short_native_episodes():
     """8 short native episodes of the nominal controller (evaluate's path) and episode 5 alone, with its qpos."""
-    from crane_mjx.sim.config import PRESETS, replace, validate
+    from crane_mjx.fields import replace
+    from crane_mjx.sim.config import PRESETS, validate
     from crane_mjx.sim.env import CraneLiftEnv
     from crane_mjx.study.runner import run_episodes
 

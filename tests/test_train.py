@@ -73,7 +73,7 @@ def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
     * the env holds an action between decisions, and one wrapper step is two control steps with the sums of
       their rewards and metrics;
     * an episode ending inside a wrapper step (control step 5) stops there."""
-    from crane_mjx.sim.config import replace
+    from crane_mjx.fields import replace
     from crane_mjx.sim.env import PRIVILEGED_FEATURES, CraneLiftEnv
 
     # the native engine: the wrapper's bookkeeping is the point, not MJX (which compiles for minutes)
@@ -214,7 +214,7 @@ def test_gated_policy_has_no_gradient_where_the_residual_does_not_act():
 def test_residual_gate_matches_where_the_env_applies_the_residual():
     """env.residual_active_next (the gate in the observation) says 1 exactly before the steps on which
     the env adds the residual: through segments A, B and C of a smoke episode."""
-    from crane_mjx.sim.config import replace
+    from crane_mjx.fields import replace
     from crane_mjx.sim.env import CraneLiftEnv
 
     env = CraneLiftEnv(replace(smoke().env, backend="native"))
@@ -634,8 +634,8 @@ def test_cpu_tcp_1s_preset_is_the_committed_run():
     what the README reports."""
     import dataclasses
 
+    from crane_mjx.fields import replace
     from crane_mjx.learn.ppo_config import cpu_tcp_1s, extend_run
-    from crane_mjx.sim.config import replace
 
     for variant, run_name in (
         ("tracking_antiswing_rrl", "cpu_tcp_hold50_gate_rs001"),
@@ -678,8 +678,8 @@ def test_the_end_of_a_run_says_what_it_reached_against_the_nominal():
 
 def test_the_beyond_paper_presets_are_the_committed_runs():
     """--preset cpu_tcp_1s_hydraulic / _perception reproduce the configs of the runs trained with --set."""
+    from crane_mjx.fields import replace
     from crane_mjx.learn.ppo_config import TRAIN_PRESETS
-    from crane_mjx.sim.config import replace
 
     for name in ("hydraulic", "perception"):
         run = checkpoint.read_config(ROOT / "experiments" / "training_cpu" / f"native_cpu_tcp_1s_{name}")
@@ -692,7 +692,8 @@ def test_the_beyond_paper_presets_are_the_committed_runs():
 
 def test_config_names_the_packaged_model_relative_to_the_checkout(tmp_path):
     # a run directory copied to another clone or machine must name that clone's MJCF, not the trainer's path
-    from crane_mjx.sim.config import DEFAULT_MODEL, replace
+    from crane_mjx.fields import replace
+    from crane_mjx.sim.config import DEFAULT_MODEL
 
     cfg = TrainConfig()
     checkpoint.write_config(tmp_path / "run", cfg)

@@ -52,7 +52,7 @@ def config_to_dict(cfg) -> dict:
 
 def config_from_dict(cls, data: dict):
     """Rebuild a (nested, frozen) dataclass from ``config_to_dict`` output; lists become tuples."""
-    from crane_mjx.sim.config import tuplify
+    from crane_mjx.fields import tuplify
 
     defaults = cls()
     kwargs = {}
@@ -101,7 +101,8 @@ def _localise_model_path(cfg):
     """A relative MJCF path (what ``write_config`` stores) is relative to this checkout.  Runs written
     before that, or elsewhere (the GPU machine), name the MJCF by the trainer's absolute path: when
     that file is missing here and the run used the packaged model, point at this checkout's copy."""
-    from crane_mjx.sim.config import DEFAULT_MODEL, REPO_ROOT, replace
+    from crane_mjx.fields import replace
+    from crane_mjx.sim.config import DEFAULT_MODEL, REPO_ROOT
 
     stored = pathlib.Path(cfg.env.model_path)
     if not stored.is_absolute():

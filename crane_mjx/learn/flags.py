@@ -15,8 +15,9 @@ import types
 import typing
 
 from crane_mjx import cli, fields
+from crane_mjx.fields import parse_set, replace
 from crane_mjx.learn.ppo_config import RRL_VARIANTS, TRAIN_PRESETS, NetworkConfig, PPOConfig, TrainConfig
-from crane_mjx.sim.config import BACKENDS, parse_set, replace
+from crane_mjx.sim.config import BACKENDS
 
 PPO_FIELDS = tuple(f for f in dataclasses.fields(PPOConfig) if f.name != "network")
 NETWORK_FIELDS = tuple(f for f in dataclasses.fields(NetworkConfig) if fields.help_of(f) is not None)

@@ -24,8 +24,9 @@ import dataclasses
 import functools
 
 from crane_mjx import fields
-from crane_mjx.fields import spec
-from crane_mjx.sim.config import PRESETS, ConfigError, EnvConfig, replace
+from crane_mjx.errors import ConfigError
+from crane_mjx.fields import replace, spec
+from crane_mjx.sim.config import PRESETS, EnvConfig
 
 
 @dataclasses.dataclass(frozen=True)

@@ -37,8 +37,9 @@ import time
 
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla, cli, files
-from crane_mjx.errors import UserError
-from crane_mjx.sim.config import BACKENDS, ConfigError, replace
+from crane_mjx.errors import ConfigError, UserError
+from crane_mjx.fields import replace
+from crane_mjx.sim.config import BACKENDS
 
 
 def parse_args(argv=None) -> argparse.Namespace:

@@ -4,7 +4,9 @@ Shared by the evaluation, the sweep, the renderer, the notebooks and the scripts
 
 from __future__ import annotations
 
-from crane_mjx.sim.config import PRESETS, ConfigError, EnvConfig, replace, validate
+from crane_mjx.errors import ConfigError
+from crane_mjx.fields import replace
+from crane_mjx.sim.config import PRESETS, EnvConfig, validate
 
 
 def eval_env_config(

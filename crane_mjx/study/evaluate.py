@@ -22,13 +22,10 @@ import time
 
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla, cli, files
-from crane_mjx.errors import UserError
+from crane_mjx.errors import ConfigError, UserError
+from crane_mjx.fields import parse_set
 from crane_mjx.provenance import command_line, git_commit
-from crane_mjx.sim.config import (
-    ConfigError,
-    EnvConfig,
-    parse_set,
-)
+from crane_mjx.sim.config import EnvConfig
 from crane_mjx.study.conditions import check_episodes, configuration_name, eval_env_config, load_policy
 
 # per-step traces kept in --traces files (the figures' inputs)

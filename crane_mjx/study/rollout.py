@@ -16,9 +16,10 @@ import sys
 
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla, cli, files
-from crane_mjx.errors import UserError
+from crane_mjx.errors import ConfigError, UserError
+from crane_mjx.fields import replace
 from crane_mjx.provenance import command_line, environment_info
-from crane_mjx.sim.config import BACKENDS, ConfigError, EnvConfig, replace, validate
+from crane_mjx.sim.config import BACKENDS, EnvConfig, validate
 
 
 def parse_args(argv=None) -> argparse.Namespace:

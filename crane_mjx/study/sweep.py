@@ -37,9 +37,9 @@ import time
 
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla, cli, files
-from crane_mjx.errors import FileContentError, UserError
+from crane_mjx.errors import ConfigError, FileContentError, UserError
 from crane_mjx.provenance import command_line, git_commit
-from crane_mjx.sim.config import BACKENDS, ConfigError
+from crane_mjx.sim.config import BACKENDS
 from crane_mjx.study.conditions import check_episodes, eval_env_config, load_policy
 from crane_mjx.study.plan import ABLATIONS, NOMINAL, TRAINING_GROUP, Run, plan
 

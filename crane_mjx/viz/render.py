@@ -119,7 +119,7 @@ def check_args(args) -> None:
 
 def env_overrides(args) -> dict:
     """``--set`` items as {dotted key: value} (ConfigError naming a bad one; imports neither mujoco nor jax)."""
-    from crane_mjx.sim.config import parse_set
+    from crane_mjx.fields import parse_set
 
     return dict(parse_set(item) for item in args.set)
 

@@ -17,9 +17,10 @@ import crane_mjx  # noqa: F401  (XLA flags before JAX)
 # isort: split
 import sys
 
+from crane_mjx.fields import replace
 from crane_mjx.learn import policy as policy_lib
 from crane_mjx.provenance import environment_info
-from crane_mjx.sim.config import PRESETS, replace, validate
+from crane_mjx.sim.config import PRESETS, validate
 from crane_mjx.sim.env import CraneLiftEnv
 from crane_mjx.study.runner import run_episodes
 

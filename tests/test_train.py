@@ -814,3 +814,20 @@ def test_training_envs_restart_and_evaluation_envs_stay_at_their_last_state():
     np.testing.assert_array_equal(np.asarray(e.done), 1.0)
     np.testing.assert_array_equal(np.stack(rewards)[:, 0], [1.0, 1.0, 1.0, 0.0, 0.0])
     np.testing.assert_array_equal(np.asarray(e.metrics["termination/time_limit"]), 0.0)
+
+
+def test_dry_run_checks_and_prints_the_plan_without_writing_or_compiling(tmp_path, capsys):
+    from crane_mjx import _xla
+    from crane_mjx.learn import train
+
+    counter = _xla.CompilationCounter()
+    logdir = tmp_path / "run"
+    assert train.main([*TINY, "--num-timesteps", "800", "--num-evals", "3", "--logdir", str(logdir), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"new run: {logdir}, tracking_antiswing_rrl, mjx physics, 800 env steps to 800 in 8 envs")
+    assert "3 evaluations of 8 episodes" in out
+    assert not logdir.exists() and counter.lowerings == 0
+    # a resumed run's plan starts at its last complete checkpoint
+    checkpoint.write_config(logdir, smoke())
+    assert train.main(["--resume", "--logdir", str(logdir), "--dry-run"]) == 0
+    assert capsys.readouterr().out.startswith(f"resume: {logdir}, tracking_antiswing_rrl, mjx physics, 300,000 env")

@@ -2,7 +2,7 @@
 
     python scripts/beyond_paper_pairs.py [--out experiments/beyond_paper/pairs.md]
 
-Every study of ``scripts/beyond_paper_study.py`` runs the same episodes, so two rows of different studies pair
+Every study of ``python -m crane_mjx.beyond_paper`` runs the same episodes, so two rows of different studies pair
 episode by episode. This table pairs what the studies did not put side by side: the policy fine-tuned under
 hydraulics against the policy it started from, and the policies trained under a condition against the
 ideal-trained policy of the same recipe and back-end. It also checks that the nominal controller's rows, run in
@@ -54,7 +54,7 @@ def main(argv=None) -> int:
         if folder not in studies:
             path = STUDIES / folder / "study.json"
             if not path.exists():
-                raise SystemExit(f"error: no study at {path} (run scripts/beyond_paper_study.py first)")
+                raise SystemExit(f"error: no study at {path} (run crane_mjx.beyond_paper first)")
             studies[folder] = {(r["configuration"], r["condition"]): r for r in json.loads(path.read_text())["rows"]}
         return studies[folder]
 

@@ -16,6 +16,7 @@ import pytest
 import crane_mjx  # noqa: F401
 from crane_mjx.sim import hydraulics
 from crane_mjx.sim.config import ActuatorConfig
+from crane_mjx.study import beyond_paper
 
 DT = 0.02
 V_MAX = jnp.array([0.30, 0.20, 0.25, 0.30, 0.30, 0.30, 0.30])
@@ -126,11 +127,11 @@ def test_the_ablation_switches_remove_each_effect_and_all_of_them_the_whole_mode
     from crane_mjx.sim.config import EnvConfig
 
     def actuator(**kw):
-        return replace(EnvConfig(), **hydraulics.effect_overrides(**kw)).actuator
+        return replace(EnvConfig(), **beyond_paper.effect_overrides(**kw)).actuator
 
     u = jnp.array([0.3, -0.1, 0.25, 0.2, -0.3, 0.01, 0.3])  # several functions at once, one inside the deadband
     load = 0.6 * TORQUE_MAX  # against every lifting function
-    none_left = actuator(without=tuple(hydraulics.EFFECT_OFF))
+    none_left = actuator(without=tuple(beyond_paper.EFFECT_OFF))
     for randomize in (False, True):
         state = hydraulics.init(jax.random.PRNGKey(3), none_left, randomize)
         for _ in range(3):
@@ -147,30 +148,19 @@ def test_the_ablation_switches_remove_each_effect_and_all_of_them_the_whole_mode
     v, _ = response(u, 1, cfg=actuator(only="spool lag"), load=load)
     assert v[0, 0] == pytest.approx(0.3 * (1 - math.exp(-DT / CFG.spool_time_constant)), rel=1e-5)
     with pytest.raises(ValueError, match="unknown hydraulic effect"):
-        hydraulics.effect_overrides(without=("friction",))
-
-
-def _study_script():
-    import importlib.util
-    import pathlib
-
-    path = pathlib.Path(__file__).resolve().parents[1] / "scripts" / "beyond_paper_study.py"
-    spec = importlib.util.spec_from_file_location("beyond_paper_study", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+        beyond_paper.effect_overrides(without=("friction",))
 
 
 def test_the_study_conditions_are_valid_configs_and_its_committed_table_is_reproduced(tmp_path):
-    """scripts/beyond_paper_study.py: every condition (effects removed one at a time and all but one) is a
+    """crane_mjx.study.beyond_paper: every condition (effects removed one at a time and all but one) is a
     valid env config that sets both actuators and perception; --retabulate rewrites the committed table from
     the committed study.json byte for byte."""
     import shutil
 
     from crane_mjx.fields import replace
     from crane_mjx.sim.config import EnvConfig, validate
+    from crane_mjx.study import beyond_paper as study
 
-    study = _study_script()
     conditions = study.conditions_for(["paper", "hydraulic", "hydraulic-effects", "perception"], [0.0, 1.0])
     names = [c[0] for c in conditions]
     assert names[:2] == ["paper", "hydraulic"] and len(names) == len(set(names)) == 2 + 2 * 5 + 2

@@ -84,3 +84,14 @@ def test_reference_velocity_zero_when_done():
     np.testing.assert_allclose(v, [0.5, 0, 0], atol=1e-7)
     v = tr.reference_velocity(points, seg, jnp.int32(2), jnp.int32(2), (0.5, 0.1, 0.1))
     np.testing.assert_allclose(v, 0.0)
+
+
+def test_quaternion_yaw_of_a_rotation_about_z_in_jax_and_in_floats():
+    import math
+
+    from crane_mjx.sim.trajectory import quaternion_yaw
+
+    for yaw in (-3.0, -0.4, 0.0, 0.7, 3.1):
+        quat = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        assert quaternion_yaw(quat, math.atan2) == pytest.approx(yaw, abs=1e-12)
+        assert float(quaternion_yaw(jnp.asarray(quat))) == pytest.approx(yaw, abs=1e-6)

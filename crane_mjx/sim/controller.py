@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from crane_mjx.sim.config import AdmittanceConfig, AntiSwingConfig, IKConfig
 from crane_mjx.sim.model import GRAVITY
 
 
@@ -53,24 +54,25 @@ def admittance_init(x):
     return AdmittanceState(v_d=jnp.zeros(3), x_d=x, e_i=jnp.zeros(3))
 
 
-def admittance_step(state: AdmittanceState, x, v, x_ref, v_ref, a_xy, gains, params, dt, gain_scale=1.0, path_dir=None):
+def admittance_step(
+    state: AdmittanceState, x, v, x_ref, v_ref, a_xy, cfg: AdmittanceConfig, dt, gain_scale=1.0, path_dir=None
+):
     """One explicit-Euler step of the admittance model; returns the new state (v_d saturated).
 
-    gains: (kp, kv, ki) ; params: (mass, damping, stiffness, v_max, integral_limit).
     ``gain_scale`` is the domain-randomised scale of the tracking gains.  If ``path_dir`` (unit
     tangent of the active segment) is given, the integral only accumulates the cross-track part of
     e_p: the along-track part is the look-ahead of the moving control point, not a tracking error,
     and integrating it winds the integrator up on every long segment.
     """
-    kp, kv, ki = gains
-    mass, damping, stiffness, v_max, i_lim = params
+    kp, kv, ki, mass, damping, stiffness = cfg.kp, cfg.kv, cfg.ki, cfg.mass, cfg.damping, cfg.stiffness
+    i_lim = cfg.integral_limit
     e_p = x_ref - x
     e_v = v_ref - v
     e_int = e_p if path_dir is None else e_p - jnp.dot(e_p, path_dir) * path_dir
     e_i = jnp.clip(state.e_i + dt * e_int, -i_lim, i_lim)
     f_cmd = gain_scale * (kp * e_p + kv * e_v + ki * e_i) + mass * a_xy
     v_dot = (f_cmd - damping * state.v_d - stiffness * (state.x_d - x_ref)) / mass
-    v_d = saturate_norm(state.v_d + dt * v_dot, v_max)
+    v_d = saturate_norm(state.v_d + dt * v_dot, cfg.v_max)
     return AdmittanceState(v_d=v_d, x_d=state.x_d + dt * v_d, e_i=e_i)
 
 
@@ -92,6 +94,57 @@ def dls_ik(jac, v_d, q, q_c, damping, k_ns, posture_weight):
     j_pinv = dls_pinv(jac, damping)
     null = jnp.eye(jac.shape[1]) - j_pinv @ jac
     return j_pinv @ v_d + null @ (k_ns * posture_weight * (q_c - q))
+
+
+# ------------------------------------------------------------------ the nominal controller, composed
+@struct.dataclass
+class NominalState:
+    """What the nominal controller carries from one control step to the next."""
+
+    admittance: AdmittanceState
+    theta_f: jax.Array  # (2,) low-pass filtered swing angles
+    theta_dot_f: jax.Array  # (2,) and their rates
+
+
+def nominal_init(tcp) -> NominalState:
+    return NominalState(admittance=admittance_init(tcp), theta_f=jnp.zeros(2), theta_dot_f=jnp.zeros(2))
+
+
+def nominal_velocity(
+    state: NominalState,
+    *,
+    tcp,
+    tcp_vel,
+    theta,
+    theta_dot,
+    q,
+    jac,
+    x_ref,
+    v_ref,
+    path_dir,
+    gain_scale,
+    k_theta,
+    k_omega,
+    admittance: AdmittanceConfig,
+    antiswing: AntiSwingConfig,
+    ik: IKConfig,
+    dt: float,
+):
+    """The paper's nominal controller for one control step (section 3.2.1): anti-swing acceleration on the
+    filtered swing, the admittance's desired TCP velocity towards the reference, and the joint velocities
+    u_nor that realise it (DLS IK with a posture pull). Returns (u_nor (7,), the new state).
+
+    tcp, tcp_vel: TCP position and velocity; theta, theta_dot: swing angles and rates (2,); q: crane joints (7,);
+    jac: TCP Jacobian at q (3, 7); x_ref, v_ref: active reference point and velocity; path_dir: unit tangent of
+    the active segment; gain_scale: the episode's scale of the tracking gains; k_theta, k_omega: anti-swing gains
+    (``antiswing_gains``)."""
+    theta_f = low_pass(state.theta_f, theta, antiswing.filter_alpha)
+    theta_dot_f = low_pass(state.theta_dot_f, theta_dot, antiswing.filter_alpha)
+    a_xy = antiswing_accel(theta_f, theta_dot_f, k_theta, k_omega, antiswing.weight if antiswing.enabled else 0.0)
+    adm = admittance_step(state.admittance, tcp, tcp_vel, x_ref, v_ref, a_xy, admittance, dt, gain_scale, path_dir)
+    q_c = jnp.asarray(ik.posture).at[0].set(q[0])  # no posture pull on the slew
+    u_nor = dls_ik(jac, adm.v_d, q, q_c, ik.damping, ik.nullspace_gain, jnp.asarray(ik.posture_weight))
+    return u_nor, NominalState(admittance=adm, theta_f=theta_f, theta_dot_f=theta_dot_f)
 
 
 # ------------------------------------------------------------------ joint PID

@@ -67,10 +67,8 @@ class TaskState:
     container_yaw: jax.Array  # () yaw the rotator turns to: the container's, or its perceived one (perception)
     side: jax.Array  # () +1 left, -1 right
     params: randomize.EpisodeParams
-    admittance: ctl.AdmittanceState
+    nominal: ctl.NominalState
     pid: ctl.JointPIDState
-    theta_f: jax.Array  # (2,) filtered swing estimate
-    theta_dot_f: jax.Array  # (2,)
     rotator_target: jax.Array  # ()
     latch_target: jax.Array  # ()
     tube_violations: jax.Array  # () int
@@ -201,7 +199,7 @@ class CraneLiftEnv:
             b0, b1, c1 = self._endpoints(perceived.perceived)
             c_yaw = perceived.perceived[3]
         points, seg_ids = trajectory.build_reference(kin.tcp, b0, b1, c1, cfg.task)
-        ki = self._ki * params.kp_scale
+        _, _, ki = self.joint_pid_gains(params)
         # Integrators start holding the crane's own weight, so the crane does not sag at t = 0.
         gravity = bias[m.crane_dof]
         pid = ctl.JointPIDState(q_ref=q0, integral=gravity / ki)
@@ -216,10 +214,8 @@ class CraneLiftEnv:
             container_yaw=c_yaw,
             side=side,
             params=params,
-            admittance=ctl.admittance_init(kin.tcp),
+            nominal=ctl.nominal_init(kin.tcp),
             pid=pid,
-            theta_f=jnp.zeros(2),
-            theta_dot_f=jnp.zeros(2),
             rotator_target=jnp.float32(0.0),
             latch_target=jnp.float32(cfg.task.latch_open),
             tube_violations=jnp.int32(0),
@@ -259,28 +255,25 @@ class CraneLiftEnv:
         segment = task.segment_ids[active]
 
         # 2. nominal controller
-        sw = cfg.antiswing
-        theta_f = ctl.low_pass(task.theta_f, kin.theta, sw.filter_alpha)
-        theta_dot_f = ctl.low_pass(task.theta_dot_f, kin.theta_dot, sw.filter_alpha)
-        a_xy = ctl.antiswing_accel(theta_f, theta_dot_f, self.k_theta, self.k_omega, sw.weight if sw.enabled else 0.0)
-        adm = cfg.admittance
-        adm_state = ctl.admittance_step(
-            task.admittance,
-            kin.tcp,
-            kin.tcp_vel,
-            x_ref,
-            v_ref,
-            a_xy,
-            (adm.kp, adm.kv, adm.ki),
-            (adm.mass, adm.damping, adm.stiffness, adm.v_max, adm.integral_limit),
-            dt,
-            params.gain_scale,
-            path_dir=trajectory.segment_direction(task.points, active),
-        )
         jac = tcp_jacobian(m, q)
-        q_c = jnp.asarray(cfg.ik.posture).at[0].set(q[0])
-        u_nor = ctl.dls_ik(
-            jac, adm_state.v_d, q, q_c, cfg.ik.damping, cfg.ik.nullspace_gain, jnp.asarray(cfg.ik.posture_weight)
+        u_nor, nominal = ctl.nominal_velocity(
+            task.nominal,
+            tcp=kin.tcp,
+            tcp_vel=kin.tcp_vel,
+            theta=kin.theta,
+            theta_dot=kin.theta_dot,
+            q=q,
+            jac=jac,
+            x_ref=x_ref,
+            v_ref=v_ref,
+            path_dir=trajectory.segment_direction(task.points, active),
+            gain_scale=params.gain_scale,
+            k_theta=self.k_theta,
+            k_omega=self.k_omega,
+            admittance=cfg.admittance,
+            antiswing=cfg.antiswing,
+            ik=cfg.ik,
+            dt=dt,
         )
 
         # 3. residual (with residual.hold_steps = k > 1 a new action only every k control steps)
@@ -290,9 +283,7 @@ class CraneLiftEnv:
         u, u_res, a = self._apply_residual(u_nor, action, segment, kin, x_ref, jac)
         v_lim = jnp.asarray(cfg.pid.velocity_limit)
         u = jnp.clip(u, -v_lim, v_lim)
-        kp = self._kp * params.kp_scale
-        kd = self._kd * params.kd_scale
-        ki = self._ki * params.kp_scale
+        kp, kd, ki = self.joint_pid_gains(params)
         torque_limit = jnp.asarray(m.torque_limit)
         hyd = task.hydraulics
         if cfg.actuator.model == "hydraulic":  # valves and pump between the command and the joint PID
@@ -406,10 +397,8 @@ class CraneLiftEnv:
         new_task = task.replace(
             reached=reached,
             step=step_count,
-            admittance=adm_state,
+            nominal=nominal,
             pid=pid,
-            theta_f=theta_f,
-            theta_dot_f=theta_dot_f,
             rotator_target=rotator_target,
             latch_target=latch_target,
             tube_violations=tube_violations,
@@ -433,8 +422,7 @@ class CraneLiftEnv:
     def container_pose(self, data) -> jax.Array:
         """The container's true pose (x, y, z, yaw) in the physics state."""
         c = self.model.container_qpos
-        w, x, y, z = (data.qpos[c + 3 + i] for i in range(4))
-        yaw = jnp.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        yaw = trajectory.quaternion_yaw([data.qpos[c + 3 + i] for i in range(4)])
         return perception.pose_vector(data.qpos[c : c + 3], yaw)
 
     def _perceive(self, task, data):
@@ -445,6 +433,11 @@ class CraneLiftEnv:
         )
         points, _ = trajectory.build_reference(task.points[0], *self._endpoints(perceived.perceived), self.cfg.task)
         return task.replace(points=points, container_yaw=perceived.perceived[3], perception=perceived)
+
+    def joint_pid_gains(self, params) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """(Kp, Kd, Ki) of the joint PIDs in an episode: the nominal gains times its randomised scales (Ki scales
+        with Kp: the integrator's time constant stays)."""
+        return self._kp * params.kp_scale, self._kd * params.kd_scale, self._ki * params.kp_scale
 
     def _apply_residual(self, u_nor, action, segment, kin, x_ref, jac):
         """(u, u_res applied, clipped raw action padded to 7 with zeros) per ResidualConfig."""

@@ -97,29 +97,3 @@ def step(state: HydraulicState, u, v_max, load_torque, torque_max, cfg: Actuator
         speed = speed * load_factor(opening, load_torque, torque_max)
     speed = speed * flow_share(speed, jnp.asarray(cfg.full_flow), state.pump_flow)
     return state.replace(spool=spool, commands=commands), speed * v_max
-
-
-# Config overrides (dotted keys) that remove one effect each, for ablations (scripts/beyond_paper_study.py):
-# the hydraulic model with all five removed passes the command through unchanged (tests/test_hydraulics.py).
-EFFECT_OFF: dict[str, dict] = {
-    "delay": {"actuator.delay_steps": 0},
-    # 1 - exp(-dt / T) is exactly 1 in float32 for T <= 1e-6 s (x 1.5 at most) and a control step of 1e-4 s or more
-    "spool lag": {"actuator.spool_time_constant": 1e-6},
-    "deadband": {"actuator.deadband": 0.0, "actuator.deadband_range": (0.0, 0.0)},
-    "load drop": {"actuator.load_dependent_speed": False},
-    "flow sharing": {"actuator.pump_flow": 1e9, "actuator.pump_flow_range": (1e9, 1e9)},  # no demand reaches it
-}
-
-
-def effect_overrides(without: tuple[str, ...] = (), only: str | None = None) -> dict:
-    """Overrides for ``actuator.model = "hydraulic"`` with the effects in ``without`` removed, or with every
-    effect but ``only`` removed."""
-    names = tuple(EFFECT_OFF) if only is None else tuple(e for e in EFFECT_OFF if e != only)
-    removed = without if only is None else names
-    unknown = sorted(set(removed) - set(EFFECT_OFF)) + ([only] if only is not None and only not in EFFECT_OFF else [])
-    if unknown:
-        raise ValueError(f"unknown hydraulic effect(s) {unknown}; known: {list(EFFECT_OFF)}")
-    out = {"actuator.model": "hydraulic"}
-    for effect in removed:
-        out.update(EFFECT_OFF[effect])
-    return out

@@ -30,6 +30,12 @@ from crane_mjx.sim.config import TaskConfig
 SEGMENT_A, SEGMENT_B, SEGMENT_C = 0, 1, 2
 
 
+def quaternion_yaw(quat, atan2=jnp.arctan2):
+    """Yaw (rad, about z) of a unit quaternion (w, x, y, z); ``atan2`` = ``math.atan2`` for plain floats."""
+    w, x, y, z = quat
+    return atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
 def yaw_matrix(yaw):
     c, s = jnp.cos(yaw), jnp.sin(yaw)
     return jnp.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

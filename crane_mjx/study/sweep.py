@@ -175,7 +175,7 @@ def main(argv=None) -> int:
                 raise ConfigError(
                     f"{path} was trained with actuator.model={trained.actuator.model} and perception "
                     f"{'on' if trained.perception.enabled else 'off'}; the sweep runs the paper's "
-                    "conditions only (compare it under its own: scripts/beyond_paper_study.py --policy)"
+                    "conditions only (compare it under its own: crane_mjx.beyond_paper --policy)"
                 )
         runs = [r for r in runs if not r.uses_policy or (r.configuration, r.policy_tag) in policies]
         args.out.mkdir(parents=True, exist_ok=True)

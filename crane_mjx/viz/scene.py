@@ -24,6 +24,8 @@ import math
 
 import numpy as np
 
+from crane_mjx.sim.trajectory import quaternion_yaw
+
 VIEWS = ("wide", "close")
 SEGMENT_NAMES = ("A: approach", "B: insertion", "C: lift")
 HOOKED_HEIGHT = 0.02  # m: container off the ground by more than this hangs on the hooks
@@ -88,8 +90,7 @@ def render_model(model_path: str):
 def container_pose(qpos: np.ndarray, container_qpos: int) -> tuple[np.ndarray, float]:
     """Position (3,) of the container frame (bottom-face centre) and its yaw (rad) from a qpos vector."""
     pos = np.asarray(qpos[container_qpos : container_qpos + 3], float)
-    w, x, y, z = (float(v) for v in qpos[container_qpos + 3 : container_qpos + 7])
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    yaw = quaternion_yaw([float(v) for v in qpos[container_qpos + 3 : container_qpos + 7]], math.atan2)
     return pos, yaw
 
 

@@ -37,6 +37,7 @@ import crane_mjx  # noqa: F401  (XLA flags before JAX)
 from crane_mjx import cli
 from crane_mjx.provenance import command_line
 from crane_mjx.sim.config import REPO_ROOT as ROOT
+from crane_mjx.study.plan import NOMINAL_OF
 
 STD_FIELDS = (
     "position_bias_std",
@@ -330,9 +331,6 @@ def header(study: dict) -> str:
         + ("" if study.get("complete", True) else f"; stopped after {len(study['rows'])} rows (continue with --resume)")
         + ".\n\n"
     )
-
-
-NOMINAL_OF = {"tracking_antiswing_rrl": "tracking_antiswing", "tracking_rrl": "tracking"}
 
 
 def table(rows) -> str:

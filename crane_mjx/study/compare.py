@@ -27,6 +27,7 @@ import sys
 
 from crane_mjx import cli, files
 from crane_mjx.study.metrics import mcnemar_exact
+from crane_mjx.study.plan import NOMINAL_OF
 
 GROUP_ORDER = ("scale_0.1_0.49", "scale_0.5_1.5", "scale_1.51_2.0")
 
@@ -87,15 +88,15 @@ def agreement(a: dict, b: dict) -> dict:
 def transfer(runs: dict) -> list[dict]:
     """Gain of each RRL run over its nominal controller on the same episodes, per scale group."""
     out = []
-    for nominal in ("tracking", "tracking_antiswing"):
+    for configuration, nominal in sorted(NOMINAL_OF.items(), key=lambda item: item[1]):
         for group in GROUP_ORDER:
-            nom, rrl = runs.get(f"{nominal}__{group}"), runs.get(f"{nominal}_rrl__{group}")
+            nom, rrl = runs.get(f"{nominal}__{group}"), runs.get(f"{configuration}__{group}")
             if nom is None or rrl is None:
                 continue
             test = mcnemar_exact(nom["success"], rrl["success"])
             out.append(
                 {
-                    "configuration": f"{nominal}_rrl",
+                    "configuration": configuration,
                     "group": group,
                     "nominal": nom["metrics"]["success_rate"],
                     "rrl": rrl["metrics"]["success_rate"],

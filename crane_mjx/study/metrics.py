@@ -78,6 +78,19 @@ def at_index(x: np.ndarray, index: np.ndarray) -> np.ndarray:
     return np.where(valid, vals, np.nan)
 
 
+def success_summary(success: np.ndarray, side: np.ndarray) -> dict:
+    """Success rate, count, Wilson 95 % interval and per-side rates (side +1 left, -1 right) of episodes."""
+    n, k = int(success.size), int(np.sum(success))
+    left, right = side > 0, side < 0
+    return {
+        "success_rate": k / n if n else None,
+        "success_count": k,
+        "success_ci95": list(wilson_interval(k, n)),
+        "success_left": float(np.mean(success[left])) if left.any() else None,
+        "success_right": float(np.mean(success[right])) if right.any() else None,
+    }
+
+
 def paper_metrics(
     tracking_error: np.ndarray,
     swing_angle: np.ndarray,
@@ -100,7 +113,6 @@ def paper_metrics(
     alive = alive.astype(bool) & ~unstable[None, :]
     lift_index = np.where(unstable, -1, np.asarray(lift_index))
     n = int(success.size)
-    k = int(np.sum(success))
     te = two_stage(tracking_error, alive, window)
     td = two_stage(tube_delta, alive, window)
     sw = two_stage(np.degrees(swing_angle), alive, window)
@@ -124,11 +136,7 @@ def paper_metrics(
             "mean": sw["mean"],
             "std": sw["std"],
         },
-        "success_rate": k / n if n else None,
-        "success_count": k,
-        "success_ci95": list(wilson_interval(k, n)),
-        "success_left": float(np.mean(success[left])) if left.any() else None,
-        "success_right": float(np.mean(success[right])) if right.any() else None,
+        **success_summary(success, side),
         "unstable_episodes": int(unstable.sum()),
     }
 

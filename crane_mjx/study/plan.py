@@ -14,6 +14,8 @@ TRAINING_GROUP = "scale_0.5_1.5"
 ABLATIONS = ("tracking", "tracking_rrl", "tracking_antiswing", "tracking_antiswing_rrl")
 FULL = "tracking_antiswing_rrl"
 NOMINAL = "tracking_antiswing"
+# each configuration with a residual policy -> the nominal controller it wraps (the pairs of the comparisons)
+NOMINAL_OF = {"tracking_rrl": "tracking", "tracking_antiswing_rrl": "tracking_antiswing"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,7 +33,7 @@ class Run:
 
     @property
     def uses_policy(self) -> bool:
-        return self.configuration.endswith("_rrl")
+        return self.configuration in NOMINAL_OF
 
 
 def plan(

@@ -17,7 +17,7 @@ import numpy as np
 
 from crane_mjx.sim import terminations
 from crane_mjx.sim.env import CraneLiftEnv
-from crane_mjx.study.metrics import wilson_interval
+from crane_mjx.study.metrics import success_summary
 
 # per-step metrics kept as (T, B) traces; reward, tcp, ref and hook are added beside them
 RECORDED = (
@@ -240,8 +240,7 @@ def summarize(batch: EpisodeBatch) -> dict:
         return float(np.sum(np.where(alive, x, 0.0)) / max(np.sum(alive), 1))
 
     n = len(batch.success)
-    k = int(batch.success.sum())
-    lo, hi = wilson_interval(k, n)
+    success = success_summary(batch.success, batch.side)
     causes = {name: int(np.sum(np.asarray(batch.cause_names) == name)) for name in terminations.TERMS}
     swing = batch.traces["swing_angle"]
     max_swing = np.max(np.where(alive, swing, 0.0), axis=0)
@@ -250,10 +249,7 @@ def summarize(batch: EpisodeBatch) -> dict:
     vz = float(np.sum(np.where(acted, batch.traces["residual_tcp_vz"], 0.0)) / np.sum(acted)) if acted.any() else None
     return {
         "episodes": n,
-        "success_rate": k / n,
-        "success_ci95": [lo, hi],
-        "success_left": float(batch.success[batch.side > 0].mean()) if np.any(batch.side > 0) else None,
-        "success_right": float(batch.success[batch.side < 0].mean()) if np.any(batch.side < 0) else None,
+        **{key: success[key] for key in ("success_rate", "success_ci95", "success_left", "success_right")},
         "tracking_error_mean_m": masked_mean(batch.traces["tracking_error"]),
         "tube_delta_mean_m": masked_mean(batch.traces["tube_delta"]),
         "swing_mean_deg": float(np.degrees(masked_mean(swing))),

@@ -41,7 +41,7 @@ from crane_mjx.errors import ConfigError, FileContentError, UserError
 from crane_mjx.provenance import command_line, git_commit
 from crane_mjx.sim.config import BACKENDS
 from crane_mjx.study.conditions import check_episodes, eval_env_config, load_policy
-from crane_mjx.study.plan import ABLATIONS, NOMINAL, TRAINING_GROUP, Run, plan
+from crane_mjx.study.plan import ABLATIONS, NOMINAL, NOMINAL_OF, TRAINING_GROUP, Run, plan
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -149,7 +149,7 @@ def main(argv=None) -> int:
     try:
         validate_args(args)
         _xla.enable_compilation_cache()  # before anything compiles (JAX decides once whether to use it)
-        variants = [c for c in ABLATIONS if c.endswith("_rrl")]
+        variants = [c for c in ABLATIONS if c in NOMINAL_OF]
         tags = {v: policy_tags(args.policies, v) for v in variants} if args.policies.is_dir() else {}
         runs = plan(args.episodes, args.curve_bins, args.curve_episodes, args.paper_only, tags)
         policies = {}

@@ -31,6 +31,28 @@ from crane_mjx import _xla
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 BATCH = 8  # envs of the shared batched programs
+# the flags of a tiny training run (smoke preset, 8 envs, 40-step episodes): seconds per PPO update on 2 cores
+TINY = [
+    "--preset",
+    "smoke",
+    "--num-envs",
+    "8",
+    "--num-eval-envs",
+    "8",
+    "--batch-size",
+    "8",
+    "--num-minibatches",
+    "2",
+    "--unroll-length",
+    "5",
+    "--num-updates-per-batch",
+    "1",
+    "--set",
+    "termination.episode_steps=40",
+    "--training-metrics-steps",
+    "80",
+    "--no-progress",
+]
 # in-process CLIs (evaluate, sweep) call enable_compilation_cache() themselves: point them here too, so
 # the suite neither reads nor fills the user's ~/.cache
 os.environ.setdefault("CRANE_MJX_CACHE", str(ROOT / ".jax_cache"))

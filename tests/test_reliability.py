@@ -22,6 +22,7 @@ import time
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import TINY
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -33,28 +34,6 @@ from crane_mjx.sim.config import EnvConfig, TerminationConfig
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 POLICY = ROOT / "experiments/policies/tracking_antiswing_rrl"
-# a tiny training run (smoke preset, 8 envs, 40-step episodes): seconds per PPO update on 2 cores
-TINY = [
-    "--preset",
-    "smoke",
-    "--num-envs",
-    "8",
-    "--num-eval-envs",
-    "8",
-    "--batch-size",
-    "8",
-    "--num-minibatches",
-    "2",
-    "--unroll-length",
-    "5",
-    "--num-updates-per-batch",
-    "1",
-    "--set",
-    "termination.episode_steps=40",
-    "--training-metrics-steps",
-    "80",
-    "--no-progress",
-]
 FUZZ = settings(
     max_examples=300,
     deadline=None,

@@ -16,39 +16,26 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import TINY
 
 from crane_mjx.learn import checkpoint
 from crane_mjx.learn.ppo_config import NetworkConfig, TrainConfig, smoke
 from crane_mjx.learn.wrappers import ResamplingAutoReset
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-TINY = [
-    "--preset",
-    "smoke",
-    "--num-envs",
-    "8",
-    "--num-eval-envs",
-    "8",
-    "--batch-size",
-    "8",
-    "--num-minibatches",
-    "2",
-    "--unroll-length",
-    "5",
-    "--num-updates-per-batch",
-    "1",
-    "--set",
-    "termination.episode_steps=40",
-    "--training-metrics-steps",
-    "80",
-    "--no-progress",
-]
+
+
+def train_env(log_compiles: bool = False) -> dict:
+    """The environment of a training subprocess: this clone's compilation cache, and with ``log_compiles`` JAX
+    logging every lowering to stderr ("Compiling jit(<name>) with global shapes ...")."""
+    env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
+    if log_compiles:
+        env["JAX_LOG_COMPILES"] = "1"
+    return env
 
 
 def run_train(*args, log_compiles=False):
-    env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
-    if log_compiles:  # jax logs every lowering to stderr: "Compiling jit(<name>) with global shapes ..."
-        env["JAX_LOG_COMPILES"] = "1"
+    env = train_env(log_compiles)
     return subprocess.run(
         ["timeout", "900", sys.executable, "-m", "crane_mjx.train", *args],
         capture_output=True,
@@ -249,9 +236,7 @@ def test_zero_initialised_residual_mean():
 def start_train(*args, log: pathlib.Path, log_compiles: bool = False) -> subprocess.Popen:
     """A training process of its own group (python itself, not under `timeout`, whose child a signal to it
     would leave running), its output in ``log``."""
-    env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
-    if log_compiles:
-        env["JAX_LOG_COMPILES"] = "1"
+    env = train_env(log_compiles)
     with open(log, "w") as out:
         return subprocess.Popen(
             [sys.executable, "-m", "crane_mjx.train", *args],
@@ -519,7 +504,7 @@ def test_training_across_two_processes_then_resume_on_two_host_devices(tmp_path)
     logdir = tmp_path / "run"
     hosts = ["--coordinator", f"localhost:{free_port()}", "--num-processes", "2"]
     args = [*TINY, "--backend", "native", "--num-timesteps", "400", "--num-evals", "2", "--logdir", str(logdir), *hosts]
-    env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
+    env = train_env()
     cmd = ["timeout", "800", sys.executable, "-m", "crane_mjx.train", *args, "--process-id"]
     other = subprocess.Popen(
         [*cmd, "1"], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True

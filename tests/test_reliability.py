@@ -377,6 +377,7 @@ def stand_in_training(monkeypatch, calls: list):
     def one_evaluation(progress_fn, **kwargs):
         calls.append(kwargs)
         progress_fn(0, {progress.SUCCESS_KEY: 0.25, progress.RETURN_KEY: 3.0})
+        return None, kwargs["restore_params"], {}  # Brax's (make_policy, params, metrics)
 
     monkeypatch.setattr(brax_ppo, "train", one_evaluation)
 

@@ -60,6 +60,9 @@ def _add_field_flag(group, f: dataclasses.Field, hint, dest: str, defaults: str)
         group.add_argument(
             flag(f.name), type=parse_bool, default=None, dest=dest, metavar="{true,false}", help=help_text
         )
+    elif typing.get_origin(base) is typing.Literal:  # fields.check names the admissible values
+        choices = ",".join(map(str, typing.get_args(base)))
+        group.add_argument(flag(f.name), type=str, default=None, dest=dest, metavar=f"{{{choices}}}", help=help_text)
     elif typing.get_origin(base) is tuple:
         elem = typing.get_args(base)[0]
         group.add_argument(flag(f.name), type=elem, nargs="+", default=None, dest=dest, metavar="WIDTH", help=help_text)

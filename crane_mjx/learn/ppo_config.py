@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
+from typing import Literal
 
 from crane_mjx import fields
 from crane_mjx.errors import ConfigError
@@ -38,6 +40,12 @@ class NetworkConfig:
     value_hidden: tuple[int, ...] = spec((256, 256, 128), ge=1, help="value MLP layer widths")
     init_noise_std: float = spec(0.3, gt=0, help="initial std of the residual's Gaussian exploration (action units)")
     zero_init_mean: bool = True  # mean layer starts at zero: u = u_nor at the first step
+    # Brax's mean_clip_scale: the mean is c * x / (1 + |x|), inside (-c, c).  Why: the env clips the sampled
+    # action to [-1, 1], so a mean outside the box gets no gradient back from the clipped action (the paper
+    # run's mean reached -1.53); 1.0 keeps the mean inside the box.  None = an unbounded mean (the paper's).
+    mean_clip_scale: float | None = spec(
+        None, gt=0, help="policy mean squashed into (-c, c), c = this value (brax's mean_clip_scale; default none)"
+    )
     # Asymmetric actor-critic (ours, not the paper): the value network also sees the container state
     # (env.PRIVILEGED_FEATURES); the policy keeps the paper's 78 observations, so a trained policy runs
     # without them.  Why: with only the policy's observation, whether the hooks caught the rings becomes
@@ -92,6 +100,23 @@ class PPOConfig:
         0.1, gt=0, help="factor on the reward before the losses (sets the value targets' scale)"
     )
     max_grad_norm: float = spec(1.0, gt=0, help="clip of the joint policy+value gradient norm")
+    vf_loss_coefficient: float = spec(0.5, gt=0, help="weight of the value loss")
+    clipping_epsilon_value: float | None = spec(
+        None, gt=0, help="value-loss clipping around the rollout's values, in scaled reward units (default none)"
+    )
+    # ADAPTIVE_KL: Brax's (rsl_rl's and skrl's) rule, the learning rate / 1.5 when an update's KL > 2 x
+    # desired_kl and x 1.5 when it is < desired_kl / 2, within [1e-5, 1e-2]; learning_rate is its start
+    learning_rate_schedule: Literal["NONE", "ADAPTIVE_KL"] = spec(
+        "NONE", help="NONE (a constant learning rate) or ADAPTIVE_KL (it follows desired_kl)"
+    )
+    desired_kl: float = spec(0.01, gt=0, help="KL per update that learning_rate_schedule ADAPTIVE_KL aims at")
+    # Critic warm-up (ours; learn/losses.py): the first critic_warmup_steps env steps train the value network
+    # alone, the policy's parameters bit-identical (its gradient is zero, so Adam moves nothing); then a
+    # fresh optimizer trains both.  Why: the actor otherwise learns from the first batch on, on normalised
+    # advantages of a critic still far from its targets.
+    critic_warmup_steps: int = spec(
+        0, ge=0, help="env steps of value-only updates at the start, the policy unchanged (ours; default 0)"
+    )
     normalize_observations: bool = spec(True, help="running observation normalisation")
     seed: int = spec(0, ge=0, help="training seed")
     # Every evaluation runs the same num_eval_envs episodes (seed eval_seed, the same for every run), so
@@ -235,6 +260,15 @@ def evals_for(p: PPOConfig, remaining: int) -> int:
     return max(2, round(remaining / eval_interval(p)) + 1)
 
 
+def trained_steps(brax_kwargs: dict) -> int:
+    """The env steps ``ppo.train(**brax_kwargs)`` trains for: Brax rounds num_timesteps up to whole training
+    steps, the same number between every two evaluations."""
+    k = brax_kwargs
+    per_training_step = k["batch_size"] * k["unroll_length"] * k["num_minibatches"] * k["action_repeat"]
+    intervals = max(k["num_evals"] - 1, 1)
+    return math.ceil(k["num_timesteps"] / (intervals * per_training_step)) * intervals * per_training_step
+
+
 def extend_run(cfg: TrainConfig, num_timesteps: int) -> TrainConfig:
     """The run's config with a new total step count (``--resume --num-timesteps``), same eval interval."""
     p = cfg.ppo
@@ -298,6 +332,7 @@ def network_factory(net: NetworkConfig):
         distribution_type="normal",
         noise_std_type="scalar",
         init_noise_std=net.init_noise_std,
+        mean_clip_scale=net.mean_clip_scale,
     )
     if net.zero_init_mean:
         kwargs["mean_kernel_init_fn"] = lambda: jax.nn.initializers.zeros
@@ -346,6 +381,10 @@ def ppo_kwargs(cfg: TrainConfig) -> dict:
         clipping_epsilon=p.clipping_epsilon,
         reward_scaling=p.reward_scaling,
         max_grad_norm=p.max_grad_norm,
+        vf_loss_coefficient=p.vf_loss_coefficient,
+        clipping_epsilon_value=p.clipping_epsilon_value,
+        learning_rate_schedule=p.learning_rate_schedule,
+        desired_kl=p.desired_kl,
         normalize_observations=p.normalize_observations,
         seed=p.seed,
         deterministic_eval=True,

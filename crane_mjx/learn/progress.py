@@ -110,6 +110,9 @@ class Logger:
         from tensorboardX import SummaryWriter
 
         self.logdir, self.cfg, self.offset = logdir, cfg, step_offset
+        # the run's step at the start of the current ppo.train call (Brax counts from 0 in each call):
+        # the process's offset, then the end of a critic warm-up (train.run sets it)
+        self.phase_offset = step_offset
         self.time_budget_s, self.command, self.writes_files = time_budget_s, command, writes_files
         # a SummaryWriter creates its events file when it is made: only the process that writes the run's
         # files may make one (the other processes of a multi-host run share the logdir)
@@ -134,9 +137,9 @@ class Logger:
     def progress_fn(self, step, metrics):
         if not any(k.startswith("eval/") for k in metrics):
             return self._training_episodes(step, metrics)
-        step = int(step) + self.offset
-        if self.offset and step == self.offset and any(h["step"] == step for h in self.history):
-            return  # a resumed run's initial evaluation repeats its checkpoint's: keep the original row
+        step = int(step) + self.phase_offset
+        if self.phase_offset and step == self.phase_offset and any(h["step"] == step for h in self.history):
+            return  # the initial evaluation of a resumed run or after a warm-up repeats the last one: keep that row
         elapsed = time.perf_counter() - self.t0
         scalars = {k: float(v) for k, v in metrics.items() if _is_scalar(v)}
         for k, v in scalars.items():
@@ -237,7 +240,7 @@ class Logger:
     def _training_episodes(self, step, metrics):
         """Brax's EpisodeMetricsLogger: means over the last 100 finished *training* episodes (stochastic
         policy, exploration noise on), every ppo.training_metrics_steps; its step counts this run only."""
-        step = int(step) + self.offset
+        step = int(step) + self.phase_offset
         scalars = {"train_episode/" + k.removeprefix("episode/"): float(v) for k, v in metrics.items() if _is_scalar(v)}
         for k, v in scalars.items():
             self.writer.add_scalar(k, v, step)

@@ -14,24 +14,28 @@ from conftest import TINY
 from test_train import ROOT, train_env
 
 from crane_mjx.learn import checkpoint, losses, train
-from crane_mjx.learn.ppo_config import trained_steps
+from crane_mjx.learn.ppo_config import RETURN_KEY, trained_steps
 
 
-def _tiny_batch(networks, params, normalizer, key, batch=4, steps=6):
-    """A Brax transition batch [batch, steps] sampled from the policy, with rewards that depend on the action."""
+def _tiny_batch(networks, params, normalizer, key, batch=4, steps=6, constant_entries=None):
+    """A Brax transition batch [batch, steps] sampled from the policy, with rewards that depend on the action;
+    with ``constant_entries`` ({key: value}) a dict observation, 'state' plus those entries."""
     from brax.training import types
 
     k_obs, k_act = jax.random.split(key)
     obs = jax.random.normal(k_obs, (batch, steps + 1, 5))
-    logits = networks.policy_network.apply(normalizer, params.policy, obs[:, :-1])
+    if constant_entries is not None:
+        obs = {"state": obs, **{k: jnp.full((batch, steps + 1, 1), v) for k, v in constant_entries.items()}}
+    first, rest = (jax.tree.map(lambda x, s=s: x[:, s], obs) for s in (slice(None, -1), slice(1, None)))
+    logits = networks.policy_network.apply(normalizer, params.policy, first)
     dist = networks.parametric_action_distribution
     raw = dist.sample_no_postprocessing(logits, k_act)
     return types.Transition(
-        observation=obs[:, :-1],
+        observation=first,
         action=raw,
-        reward=jnp.sum(raw, axis=-1) + obs[:, :-1, 0],
+        reward=jnp.sum(raw, axis=-1) + jax.tree.leaves(first)[-1][..., 0],
         discount=jnp.ones((batch, steps)),
-        next_observation=obs[:, 1:],
+        next_observation=rest,
         extras={
             "state_extras": {"truncation": jnp.zeros((batch, steps))},
             "policy_extras": {
@@ -142,12 +146,13 @@ def test_new_flags_bad_values_give_one_line(tmp_path, capsys, flags, named):
 
 @pytest.mark.slow(seconds=120)
 def test_critic_warmup_run_keeps_the_policy_bit_identical_then_trains_it(tmp_path):
-    """A real tiny run (native physics) with a warm-up of 160 env steps: the checkpoint at its end holds the
-    policy Brax initialised, bit for bit, and a trained value network; after it the policy trains; one
-    history row per evaluation, the warm-up's last shared by both calls."""
+    """A real tiny run (native physics, normalised values) with a warm-up of 160 env steps: the checkpoint
+    at its end holds the policy Brax initialised, bit for bit, and a trained value network; after it the
+    policy trains; one history row per evaluation, the warm-up's last shared by both calls; the normaliser
+    kept the discounted return's statistics."""
     logdir = tmp_path / "run"
     args = [*TINY, "--backend", "native", "--num-timesteps", "480", "--num-evals", "4"]
-    args += ["--critic-warmup-steps", "160", "--logdir", str(logdir)]
+    args += ["--critic-warmup-steps", "160", "--normalize-values", "true", "--logdir", str(logdir)]
     cmd = ["timeout", "600", sys.executable, "-m", "crane_mjx.train", *args]
     done = subprocess.run(cmd, cwd=ROOT, env=train_env(), capture_output=True, text=True, timeout=660)
     assert done.returncode == 0, (done.stdout + done.stderr)[-3000:]
@@ -166,6 +171,8 @@ def test_critic_warmup_run_keeps_the_policy_bit_identical_then_trains_it(tmp_pat
     initial_policy = networks.policy_network.init(key_policy)
     initial_value = networks.value_network.init(key_value)
     (_, policy_160, value_160), _ = checkpoint.restore(logdir, 160, template)
+    (normalizer, _, _), _ = checkpoint.restore(logdir, 320, template)
+    assert float(normalizer.std[RETURN_KEY][0]) > 0.0 and float(normalizer.std[RETURN_KEY][0]) != 1.0
     (_, policy_480, _), _ = checkpoint.restore(logdir, 480, template)
 
     def same(a, b):
@@ -174,3 +181,89 @@ def test_critic_warmup_run_keeps_the_policy_bit_identical_then_trains_it(tmp_pat
     assert same(policy_160, initial_policy)
     assert not same(value_160, initial_value)
     assert not same(policy_480, initial_policy)
+
+
+def test_diagnose_reads_a_runs_events_into_the_learning_table(tmp_path, capsys):
+    """The table's numbers from known scalars: vz = episode sum / acting steps in mm/s, the value RMSE in
+    reward units from Brax's v_loss, training episodes taken from the last log at or before an evaluation,
+    a resumed run's repeated step keeping its later value."""
+    from tensorboardX import SummaryWriter
+
+    from crane_mjx.learn import diagnose, flags
+
+    run = tmp_path / "run"
+    cfg = flags.build_config(train.parse_args([*TINY, "--reward-scaling", "0.01"]))
+    checkpoint.write_config(run, cfg)
+    first = SummaryWriter(str(run / "tb"), filename_suffix=".a")
+    first.add_scalar(diagnose.SUCCESS, 0.5, 0)
+    first.add_scalar(diagnose.SUCCESS, 0.1, 100)  # overwritten by the resumed process below
+    first.close()
+    later = SummaryWriter(str(run / "tb"), filename_suffix=".b")
+    later.add_scalar(diagnose.SUCCESS, 0.75, 100)
+    later.add_scalar("eval/episode_residual_tcp_vz", -0.5, 100)  # m/s summed over 250 acting steps
+    later.add_scalar("eval/episode_residual_applied", 250.0, 100)
+    later.add_scalar("training/v_loss", 0.25 * 16.0, 100)  # 0.5 x vf 0.5 x mean squared error 16 (scaled units)
+    later.add_scalar("train_episode/sum_reward", 42.0, 60)
+    later.add_scalar("train_episode/sum_reward", 99.0, 140)  # after the evaluation: not its row's
+    later.close()
+    rows = diagnose.learning_rows(run)
+    assert [r["step"] for r in rows] == [0, 100] and rows[1]["success"] == 75.0
+    assert rows[1]["eval_vz_mm_s"] == pytest.approx(-2.0)
+    assert rows[1]["value_rmse"] == pytest.approx(4.0 / 0.01)
+    assert rows[1]["train_return"] == 42.0 and rows[0]["eval_vz_mm_s"] is None
+    assert diagnose.main([str(run), "--markdown", str(tmp_path / "t.md")]) == 0
+    assert "| 100 | 75.0 | -2.0 |" in capsys.readouterr().out
+    assert diagnose.main([str(tmp_path / "nothing")]) == 2
+    assert capsys.readouterr().err.startswith("error: ")
+
+
+def test_value_normalisation_denormalises_with_the_return_statistics_and_standardises_the_loss():
+    """V = scale x (mean + std x v) with the normaliser's discounted-return statistics and no gradient
+    through them; the minimised value loss is Brax's over (scale x std)^2; the normaliser keeps the return's
+    mean and std from the observations."""
+    from brax.training.acme import running_statistics, specs
+    from brax.training.agents.ppo import losses as ppo_losses
+
+    from crane_mjx.learn.ppo_config import NetworkConfig, network_factory
+
+    net = NetworkConfig(policy_hidden=(8,), value_hidden=(8,), normalize_values=True)
+    plain = network_factory(NetworkConfig(policy_hidden=(8,), value_hidden=(8,)), 0.01)
+    size = {"state": (5,), RETURN_KEY: (1,)}
+    spec = {k: specs.Array(v, jnp.dtype("float32")) for k, v in size.items()}
+    normalizer = running_statistics.init_state(spec)
+    returns = jnp.array([100.0, 300.0, 500.0, 700.0])  # mean 400, std sqrt(50000)
+    obs = {"state": jax.random.normal(jax.random.PRNGKey(1), (4, 5)), RETURN_KEY: returns[:, None]}
+    normalizer = running_statistics.update(normalizer, obs)
+    np.testing.assert_allclose(np.asarray(normalizer.mean[RETURN_KEY]), [400.0], rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(normalizer.std[RETURN_KEY]), [np.sqrt(50000.0)], rtol=1e-5)
+
+    def preprocess(x, p):
+        return running_statistics.normalize(x, p)
+
+    normalized = network_factory(net, 0.01)(size, 2, preprocess_observations_fn=preprocess)
+    reference = plain(size, 2, preprocess_observations_fn=preprocess)
+    value_params = normalized.value_network.init(jax.random.PRNGKey(2))
+    v = reference.value_network.apply(normalizer, value_params, obs)
+    V = normalized.value_network.apply(normalizer, value_params, obs)
+    np.testing.assert_allclose(np.asarray(V), 0.01 * (400.0 + np.sqrt(50000.0) * np.asarray(v)), rtol=1e-5)
+
+    def value_sum(mean, std):
+        stats = normalizer.replace(mean={**normalizer.mean, RETURN_KEY: mean}, std={**normalizer.std, RETURN_KEY: std})
+        return jnp.sum(normalized.value_network.apply(stats, value_params, obs))
+
+    d_mean, d_std = jax.grad(value_sum, argnums=(0, 1))(normalizer.mean[RETURN_KEY], normalizer.std[RETURN_KEY])
+    assert float(jnp.abs(d_mean).sum() + jnp.abs(d_std).sum()) == 0.0  # constants, not parameters
+
+    params = ppo_losses.PPONetworkParams(
+        policy=normalized.policy_network.init(jax.random.PRNGKey(3)), value=value_params
+    )
+    key = jax.random.PRNGKey(4)
+    data = _tiny_batch(normalized, params, normalizer, key, constant_entries={RETURN_KEY: 400.0})
+    kw = dict(ppo_network=normalized, discounting=0.99, reward_scaling=0.01, clipping_epsilon=0.2)
+    total, metrics = losses.changed_loss(ppo_losses.compute_ppo_loss, value_only=False, normalize_values=True)(
+        params, normalizer, data, key, **kw
+    )
+    scale = 0.01 * np.sqrt(50000.0)
+    np.testing.assert_allclose(float(metrics["v_loss_normalized"]), float(metrics["v_loss"]) / scale**2, rtol=1e-5)
+    expected = metrics["policy_loss"] + metrics["entropy_loss"] + metrics["v_loss_normalized"]
+    np.testing.assert_allclose(float(total), float(expected), rtol=1e-6)

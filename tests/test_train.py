@@ -66,7 +66,8 @@ def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
     # the native engine: the wrapper's bookkeeping is the point, not MJX (which compiles for minutes)
     cfg = replace(smoke().env, backend="native", **{"termination.episode_steps": 5, "residual.hold_steps": 2})
     env = CraneLiftEnv(cfg)
-    wrapped = ResamplingAutoReset(env, network=NetworkConfig(privileged_critic=True, gate_policy=True))
+    network = NetworkConfig(privileged_critic=True, gate_policy=True, normalize_values=True)
+    wrapped = ResamplingAutoReset(env, network=network, discounting=0.9)
     assert wrapped.action_repeat == 2
     state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
     step = jax.jit(wrapped.step)
@@ -105,9 +106,14 @@ def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
     firsts = [np.asarray(state.data.qpos[:, 11:14])]
     masses = [np.asarray(state.task.params.container_mass)]
     state = w1
+    # the discounted return of the value normalisation: r + 0.9 x (the previous one, 0 after a done)
+    np.testing.assert_array_equal(np.asarray(state.obs["discounted_return"][:, 0]), np.asarray(w1.reward))
     for t in range(1, 12):
         pooled = np.asarray(state.info["next_start"]["data"].qpos[:, 11:14])
+        before, before_done = np.asarray(state.info["discounted_return"]), np.asarray(state.done)
         state = step(state, second)
+        expected = np.asarray(state.reward) + 0.9 * (1.0 - before_done) * before
+        np.testing.assert_allclose(np.asarray(state.obs["discounted_return"][:, 0]), expected, rtol=1e-6)
         if t % 3 == 2:  # every 3rd wrapper step the time limit ended the episode: a new one began
             np.testing.assert_array_equal(np.asarray(state.done), [1.0, 1.0])
             np.testing.assert_array_equal(np.asarray(state.info["truncation"]), [1.0, 1.0])

@@ -39,7 +39,7 @@ def build_networks(train_cfg):
     from crane_mjx.learn.wrappers import observation_size
     from crane_mjx.sim.config import action_size
 
-    factory = network_factory(train_cfg.ppo.network)
+    factory = network_factory(train_cfg.ppo.network, train_cfg.ppo.reward_scaling)
     preprocess = running_statistics.normalize if train_cfg.ppo.normalize_observations else (lambda x, y: x)
     # action: 7 joint velocities, or 3 TCP velocity components (residual.space)
     return factory(

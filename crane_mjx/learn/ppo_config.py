@@ -60,11 +60,21 @@ class NetworkConfig:
     # effect, so their advantage-weighted log-probabilities are pure noise in the update, and the shared
     # network carries that noise into segment B.  The env computes the gate (wrappers: obs['residual_active']).
     gate_policy: bool = spec(False, help="policy mean 0 and no policy gradient where the residual does not act (ours)")
+    # Value normalisation (ours, after skrl's value preprocessor; learn/losses.py): the value network's output
+    # v is standardised, V = mu + sigma * v, and its loss is taken on (target - V) / sigma, so its targets
+    # are O(1) whatever the reward's scale.  mu and sigma are the running mean and std of the discounted
+    # return accumulated since the episode's start (the running return of SB3's VecNormalize: over the steps
+    # of whole episodes it has the spread of the return-to-go, not its exact statistics), which the training
+    # wrapper writes into the observation ('discounted_return') so that Brax's observation normaliser keeps
+    # them (summed over the devices) with no state of our own.
+    normalize_values: bool = spec(
+        False, help="value network learns standardised returns (running mean/std of the discounted return; ours)"
+    )
 
     @property
     def dict_observation(self) -> bool:
         """Whether the networks read Brax's dict observation instead of the plain 78 values."""
-        return self.privileged_critic or self.gate_policy
+        return self.privileged_critic or self.gate_policy or self.normalize_values
 
 
 @dataclasses.dataclass(frozen=True)
@@ -287,6 +297,12 @@ def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
     validate(cfg.env)
     fields.check(cfg.ppo, "ppo.")  # every PPO value's type and range, from the field definitions above
     p = cfg.ppo
+    if p.network.normalize_values and not p.normalize_observations:
+        raise ConfigError(
+            "ppo.network.normalize_values needs ppo.normalize_observations = True (the return's statistics are "
+            "kept by the observation normaliser)",
+            key="ppo.network.normalize_values",
+        )
     if not cfg.env.residual.enabled:
         raise ConfigError("training needs residual.enabled = True", key="residual.enabled")
     if p.num_envs % device_count:
@@ -318,8 +334,12 @@ def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
     return cfg
 
 
-def network_factory(net: NetworkConfig):
-    """``network_factory`` for ppo.train: Brax PPO networks with the configured sizes."""
+RETURN_KEY = "discounted_return"  # the observation entry whose running statistics normalise the values
+
+
+def network_factory(net: NetworkConfig, reward_scaling: float = 1.0):
+    """``network_factory`` for ppo.train: Brax PPO networks with the configured sizes.  ``reward_scaling``
+    (the run's ppo.reward_scaling) is the unit of a normalised value network's output."""
     import jax
 
     from crane_mjx.learn._brax import ppo_networks
@@ -339,9 +359,39 @@ def network_factory(net: NetworkConfig):
     if net.privileged_critic:
         kwargs.update(policy_obs_key="state", value_obs_key="privileged_state")
     make = functools.partial(ppo_networks.make_ppo_networks, **kwargs)
-    if not net.gate_policy:
-        return make
-    return lambda *args, **kw: gate_policy(make(*args, **kw))
+
+    def networks(*args, **kw):
+        built = make(*args, **kw)
+        if net.gate_policy:
+            built = gate_policy(built)
+        if net.normalize_values:
+            built = denormalized_values(built, reward_scaling)
+        return built
+
+    return networks
+
+
+def return_statistics(normalizer_params, reward_scaling: float):
+    """(mean, std) of the discounted return in scaled reward units, from Brax's observation normaliser, with
+    no gradient: the normalisation's constants, not parameters."""
+    import jax
+
+    mean = jax.lax.stop_gradient(normalizer_params.mean[RETURN_KEY][..., 0])
+    std = jax.lax.stop_gradient(normalizer_params.std[RETURN_KEY][..., 0])
+    return reward_scaling * mean, reward_scaling * std
+
+
+def denormalized_values(networks, reward_scaling: float):
+    """The value network's output v read as standardised: V = mean + std * v (``NetworkConfig.normalize_values``)."""
+    from crane_mjx.learn._brax import brax_networks
+
+    inner = networks.value_network
+
+    def apply(processor_params, value_params, obs):
+        mean, std = return_statistics(processor_params, reward_scaling)
+        return mean + std * inner.apply(processor_params, value_params, obs)
+
+    return networks.replace(value_network=brax_networks.FeedForwardNetwork(init=inner.init, apply=apply))
 
 
 def gate_policy(networks):
@@ -391,7 +441,7 @@ def ppo_kwargs(cfg: TrainConfig) -> dict:
         log_training_metrics=p.log_training_metrics,
         # Brax's EpisodeMetricsLogger counts decisions (wrapper steps), not control steps
         training_metrics_steps=max(1, p.training_metrics_steps // cfg.env.residual.hold_steps),
-        network_factory=network_factory(p.network),
+        network_factory=network_factory(p.network, p.reward_scaling),
         action_repeat=cfg.env.residual.hold_steps,
         max_devices_per_host=p.max_devices_per_host,
     )

@@ -224,11 +224,13 @@ def run(plan: RunPlan) -> int:
                 kwargs = plan.brax_kwargs(start, end)
                 logger.phase_offset = start
                 # a warm-up's end: the next call starts from its parameters with a fresh optimizer
-                with losses.installed(value_only=value_only):
+                with losses.installed(value_only=value_only, normalize_values=cfg.ppo.network.normalize_values):
                     _, params, _ = ppo.train(
                         environment=CraneLiftEnv(cfg.env),
                         eval_env=eval_env,
-                        wrap_env_fn=functools.partial(wrap_for_brax_training, network=cfg.ppo.network),
+                        wrap_env_fn=functools.partial(
+                            wrap_for_brax_training, network=cfg.ppo.network, discounting=cfg.ppo.discounting
+                        ),
                         progress_fn=logger.progress_fn,
                         policy_params_fn=logger.policy_params_fn,
                         restore_params=params,

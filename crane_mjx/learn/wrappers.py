@@ -27,7 +27,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from crane_mjx.learn.ppo_config import NetworkConfig
+from crane_mjx.learn.ppo_config import RETURN_KEY, NetworkConfig
 from crane_mjx.sim.env import METRIC_KEYS, PRIVILEGED_FEATURES, CraneLiftEnv, State
 from crane_mjx.sim.observations import OBS_SIZE
 from crane_mjx.sim.terminations import FAILURES
@@ -39,9 +39,16 @@ class ResamplingAutoReset:
     ``fixed_reset_seed`` (evaluation only, ``FixedEpisodes``): reset ignores its keys and starts the same
     episodes every time, and a finished episode does not restart: the env stays at its last state."""
 
-    def __init__(self, env: CraneLiftEnv, network: NetworkConfig | None = None, fixed_reset_seed: int | None = None):
+    def __init__(
+        self,
+        env: CraneLiftEnv,
+        network: NetworkConfig | None = None,
+        fixed_reset_seed: int | None = None,
+        discounting: float = 1.0,
+    ):
         self.env = env
         self.network = network or NetworkConfig()
+        self.discounting = discounting  # per wrapper step: the discounted return of NetworkConfig.normalize_values
         self.fixed_reset_seed = fixed_reset_seed
         self.restarts = fixed_reset_seed is None
         # one wrapper step = residual.hold_steps control steps with the same action (Brax's action_repeat)
@@ -67,6 +74,8 @@ class ResamplingAutoReset:
             obs["privileged_state"] = jnp.concatenate([state.obs, self._privileged(state.data, state.task)], axis=-1)
         if net.gate_policy:
             obs["residual_active"] = self._residual_active(state.task).astype(jnp.float32)[:, None]
+        if net.normalize_values:
+            obs[RETURN_KEY] = state.info["discounted_return"][:, None]
         return state.replace(obs=obs)
 
     @property
@@ -106,6 +115,8 @@ class ResamplingAutoReset:
         }
         if self.restarts:
             info.update(next_start=_start(pool), next_start_fresh=jnp.ones(n))
+        if self.network.normalize_values:
+            info["discounted_return"] = jnp.zeros(n)
         return self._observe(state.replace(info=info, done=state.done.astype(jnp.float32)))
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -156,6 +167,9 @@ class ResamplingAutoReset:
         }
         if self.restarts:
             new_info.update(next_start=pool, next_start_fresh=jnp.where(done, 0.0, fresh))
+        if self.network.normalize_values:
+            # r_t + gamma * (the same sum one step before, 0 at an episode's start); kept on the done step
+            new_info["discounted_return"] = stepped.reward + self.discounting * keep * info["discounted_return"]
         return self._observe(
             stepped.replace(
                 data=start["data"], task=start["task"], obs=start["obs"], done=done.astype(jnp.float32), info=new_info
@@ -213,6 +227,8 @@ def observation_size(network: NetworkConfig | None = None):
         size["privileged_state"] = (OBS_SIZE + len(PRIVILEGED_FEATURES),)
     if net.gate_policy:
         size["residual_active"] = (1,)
+    if net.normalize_values:
+        size[RETURN_KEY] = (1,)
     return size
 
 
@@ -242,6 +258,7 @@ def wrap_for_brax_training(
     action_repeat: int = 1,
     randomization_fn=None,
     network: NetworkConfig | None = None,
+    discounting: float = 1.0,
 ) -> ResamplingAutoReset:
     """``wrap_env_fn`` for ``brax.training.agents.ppo.train``.
 
@@ -262,4 +279,4 @@ def wrap_for_brax_training(
         raise ValueError(
             f"episode_length {episode_length} != env termination.episode_steps {env.cfg.termination.episode_steps}"
         )
-    return ResamplingAutoReset(env, network=network, fixed_reset_seed=fixed_seed)
+    return ResamplingAutoReset(env, network=network, fixed_reset_seed=fixed_seed, discounting=discounting)

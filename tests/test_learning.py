@@ -267,3 +267,39 @@ def test_value_normalisation_denormalises_with_the_return_statistics_and_standar
     np.testing.assert_allclose(float(metrics["v_loss_normalized"]), float(metrics["v_loss"]) / scale**2, rtol=1e-5)
     expected = metrics["policy_loss"] + metrics["entropy_loss"] + metrics["v_loss_normalized"]
     np.testing.assert_allclose(float(total), float(expected), rtol=1e-6)
+
+
+@pytest.mark.slow(seconds=60)
+def test_skrl_trainer_updates_on_a_tiny_batch_and_writes_a_run_the_tools_read(tmp_path):
+    """skrl's PPO on our env (native physics, 8 envs, 40-step episodes): its updates ran (skrl's own losses
+    logged), every evaluation ran on the fixed episodes, and the run directory reads like a Brax run's."""
+    pytest.importorskip("skrl")
+    from crane_mjx.learn import diagnose, skrl_ppo
+
+    logdir = tmp_path / "skrl"
+    args = ["--logdir", str(logdir), "--preset", "smoke", "--num-envs", "8", "--num-eval-envs", "8"]
+    args += ["--num-timesteps", "1600", "--num-evals", "3", "--set", "termination.episode_steps=40", "--no-progress"]
+    assert skrl_ppo.main(args) == 0
+    history = json.loads((logdir / "train_summary.json").read_text())["history"]
+    assert [h["step"] for h in history] == [0, 800, 1600]
+    assert all(0.0 <= h["success"] <= 1.0 for h in history)
+    skrl_logs = diagnose.read_scalars(logdir / "skrl")
+    assert len(skrl_logs["Loss / Policy loss"]) >= 2 and len(skrl_logs["Loss / Value loss"]) >= 2
+    rows = diagnose.learning_rows(logdir)
+    assert [r["step"] for r in rows] == [0, 800, 1600] and rows[-1]["policy_std"] is not None
+    cfg = json.loads((logdir / "skrl_config.json").read_text())
+    assert (
+        cfg["agent"]["learning_rate_scheduler"] == "KLAdaptiveLR" and cfg["models"]["policy"]["initial_log_std"] == 0.0
+    )
+    assert skrl_ppo.main(args) == 2  # the directory holds a run now: one line, no second run
+
+
+def test_skrl_trainer_refuses_what_it_does_not_run(tmp_path, capsys):
+    from crane_mjx.learn import skrl_ppo
+
+    base = ["--logdir", str(tmp_path / "r"), "--preset", "cpu_tcp_1s"]
+    assert skrl_ppo.main(base) == 2
+    assert "residual.hold_steps must be 1" in capsys.readouterr().err
+    assert skrl_ppo.main(["--logdir", str(tmp_path / "r"), "--num-envs", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "num_envs" in err

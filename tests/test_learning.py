@@ -303,3 +303,14 @@ def test_skrl_trainer_refuses_what_it_does_not_run(tmp_path, capsys):
     assert skrl_ppo.main(["--logdir", str(tmp_path / "r"), "--num-envs", "0"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "num_envs" in err
+
+
+def test_skrl_policy_starts_at_the_zero_residual():
+    from crane_mjx.learn.skrl_ppo import zero_output_layer
+
+    layer = {"kernel": jnp.ones((4, 2)), "bias": jnp.ones(2)}
+    params = {"params": {"log_std_parameter": jnp.zeros(2), "net_container": {"layers_0": layer, "layers_10": layer}}}
+    out = zero_output_layer(params)["params"]
+    assert float(jnp.abs(out["net_container"]["layers_10"]["kernel"]).sum()) == 0.0
+    assert float(jnp.abs(out["net_container"]["layers_10"]["bias"]).sum()) == 0.0
+    assert float(out["net_container"]["layers_0"]["kernel"].sum()) == 8.0  # the hidden layers keep their draw

@@ -8,7 +8,8 @@ The env, the residual (joint space, every control step), the observation, the re
 and the policy's layer widths are the ``paper`` preset's (``--preset`` picks another); the PPO details are
 skrl's with the values of Isaac Lab's skrl PPO config for its Franka lift task
 (``isaaclab_tasks/manager_based/manipulation/lift/config/franka/agents/skrl_ppo_cfg.yaml``), ``ISAACLAB_PPO``
-below, except the entropy bonus, 0 (skrl's default), and the reward scale, the preset's ``reward_scaling``.
+below, except the entropy bonus, 0 (skrl's default), the reward scale, the preset's ``reward_scaling``, and the
+policy's mean layer, zero at the start (``zero_output_layer``: the residual starts at zero, as in our runs).
 An evaluation every ``num_timesteps / (num_evals - 1)`` env steps runs the deterministic policy (skrl's
 observation standardiser and the Gaussian's mean, clipped to the action box) on the preset's fixed
 evaluation episodes with Brax's evaluator, as ``crane_mjx.train`` does; the run directory holds the same
@@ -93,6 +94,19 @@ def runner_config(cfg, logdir: pathlib.Path, timesteps: int, seed: int) -> dict:
     }
 
 
+def zero_output_layer(params):
+    """The policy's parameters with its mean layer (the last of skrl's ``net_container``) at zero: the residual
+    starts at zero, u = u_nor, as the method asks and as our Brax networks start (``zero_init_mean``);
+    skrl's initialisation would start from a random residual (31.6 % eval success at step 0 for the paper
+    preset where the nominal controller has 77.0 %)."""
+    import jax.numpy as jnp
+
+    layers = params["params"]["net_container"]
+    last = max(layers, key=lambda name: int(name.rsplit("_", 1)[1]))
+    zeroed = {**layers, last: {k: jnp.zeros_like(v) for k, v in layers[last].items()}}
+    return {**params, "params": {**params["params"], "net_container": zeroed}}
+
+
 class _BatchedEnv:
     """What skrl's Playground wrapper reads: a batched ``reset(keys)``/``step(state, action)`` with the
     observation and action sizes and the env count."""
@@ -165,6 +179,7 @@ def train(cfg, logdir: pathlib.Path, *, progress: bool = True, command: str = ""
     files.write_json(logdir / "skrl_config.json", skrl_cfg)
     runner = Runner(wrapped, copy.deepcopy(skrl_cfg))
     agent = runner.agent
+    agent.policy.state_dict = agent.policy.state_dict.replace(params=zero_output_layer(agent.policy.state_dict.params))
     scaler = agent._observation_preprocessor
     evaluator = acting.Evaluator(
         wrap_for_brax_training(FixedEpisodes(CraneLiftEnv(cfg.env), p.eval_seed), network=NetworkConfig()),

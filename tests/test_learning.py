@@ -212,7 +212,16 @@ def test_diagnose_reads_a_runs_events_into_the_learning_table(tmp_path, capsys):
     assert rows[1]["value_rmse"] == pytest.approx(4.0 / 0.01)
     assert rows[1]["train_return"] == 42.0 and rows[0]["eval_vz_mm_s"] is None
     assert diagnose.main([str(run), "--markdown", str(tmp_path / "t.md")]) == 0
-    assert "| 100 | 75.0 | -2.0 |" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "| 100 | 75.0 | -2.0 |" in out and "| walks down |" not in out and "| learns |" in out
+    assert "brax: " in out and "reward_scaling=0.01" in out and "num_envs=8" in out  # against the paper preset
+
+    def row(success, vz):
+        return {"success": success, "eval_vz_mm_s": vz}
+
+    assert diagnose.verdict([row(77.0, None), row(70.0, -4.0)]) == "walks down"
+    assert diagnose.verdict([row(77.0, None), row(70.0, +1.0)]) == "flat"  # falling without walking down
+    assert diagnose.verdict([row(77.0, None), row(81.0, +5.0)]) == "learns"
     assert diagnose.main([str(tmp_path / "nothing")]) == 2
     assert capsys.readouterr().err.startswith("error: ")
 

@@ -2,7 +2,11 @@
 
     python -m crane_mjx.diagnose RUN [RUN ...] [--markdown OUT.md] [--json OUT.json]
 
-One row per evaluation: eval success on the fixed episodes; the residual's mean upward TCP velocity where it
+First a summary, one row per run: what it changed against the ``paper`` preset (and its trainer), eval success
+at step 0 and near 2/4/6/10M, the last evaluation's vz, value RMSE and KL, and a verdict by a stated rule
+(``verdict``).  Then each run's table:
+
+one row per evaluation: eval success on the fixed episodes; the residual's mean upward TCP velocity where it
 acts (``vz``: the residual's joint velocities through the TCP Jacobian, mm/s, over the steps where the env
 applied it), for the deterministic evaluation policy and for the exploring training policy; the training
 episodes' return (exploring policy, reward units); the value loss as an RMSE in reward units
@@ -112,6 +116,79 @@ def learning_rows(run: pathlib.Path) -> list[dict]:
     return rows
 
 
+SUMMARY_STEPS = (2_000_000, 4_000_000, 6_000_000, 10_000_000)  # the evaluations a summary row reports
+
+
+def setting(run: pathlib.Path, preset: str = "paper") -> str:
+    """What a run changed against a training preset's config (dotted keys), and its trainer."""
+    from crane_mjx.learn import checkpoint
+    from crane_mjx.learn.ppo_config import TRAIN_PRESETS
+
+    cfg = checkpoint.config_to_dict(checkpoint.read_config(run))
+    base = checkpoint.config_to_dict(TRAIN_PRESETS[preset](cfg["variant"]))
+    ignored = {"num_timesteps", "num_evals", "seed", "model_path"}
+
+    def changes(a, b, prefix=""):
+        for key in sorted(set(a) | set(b)):
+            if key in ignored:
+                continue
+            x, y = a.get(key), b.get(key)
+            if isinstance(x, dict) and isinstance(y, dict):
+                yield from changes(x, y, f"{prefix}{key}.")
+            elif x != y:
+                yield f"{prefix}{key}={x}"
+
+    trainer = "skrl" if (run / "skrl_config.json").is_file() else "brax"
+    changed = [c.removeprefix("ppo.").removeprefix("network.") for c in changes(cfg["ppo"], base["ppo"], "")]
+    changed += [f"env.{c}" for c in changes(cfg["env"], base["env"])]
+    return f"{trainer}: " + (", ".join(changed) if changed else f"the {preset} preset")
+
+
+def verdict(rows: list[dict]) -> str:
+    """'walks down', 'learns' or 'flat', by a stated rule on the last evaluation against step 0: learns when
+    success rose by more than 3 points, walks down when it fell by more than 3 points with the residual's
+    eval vz below -2 mm/s (the paper run's failure), flat otherwise."""
+    first, last = rows[0], rows[-1]
+    gain = last["success"] - first["success"]
+    if gain > 3.0:
+        return "learns"
+    if gain < -3.0 and (last["eval_vz_mm_s"] or 0.0) < -2.0:
+        return "walks down"
+    return "flat"
+
+
+def summary_row(run: pathlib.Path, rows: list[dict]) -> dict:
+    """One line of the experiments table: success at SUMMARY_STEPS (the nearest evaluation within 10 %), the
+    last evaluation's vz, value RMSE and KL, and the verdict."""
+    out = {"run": run.name, "setting": setting(run), "steps": rows[-1]["step"], "step0": rows[0]["success"]}
+    for target in SUMMARY_STEPS:
+        near = min(rows, key=lambda r: abs(r["step"] - target))
+        out[f"success_{target // 1_000_000}M"] = (
+            near["success"] if abs(near["step"] - target) <= 0.1 * target + 1e5 else None
+        )
+    last = rows[-1]
+    out.update(vz=last["eval_vz_mm_s"], value_rmse=last["value_rmse"], kl=last["kl_mean"], verdict=verdict(rows))
+    return out
+
+
+def format_summary(summaries: list[dict]) -> str:
+    head = (
+        "| run | setting (against the paper preset) | steps | step 0 % | 2M % | 4M % | 6M % | 10M % | last vz mm/s | "
+    )
+    head += "last value RMSE | last KL | verdict |"
+    lines = [head, "|" + "---|" * 12]
+
+    def f(x, fmt):
+        return "" if x is None else fmt.format(x)
+
+    for r in summaries:
+        cells = [r["run"], r["setting"], f"{r['steps']:,d}", f(r["step0"], "{:.1f}")]
+        cells += [f(r[f"success_{t // 1_000_000}M"], "{:.1f}") for t in SUMMARY_STEPS]
+        cells += [f(r["vz"], "{:+.1f}"), f(r["value_rmse"], "{:.0f}"), f(r["kl"], "{:.1e}"), r["verdict"]]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def format_table(rows: list[dict]) -> str:
     lines = ["| " + " | ".join(h for _, h, _ in COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     for row in rows:
@@ -130,16 +207,17 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     from crane_mjx.errors import UserError
 
-    tables, data = [], {}
+    tables, data, summaries = [], {}, []
     try:
         for run in args.runs:
             rows = learning_rows(run)
             data[str(run)] = rows
+            summaries.append(summary_row(run, rows))
             tables.append(f"### {run}\n\n{format_table(rows)}\n")
     except (UserError, ValueError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    text = "\n".join(tables)
+    text = "\n".join([f"{format_summary(summaries)}\n", *tables])
     print(text)
     from crane_mjx.provenance import command_line, git_commit
 
@@ -147,7 +225,9 @@ def main(argv=None) -> int:
     if args.markdown:
         files.write_text(args.markdown, f"<!-- {command} at {git_commit()} -->\n\n{text}")
     if args.json:
-        files.write_json(args.json, {"command": command, "git_commit": git_commit(), "runs": data})
+        files.write_json(
+            args.json, {"command": command, "git_commit": git_commit(), "summary": summaries, "runs": data}
+        )
     return 0
 
 

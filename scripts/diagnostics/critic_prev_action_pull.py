@@ -1,0 +1,121 @@
+"""Does the policy mean walk along the critic's slope in the previous-action slot? (no training)
+
+The observation holds the previous action (the slot ``prev_action``, 7 values), which during training is the
+*sampled* action.  The TD error delta_t = r_t + gamma V(s_{t+1}) - V(s_t) then contains gamma k . a_t with
+k = dV/d(prev-action slot) at s_{t+1}, a term that depends on the sampled action through the critic alone, and
+PPO's gradient on the policy mean, E[eps_t A_t] / sigma^2, picks up gamma k: the mean is pulled along k whatever
+the action's real effect.  This reads, for each pair of consecutive checkpoints of a run, on the states of
+nominal episodes (zero residual, the run's env config, native physics):
+
+* k: the critic's input gradient in the previous-action slot, per unit of action, mean over the states of a
+  segment (at the earlier checkpoint);
+* dmu: the change of the policy mean between the two checkpoints, mean over the same states;
+* their cosine, and k's and dmu's norms; and what k means as an upward TCP velocity ((J @ scale * k)_z per
+  unit norm) next to the policy mean's own vz.
+
+    python scripts/diagnostics/critic_prev_action_pull.py RUN [episodes]   # default 16 (8 left, 8 right)
+
+Output (stdout): committed as experiments/diagnostics/critic_prev_action_pull.txt for
+experiments/learning/e1_paper_rs0003 (the paper preset at reward scaling 0.003, checkpoints every 2M).
+"""
+
+import crane_mjx  # noqa: F401  (XLA flags before JAX)
+
+# isort: split
+import pathlib
+import shlex
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from crane_mjx.fields import replace
+from crane_mjx.learn import checkpoint
+from crane_mjx.learn.policy import build_networks, param_template
+from crane_mjx.provenance import environment_info, git_commit
+from crane_mjx.sim.env import CraneLiftEnv
+from crane_mjx.sim.model import tcp_jacobian
+from crane_mjx.sim.observations import LAYOUT
+
+SEGMENTS = ("A", "B", "C")
+
+run = pathlib.Path(sys.argv[1]) if len(sys.argv) > 1 else pathlib.Path("experiments/learning/e1_paper_rs0003")
+episodes = int(sys.argv[2]) if len(sys.argv) > 2 else 16
+cfg = checkpoint.read_config(run)
+env = CraneLiftEnv(replace(cfg.env, backend="native"))
+nets = build_networks(cfg)
+steps = checkpoint.complete_steps(run)
+print(f"`python {shlex.join(sys.argv)}` at commit {git_commit()}")
+print(f"{environment_info()}")
+print(f"run {run}: {cfg.variant}, residual {cfg.env.residual.space}, checkpoints {steps}")
+
+keys = jax.random.split(jax.random.PRNGKey(0), episodes)
+sides = jnp.where(jnp.arange(episodes) < episodes // 2, 1.0, -1.0)
+state = jax.jit(jax.vmap(env.reset_side))(keys, sides)
+zero = jnp.zeros((episodes, env.action_size))
+scale = jnp.asarray(cfg.env.residual.scale)
+
+
+@jax.jit
+def rollout(state):
+    def body(s, _):
+        q = s.data.qpos[:, env.model.crane_qpos]
+        jac = jax.vmap(lambda qi: tcp_jacobian(env.model, qi))(q)
+        nxt = jax.vmap(env.step)(s, zero)
+        rec = {"obs": s.obs, "jac": jac, "segment": nxt.metrics["segment"], "alive": ~s.done.astype(bool)}
+        return nxt, rec
+
+    return jax.lax.scan(body, state, None, length=cfg.env.termination.episode_steps)[1]
+
+
+rec = jax.device_get(rollout(state))
+alive = rec["alive"].reshape(-1)
+flat = {k: np.asarray(v).reshape((-1,) + np.asarray(v).shape[2:])[alive] for k, v in rec.items() if k != "alive"}
+seg = flat["segment"].astype(int)
+obs = jnp.asarray(flat["obs"])
+jac_z = jnp.asarray(flat["jac"])[:, 2, :]  # (n, 7): d(TCP z)/d(joint velocity)
+lo, hi = LAYOUT["prev_action"]
+print(
+    f"{episodes} nominal episodes, {alive.sum():,d} states: "
+    + ", ".join(f"{n} {np.sum(seg == k):,d}" for k, n in enumerate(SEGMENTS))
+)
+template = param_template(nets, cfg.ppo.network)
+
+
+def networks_at(step):
+    (normalizer, policy_params, value_params), _ = checkpoint.restore(run, step, template)
+
+    def value(o):
+        return nets.value_network.apply(normalizer, value_params, o)
+
+    def mean(o):
+        logits = nets.policy_network.apply(normalizer, policy_params, o)
+        return logits[0] if isinstance(logits, tuple) else logits[..., : env.action_size]  # (loc, std) or [loc, std]
+
+    k = jax.jit(jax.vmap(jax.grad(lambda o: value(o[None])[0])))(obs)[:, lo:hi]
+    return np.asarray(k), np.asarray(jax.jit(mean)(obs))
+
+
+def vz_mm_s(actions, mask):
+    """The residual ``actions`` (n, 7) on the states ``mask`` as an upward TCP velocity, mm/s."""
+    return 1e3 * np.asarray(jnp.einsum("nj,nj->n", jac_z[mask], scale * jnp.asarray(actions)))
+
+
+at = {s: networks_at(s) for s in steps}
+print("\n| from -> to | segment | cos(k, dmu) | |k| | |dmu| | k as vz mm/s per unit | mean vz before -> after mm/s |")
+print("|---|---|---|---|---|---|---|")
+for a, b in zip(steps, steps[1:]):
+    k, mu_a = at[a]
+    _, mu_b = at[b]
+    for kseg, name in enumerate(SEGMENTS):
+        m = seg == kseg
+        kk, dmu = k[m].mean(0), (mu_b - mu_a)[m].mean(0)
+        cos = float(kk @ dmu / (np.linalg.norm(kk) * np.linalg.norm(dmu) + 1e-12))
+        k_dir = np.broadcast_to(kk / (np.linalg.norm(kk) + 1e-12), (int(m.sum()), kk.size))
+        k_vz = vz_mm_s(k_dir, m)
+        before, after = vz_mm_s(mu_a[m], m).mean(), vz_mm_s(mu_b[m], m).mean()
+        print(
+            f"| {a / 1e6:.1f}M -> {b / 1e6:.1f}M | {name} | {cos:+.2f} | {np.linalg.norm(kk):.3g} | "
+            f"{np.linalg.norm(dmu):.3g} | {k_vz.mean():+.1f} | {before:+.1f} -> {after:+.1f} |"
+        )

@@ -11,7 +11,9 @@ nominal episodes (zero residual, the run's env config, native physics):
   segment (at the earlier checkpoint);
 * dmu: the change of the policy mean between the two checkpoints, mean over the same states;
 * their cosine, and k's and dmu's norms; and what k means as an upward TCP velocity ((J @ scale * k)_z per
-  unit norm) next to the policy mean's own vz.
+  unit norm) next to the policy mean's own vz;
+* at each checkpoint, the policy's gain on its own previous action, d(mean)/d(prev-action slot) (7 x 7, mean
+  over the segment's states): its mean diagonal and spectral radius.
 
     python scripts/diagnostics/critic_prev_action_pull.py RUN [episodes]   # default 16 (8 left, 8 right)
 
@@ -94,7 +96,9 @@ def networks_at(step):
         return logits[0] if isinstance(logits, tuple) else logits[..., : env.action_size]  # (loc, std) or [loc, std]
 
     k = jax.jit(jax.vmap(jax.grad(lambda o: value(o[None])[0])))(obs)[:, lo:hi]
-    return np.asarray(k), np.asarray(jax.jit(mean)(obs))
+    # the policy's own feedback: d(mean)/d(previous-action slot), 7 x 7 per state
+    gain = jax.jit(jax.vmap(jax.jacobian(lambda o: mean(o[None])[0])))(obs)[:, :, lo:hi]
+    return np.asarray(k), np.asarray(jax.jit(mean)(obs)), np.asarray(gain)
 
 
 def vz_mm_s(actions, mask):
@@ -106,8 +110,8 @@ at = {s: networks_at(s) for s in steps}
 print("\n| from -> to | segment | cos(k, dmu) | |k| | |dmu| | k as vz mm/s per unit | mean vz before -> after mm/s |")
 print("|---|---|---|---|---|---|---|")
 for a, b in zip(steps, steps[1:]):
-    k, mu_a = at[a]
-    _, mu_b = at[b]
+    k, mu_a, _ = at[a]
+    _, mu_b, _ = at[b]
     for kseg, name in enumerate(SEGMENTS):
         m = seg == kseg
         kk, dmu = k[m].mean(0), (mu_b - mu_a)[m].mean(0)
@@ -119,3 +123,16 @@ for a, b in zip(steps, steps[1:]):
             f"| {a / 1e6:.1f}M -> {b / 1e6:.1f}M | {name} | {cos:+.2f} | {np.linalg.norm(kk):.3g} | "
             f"{np.linalg.norm(dmu):.3g} | {k_vz.mean():+.1f} | {before:+.1f} -> {after:+.1f} |"
         )
+
+# The policy's feedback through its own previous action: in a deterministic rollout mu_t = g(s_t) + G mu_{t-1}
+# (locally), so a gain G near 1 would integrate any bias g over the steps of a segment.
+print(
+    "\n| checkpoint | segment | mean diagonal of d mu / d prev-action | spectral radius of its mean | largest |entry| |"
+)
+print("|---|---|---|---|---|")
+for step in steps:
+    gain = at[step][2]
+    for kseg, name in enumerate(SEGMENTS):
+        g = gain[seg == kseg].mean(0)
+        radius = float(np.max(np.abs(np.linalg.eigvals(g))))
+        print(f"| {step / 1e6:.1f}M | {name} | {np.mean(np.diag(g)):+.3f} | {radius:.3f} | {np.max(np.abs(g)):.3f} |")

@@ -21,7 +21,8 @@ def untrained_policy_run(logdir, variant="tracking_antiswing_rrl"):
 
     cfg: TrainConfig = paper(variant)
     checkpoint.write_config(logdir, cfg)
-    checkpoint.save(logdir, 0, param_template(build_networks(cfg)), {"eval/episode_success_at_done": 0.0}, 0.0)
+    template = param_template(build_networks(cfg), cfg.ppo.network)
+    checkpoint.save(logdir, 0, template, {"eval/episode_success_at_done": 0.0}, 0.0)
     return logdir
 
 

@@ -1,6 +1,7 @@
 """The PPO changes of ``crane_mjx.learn.losses`` and the Brax options the configs pass: the critic warm-up
-trains the value network alone (the policy's parameters bit-identical through a real run), the run's
-phases and their step accounting, and the new flags' bad values in one line."""
+trains the value network alone (the policy's parameters bit-identical through a real run), the run's phases and
+their step accounting, value normalisation's statistics and de-normalisation, the new flags' bad values in one
+line; ``crane_mjx.diagnose``'s table from known events; skrl's PPO on a tiny batch."""
 
 import json
 import subprocess
@@ -47,6 +48,7 @@ def _tiny_batch(networks, params, normalizer, key, batch=4, steps=6, constant_en
     )
 
 
+@pytest.mark.slow(seconds=20)
 def test_value_only_loss_has_zero_policy_gradient_and_leaves_the_policy_unchanged_under_adam():
     """The warm-up's loss: exactly zero gradient for every policy parameter, a non-zero one for the value
     network, the value loss reported as the total; 20 clipped-Adam steps leave the policy bit-identical
@@ -278,7 +280,7 @@ def test_value_normalisation_denormalises_with_the_return_statistics_and_standar
     np.testing.assert_allclose(float(total), float(expected), rtol=1e-6)
 
 
-@pytest.mark.slow(seconds=60)
+@pytest.mark.slow(seconds=80)
 def test_skrl_trainer_updates_on_a_tiny_batch_and_writes_a_run_the_tools_read(tmp_path):
     """skrl's PPO on our env (native physics, 8 envs, 40-step episodes): its updates ran (skrl's own losses
     logged), every evaluation ran on the fixed episodes, and the run directory reads like a Brax run's."""

@@ -239,26 +239,28 @@ def test_zero_initialised_residual_mean():
     np.testing.assert_allclose(np.asarray(act(obs)), 0.0, atol=1e-6)
 
 
-def _default_sigint() -> None:
-    """In the child before it starts: SIGINT to its default. A suite started as a background job of a
-    non-interactive shell (``bash .ci/run &``) runs with SIGINT ignored, which its children inherit; Python then
-    keeps it ignored and the training, rightly, does not take over a signal its caller ignores."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+# The training CLI, run with Python's own Ctrl-C handler in place.  A suite started as a background job of a
+# non-interactive shell (``bash .ci/run &``) runs with SIGINT ignored, which its children inherit; Python keeps an
+# ignored SIGINT ignored, and the training, rightly, does not take over a signal its caller ignores.  (Setting
+# it in a preexec_fn instead would fork a multithreaded JAX process.)
+TRAIN_WITH_CTRL_C = (
+    "import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "runpy.run_module('crane_mjx.train', run_name='__main__', alter_sys=True)"
+)
 
 
 def start_train(*args, log: pathlib.Path, log_compiles: bool = False) -> subprocess.Popen:
     """A training process of its own group (python itself, not under `timeout`, whose child a signal to it
-    would leave running) that takes Ctrl-C as a user's shell would, its output in ``log``."""
+    would leave running) that takes Ctrl-C as from a user's shell, its output in ``log``."""
     env = train_env(log_compiles)
     with open(log, "w") as out:
         return subprocess.Popen(
-            [sys.executable, "-m", "crane_mjx.train", *args],
+            [sys.executable, "-c", TRAIN_WITH_CTRL_C, *args],
             stdout=out,
             stderr=subprocess.STDOUT,
             cwd=ROOT,
             env=env,
             start_new_session=True,
-            preexec_fn=_default_sigint,
         )
 
 

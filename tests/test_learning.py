@@ -18,6 +18,11 @@ from crane_mjx.learn import checkpoint, losses, train
 from crane_mjx.learn.ppo_config import RETURN_KEY, trained_steps
 
 
+def _same(a, b) -> bool:
+    """Two parameter trees equal bit for bit."""
+    return all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+
+
 def _tiny_batch(networks, params, normalizer, key, batch=4, steps=6, constant_entries=None):
     """A Brax transition batch [batch, steps] sampled from the policy, with rewards that depend on the action;
     with ``constant_entries`` ({key: value}) a dict observation, 'state' plus those entries."""
@@ -87,13 +92,10 @@ def test_value_only_loss_has_zero_policy_gradient_and_leaves_the_policy_unchange
         (p, _), _ = jax.jit(lambda c: jax.lax.scan(step, c, None, length=20))((params, optimizer.init(params)))
         return p
 
-    def same(a, b):
-        return all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
-
     after = train_steps(warm)
-    assert same(after.policy, params.policy) and not same(after.value, params.value)
+    assert _same(after.policy, params.policy) and not _same(after.value, params.value)
     both = train_steps(ppo_losses.compute_ppo_loss)
-    assert not same(both.policy, params.policy)  # the check above can fail: Brax's loss does move the policy
+    assert not _same(both.policy, params.policy)  # the check above can fail: Brax's loss does move the policy
 
 
 def test_installed_swaps_brax_loss_for_the_block_only():
@@ -177,12 +179,9 @@ def test_critic_warmup_run_keeps_the_policy_bit_identical_then_trains_it(tmp_pat
     assert float(normalizer.std[RETURN_KEY][0]) > 0.0 and float(normalizer.std[RETURN_KEY][0]) != 1.0
     (_, policy_480, _), _ = checkpoint.restore(logdir, 480, template)
 
-    def same(a, b):
-        return all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
-
-    assert same(policy_160, initial_policy)
-    assert not same(value_160, initial_value)
-    assert not same(policy_480, initial_policy)
+    assert _same(policy_160, initial_policy)
+    assert not _same(value_160, initial_value)
+    assert not _same(policy_480, initial_policy)
 
 
 def test_diagnose_reads_a_runs_events_into_the_learning_table(tmp_path, capsys):

@@ -31,13 +31,13 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
+from nominal_states import nominal_states  # this folder's helper (the script's folder is on sys.path)
 
 from crane_mjx.fields import replace
 from crane_mjx.learn import checkpoint
 from crane_mjx.learn.policy import build_networks, param_template
 from crane_mjx.provenance import environment_info, git_commit
 from crane_mjx.sim.env import CraneLiftEnv
-from crane_mjx.sim.model import tcp_jacobian
 from crane_mjx.sim.observations import LAYOUT
 
 SEGMENTS = ("A", "B", "C")
@@ -52,34 +52,14 @@ print(f"`python {shlex.join(sys.argv)}` at commit {git_commit()}")
 print(f"{environment_info()}")
 print(f"run {run}: {cfg.variant}, residual {cfg.env.residual.space}, checkpoints {steps}")
 
-keys = jax.random.split(jax.random.PRNGKey(0), episodes)
-sides = jnp.where(jnp.arange(episodes) < episodes // 2, 1.0, -1.0)
-state = jax.jit(jax.vmap(env.reset_side))(keys, sides)
-zero = jnp.zeros((episodes, env.action_size))
+flat = nominal_states(env, episodes)
 scale = jnp.asarray(cfg.env.residual.scale)
-
-
-@jax.jit
-def rollout(state):
-    def body(s, _):
-        q = s.data.qpos[:, env.model.crane_qpos]
-        jac = jax.vmap(lambda qi: tcp_jacobian(env.model, qi))(q)
-        nxt = jax.vmap(env.step)(s, zero)
-        rec = {"obs": s.obs, "jac": jac, "segment": nxt.metrics["segment"], "alive": ~s.done.astype(bool)}
-        return nxt, rec
-
-    return jax.lax.scan(body, state, None, length=cfg.env.termination.episode_steps)[1]
-
-
-rec = jax.device_get(rollout(state))
-alive = rec["alive"].reshape(-1)
-flat = {k: np.asarray(v).reshape((-1,) + np.asarray(v).shape[2:])[alive] for k, v in rec.items() if k != "alive"}
 seg = flat["segment"].astype(int)
 obs = jnp.asarray(flat["obs"])
 jac_z = jnp.asarray(flat["jac"])[:, 2, :]  # (n, 7): d(TCP z)/d(joint velocity)
 lo, hi = LAYOUT["prev_action"]
 print(
-    f"{episodes} nominal episodes, {alive.sum():,d} states: "
+    f"{episodes} nominal episodes, {len(flat['obs']):,d} states: "
     + ", ".join(f"{n} {np.sum(seg == k):,d}" for k, n in enumerate(SEGMENTS))
 )
 template = param_template(nets, cfg.ppo.network)

@@ -30,13 +30,13 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
+from nominal_states import nominal_states  # this folder's helper (the script's folder is on sys.path)
 
 from crane_mjx.fields import replace
 from crane_mjx.learn import checkpoint
 from crane_mjx.learn.policy import build_networks, param_template
 from crane_mjx.provenance import environment_info, git_commit
 from crane_mjx.sim.env import CraneLiftEnv
-from crane_mjx.sim.model import tcp_jacobian
 from crane_mjx.sim.observations import LAYOUT
 
 RUN = pathlib.Path("experiments/training_cpu/native_paper_joint_full")
@@ -54,40 +54,11 @@ print(
 )
 
 # --- a nominal rollout: the states the critic and the policy are read on -----------------------------------
-keys = jax.random.split(jax.random.PRNGKey(0), episodes)
-sides = jnp.where(jnp.arange(episodes) < episodes // 2, 1.0, -1.0)
-state = jax.jit(jax.vmap(env.reset_side))(keys, sides)
-zero = jnp.zeros((episodes, env.action_size))
+flat = nominal_states(env, episodes)
 scale = jnp.asarray(cfg.env.residual.scale)
-
-
-@jax.jit
-def rollout(state):
-    def body(s, _):
-        q = s.data.qpos[:, env.model.crane_qpos]
-        jac = jax.vmap(lambda qi: tcp_jacobian(env.model, qi))(q)
-        nxt = jax.vmap(env.step)(s, zero)
-        alive = ~s.done.astype(bool)
-        # the segment and reference of the step about to be taken from s (the env advances first)
-        rec = {
-            "obs": s.obs,
-            "jac": jac,
-            "segment": nxt.metrics["segment"],
-            "tcp_z": s.task.kin.tcp[:, 2],
-            "ref_z": s.task.kin.tcp[:, 2] + s.obs[:, LAYOUT["ref_rel"][0] + 2],
-            "alive": alive,
-        }
-        return nxt, rec
-
-    return jax.lax.scan(body, state, None, length=cfg.env.termination.episode_steps)[1]
-
-
-rec = jax.device_get(rollout(state))
-alive = rec["alive"].reshape(-1)
-flat = {k: np.asarray(v).reshape((-1,) + np.asarray(v).shape[2:])[alive] for k, v in rec.items() if k != "alive"}
 seg = flat["segment"].astype(int)
 print(
-    f"{episodes} nominal episodes, {alive.sum():,d} states: A {np.sum(seg == 0):,d}, B {np.sum(seg == 1):,d}, "
+    f"{episodes} nominal episodes, {len(flat['obs']):,d} states: A {np.sum(seg == 0):,d}, B {np.sum(seg == 1):,d}, "
     f"C {np.sum(seg == 2):,d}"
 )
 

@@ -139,6 +139,7 @@ def test_warmup_phases_and_their_steps(tmp_path):
         (["--clipping-epsilon-value", "-0.2"], "--clipping-epsilon-value"),
         (["--vf-loss-coefficient", "0"], "--vf-loss-coefficient"),
         (["--mean-clip-scale", "0"], "--mean-clip-scale"),
+        (["--observation-clip", "-5"], "--observation-clip"),
     ],
 )
 def test_new_flags_bad_values_give_one_line(tmp_path, capsys, flags, named):
@@ -225,6 +226,44 @@ def test_diagnose_reads_a_runs_events_into_the_learning_table(tmp_path, capsys):
     assert diagnose.verdict([row(77.0, None), row(81.0, +5.0)]) == "learns"
     assert diagnose.main([str(tmp_path / "nothing")]) == 2
     assert capsys.readouterr().err.startswith("error: ")
+
+
+def test_observation_clip_clips_the_normalised_observation_of_both_networks_only_when_set():
+    """With observation_clip c both networks read the normalised observation clipped to [-c, c] (every entry
+    of a dict observation); without it, Brax's unclipped normalisation."""
+    from brax.training.acme import running_statistics, specs
+
+    from crane_mjx.learn.ppo_config import NetworkConfig, network_factory
+
+    size = {"state": (5,), "privileged_state": (7,)}
+    spec = {k: specs.Array(v, jnp.dtype("float32")) for k, v in size.items()}
+    normalizer = running_statistics.init_state(spec)
+    calm = {k: jax.random.normal(jax.random.PRNGKey(i), (64, v[0])) for i, (k, v) in enumerate(size.items())}
+    normalizer = running_statistics.update(normalizer, calm)
+    # one feature far outside what the normaliser has seen (the container lifting after a resting start)
+    wild = {k: v[:4].at[:, 0].set(1e4) for k, v in calm.items()}
+
+    def build(clip):
+        net = NetworkConfig(policy_hidden=(8,), value_hidden=(8,), privileged_critic=True, observation_clip=clip)
+        return network_factory(net)(size, 2, preprocess_observations_fn=running_statistics.normalize)
+
+    clipped, plain = build(2.0), build(None)
+    params = (clipped.policy_network.init(jax.random.PRNGKey(5)), clipped.value_network.init(jax.random.PRNGKey(6)))
+    normalised = running_statistics.normalize(wild, normalizer)
+    assert float(jnp.max(jnp.abs(normalised["privileged_state"]))) > 1e3
+    by_hand = jax.tree.map(lambda x: jnp.clip(x, -2.0, 2.0), normalised)
+    # normalising by mean 0, std 1 is the identity: feeds by_hand as it is
+    unit = normalizer.replace(
+        mean=jax.tree.map(jnp.zeros_like, normalizer.mean), std=jax.tree.map(jnp.ones_like, normalizer.std)
+    )
+    for net, p in ((clipped.policy_network, params[0]), (clipped.value_network, params[1])):
+        np.testing.assert_allclose(
+            np.asarray(net.apply(normalizer, p, wild)), np.asarray(net.apply(unit, p, by_hand)), rtol=1e-6, atol=1e-6
+        )
+    # without the clip the wild feature reaches the critic (its output differs from the clipped one)
+    v_plain = plain.value_network.apply(normalizer, params[1], wild)
+    v_clipped = clipped.value_network.apply(normalizer, params[1], wild)
+    assert float(jnp.max(jnp.abs(v_plain - v_clipped))) > 1e-3
 
 
 def test_value_normalisation_denormalises_with_the_return_statistics_and_standardises_the_loss():

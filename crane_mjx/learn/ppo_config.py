@@ -71,6 +71,17 @@ class NetworkConfig:
         False, help="value network learns standardised returns (running mean/std of the discounted return; ours)"
     )
 
+    # Normalised observations clipped to [-c, c] before both networks (skrl's RunningStandardScaler, which the
+    # paper trained with, clips at 5; Brax does not clip).  Why: a feature that does not vary in the first
+    # batches (the privileged critic's container height and velocity while the container rests; only segment A
+    # in the first updates) gets the normaliser's floor std, and when it does vary its normalised value is
+    # ~1e4: the privileged critic's value error was 2.2e5 reward units at 2M steps (e7 in
+    # experiments/learning), its gradient filled the joint gradient clip and the policy stopped moving.
+    # None = no clip (Brax's behaviour, and the committed runs').
+    observation_clip: float | None = spec(
+        None, gt=0, help="normalised observations clipped to [-c, c] for both networks (skrl: 5; default none)"
+    )
+
     @property
     def dict_observation(self) -> bool:
         """Whether the networks read Brax's dict observation instead of the plain 78 values."""
@@ -361,6 +372,9 @@ def network_factory(net: NetworkConfig, reward_scaling: float = 1.0):
     make = functools.partial(ppo_networks.make_ppo_networks, **kwargs)
 
     def networks(*args, **kw):
+        if net.observation_clip is not None:
+            normalize = kw.get("preprocess_observations_fn", _identity)
+            kw["preprocess_observations_fn"] = clipped(normalize, net.observation_clip)
         built = make(*args, **kw)
         if net.gate_policy:
             built = gate_policy(built)
@@ -369,6 +383,22 @@ def network_factory(net: NetworkConfig, reward_scaling: float = 1.0):
         return built
 
     return networks
+
+
+def _identity(obs, processor_params):
+    return obs
+
+
+def clipped(preprocess, clip: float):
+    """Brax's observation preprocessing (the running normaliser) followed by a clip to [-clip, clip], on every
+    entry of a dict observation."""
+    import jax
+    import jax.numpy as jnp
+
+    def apply(obs, processor_params):
+        return jax.tree_util.tree_map(lambda x: jnp.clip(x, -clip, clip), preprocess(obs, processor_params))
+
+    return apply
 
 
 def return_statistics(normalizer_params, reward_scaling: float):

@@ -72,12 +72,12 @@ class NetworkConfig:
     )
 
     # Normalised observations clipped to [-c, c] before both networks (skrl's RunningStandardScaler, which the
-    # paper trained with, clips at 5; Brax does not clip).  Why: a feature that does not vary in the first
-    # batches (the privileged critic's container height and velocity while the container rests; only segment A
-    # in the first updates) gets the normaliser's floor std, and when it does vary its normalised value is
-    # ~1e4: the privileged critic's value error was 2.2e5 reward units at 2M steps (e7 in
-    # experiments/learning), its gradient filled the joint gradient clip and the policy stopped moving.
-    # None = no clip (Brax's behaviour, and the committed runs').
+    # paper trained with, clips at 5; Brax does not clip).  Why: a feature that hardly varies in the first
+    # batches gets a tiny running std, and when it does vary its normalised value is huge (observations.py
+    # measured 2.9e4 for the previous residual before it was made to vary).  The privileged critic's container
+    # height and velocity do not vary until the first lifts: without a clip its value loss averaged 1.3e8
+    # (scaled units) over the first 2M steps (e7 in experiments/learning), its gradient filled the joint gradient
+    # clip and the policy hardly moved (KL 2e-4 -> 8e-5).  None = no clip (Brax's, and the committed runs').
     observation_clip: float | None = spec(
         None, gt=0, help="normalised observations clipped to [-c, c] for both networks (skrl: 5; default none)"
     )

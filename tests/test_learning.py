@@ -3,6 +3,7 @@ trains the value network alone (the policy's parameters bit-identical through a 
 their step accounting, value normalisation's statistics and de-normalisation, the new flags' bad values in one
 line; ``crane_mjx.diagnose``'s table from known events; skrl's PPO on a tiny batch."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -264,6 +265,40 @@ def test_observation_clip_clips_the_normalised_observation_of_both_networks_only
     v_plain = plain.value_network.apply(normalizer, params[1], wild)
     v_clipped = clipped.value_network.apply(normalizer, params[1], wild)
     assert float(jnp.max(jnp.abs(v_plain - v_clipped))) > 1e-3
+
+
+def test_held_noise_policy_samples_mean_plus_std_times_the_observed_noise_with_the_gaussian_log_prob():
+    """noise_hold_steps > 1: Brax's stochastic policy returns mean + std x obs['exploration_noise'] (whatever its
+    key), and the log-probability and the deterministic action are those of the plain Gaussian policy."""
+    from brax.training.acme import running_statistics, specs
+
+    from crane_mjx.learn._brax import ppo_networks
+    from crane_mjx.learn.ppo_config import NOISE_KEY, NetworkConfig, network_factory
+
+    size = {"state": (5,), NOISE_KEY: (7,)}
+    spec = {k: specs.Array(v, jnp.dtype("float32")) for k, v in size.items()}
+    normalizer = running_statistics.init_state(spec)
+    net = NetworkConfig(policy_hidden=(8,), value_hidden=(8,), zero_init_mean=False, noise_hold_steps=3)
+    held = network_factory(net)(size, 3, preprocess_observations_fn=running_statistics.normalize)
+    plain = network_factory(dataclasses.replace(net, noise_hold_steps=1))(
+        {"state": (5,)}, 3, preprocess_observations_fn=running_statistics.normalize
+    )
+    policy_params = held.policy_network.init(jax.random.PRNGKey(0))
+    obs = {
+        "state": jax.random.normal(jax.random.PRNGKey(1), (4, 5)),
+        NOISE_KEY: jax.random.normal(jax.random.PRNGKey(2), (4, 7)),
+    }
+    params = (normalizer, policy_params)
+    act = ppo_networks.make_inference_fn(held)(params, deterministic=False)
+    a1, extras = act(obs, jax.random.PRNGKey(3))
+    a2, _ = act(obs, jax.random.PRNGKey(4))
+    loc, std = plain.policy_network.apply(normalizer, policy_params, {"state": obs["state"]})
+    np.testing.assert_allclose(np.asarray(a1), np.asarray(loc + std * obs[NOISE_KEY][:, :3]), rtol=1e-6)
+    np.testing.assert_array_equal(np.asarray(a1), np.asarray(a2))  # the key plays no part
+    gaussian = plain.parametric_action_distribution.log_prob((loc, std), a1)
+    np.testing.assert_allclose(np.asarray(extras["log_prob"]), np.asarray(gaussian), rtol=1e-6)
+    mode = ppo_networks.make_inference_fn(held)(params, deterministic=True)(obs, jax.random.PRNGKey(3))[0]
+    np.testing.assert_allclose(np.asarray(mode), np.asarray(loc), rtol=1e-6)
 
 
 def test_value_normalisation_denormalises_with_the_return_statistics_and_standardises_the_loss():

@@ -71,6 +71,16 @@ class NetworkConfig:
         False, help="value network learns standardised returns (running mean/std of the discounted return; ours)"
     )
 
+    # Exploration noise held (ours, after gSDE's noise resampled every n steps): the policy still decides at every
+    # step (mean and std from the current observation), but its Gaussian noise eps, x = mean + std * eps, is
+    # drawn once per this many decisions (and at each episode start) and kept in between; the log-probability is
+    # the per-step Gaussian's.  Why: white joint-velocity noise at 50 Hz is averaged away by the closed loop
+    # (PID, admittance, IK), so one step's noise hardly moves the hooks and the lift's true gradient drowns
+    # (scripts/diagnostics/gradient_along_lift.py); noise held for a second moves them as a held residual does.
+    # The training wrapper draws eps and hands it to the policy in obs['exploration_noise'].  1 = Brax's.
+    noise_hold_steps: int = spec(
+        1, ge=1, help="exploration noise held for this many policy decisions (decisions stay per step; 1 = white)"
+    )
     # Normalised observations clipped to [-c, c] before both networks (skrl's RunningStandardScaler, which the
     # paper trained with, clips at 5; Brax does not clip).  Why: a feature that hardly varies in the first
     # batches gets a tiny running std, and when it does vary its normalised value is huge (observations.py
@@ -85,7 +95,7 @@ class NetworkConfig:
     @property
     def dict_observation(self) -> bool:
         """Whether the networks read Brax's dict observation instead of the plain 78 values."""
-        return self.privileged_critic or self.gate_policy or self.normalize_values
+        return self.privileged_critic or self.gate_policy or self.normalize_values or self.noise_hold_steps > 1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -380,6 +390,8 @@ def network_factory(net: NetworkConfig, reward_scaling: float = 1.0):
             built = gate_policy(built)
         if net.normalize_values:
             built = denormalized_values(built, reward_scaling)
+        if net.noise_hold_steps > 1:
+            built = held_noise(built)
         return built
 
     return networks
@@ -422,6 +434,36 @@ def denormalized_values(networks, reward_scaling: float):
         return mean + std * inner.apply(processor_params, value_params, obs)
 
     return networks.replace(value_network=brax_networks.FeedForwardNetwork(init=inner.init, apply=apply))
+
+
+NOISE_KEY = "exploration_noise"  # the observation entry with the held exploration noise (noise_hold_steps > 1)
+NOISE_SIZE = 7  # drawn for the largest action (7 joints); a 3-d TCP residual reads the first 3
+
+
+def held_noise(networks):
+    """PPO networks whose policy samples x = mean + std * obs['exploration_noise'] (``noise_hold_steps``): the
+    policy's output carries the wrapper's noise as a third entry, which only sampling reads; the
+    log-probability, entropy, mode and KL are those of the Gaussian (mean, std)."""
+    from crane_mjx.learn._brax import brax_distribution, brax_networks
+
+    inner = networks.policy_network
+
+    def apply(processor_params, policy_params, obs):
+        loc, std = inner.apply(processor_params, policy_params, obs)
+        return loc, std, obs[NOISE_KEY][..., : loc.shape[-1]]
+
+    class HeldNoiseNormal(brax_distribution.NormalDistribution):
+        def create_dist(self, parameters):
+            return super().create_dist(parameters[:2])
+
+        def sample_no_postprocessing(self, parameters, seed):
+            loc, std, eps = parameters
+            return loc + std * eps
+
+    return networks.replace(
+        policy_network=brax_networks.FeedForwardNetwork(init=inner.init, apply=apply),
+        parametric_action_distribution=HeldNoiseNormal(networks.parametric_action_distribution.param_size),
+    )
 
 
 def gate_policy(networks):

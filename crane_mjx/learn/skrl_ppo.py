@@ -285,7 +285,10 @@ def main(argv=None) -> int:
         if cfg.env.residual.hold_steps != 1:
             raise ConfigError("skrl_ppo runs one decision per control step: residual.hold_steps must be 1")
         if cfg.ppo.network.dict_observation:
-            raise ConfigError("skrl_ppo trains on the plain 78 observations: no gated policy or privileged critic")
+            raise ConfigError(
+                "skrl_ppo trains on the plain 78 observations: no gated policy, privileged critic, value "
+                "normalisation or held noise"
+            )
         if (args.logdir / checkpoint.CONFIG_FILE).exists():
             raise ConfigError(f"{args.logdir} already holds a run; choose another --logdir")
         try:

@@ -27,7 +27,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from crane_mjx.learn.ppo_config import RETURN_KEY, NetworkConfig
+from crane_mjx.learn.ppo_config import NOISE_KEY, NOISE_SIZE, RETURN_KEY, NetworkConfig
 from crane_mjx.sim.env import METRIC_KEYS, PRIVILEGED_FEATURES, CraneLiftEnv, State
 from crane_mjx.sim.observations import OBS_SIZE
 from crane_mjx.sim.terminations import FAILURES
@@ -76,7 +76,14 @@ class ResamplingAutoReset:
             obs["residual_active"] = self._residual_active(state.task).astype(jnp.float32)[:, None]
         if net.normalize_values:
             obs[RETURN_KEY] = state.info["discounted_return"][:, None]
+        if net.noise_hold_steps > 1:
+            obs[NOISE_KEY] = state.info[NOISE_KEY]
         return state.replace(obs=obs)
+
+    def _noise(self, rng: jax.Array) -> jax.Array:
+        """Fresh exploration noise per env (NetworkConfig.noise_hold_steps), from a key folded off the env's
+        rng (the rng's own splits, which draw the episodes, stay what they are without the noise)."""
+        return jax.vmap(lambda k: jax.random.normal(jax.random.fold_in(k, 0x6E6F), (NOISE_SIZE,)))(rng)
 
     @property
     def action_size(self) -> int:
@@ -117,6 +124,8 @@ class ResamplingAutoReset:
             info.update(next_start=_start(pool), next_start_fresh=jnp.ones(n))
         if self.network.normalize_values:
             info["discounted_return"] = jnp.zeros(n)
+        if self.network.noise_hold_steps > 1:
+            info.update({NOISE_KEY: self._noise(keys[:, 2]), "noise_age": jnp.zeros(n)})
         return self._observe(state.replace(info=info, done=state.done.astype(jnp.float32)))
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -170,6 +179,12 @@ class ResamplingAutoReset:
         if self.network.normalize_values:
             # r_t + gamma * (the same sum one step before, 0 at an episode's start); kept on the done step
             new_info["discounted_return"] = stepped.reward + self.discounting * keep * info["discounted_return"]
+        if self.network.noise_hold_steps > 1:
+            # a new draw after noise_hold_steps decisions and for each new episode (the next step starts one)
+            age = info["noise_age"] + 1.0
+            redraw = (age >= self.network.noise_hold_steps) | done
+            new_info[NOISE_KEY] = jnp.where(redraw[:, None], self._noise(keys[:, 0]), info[NOISE_KEY])
+            new_info["noise_age"] = jnp.where(redraw, 0.0, age)
         return self._observe(
             stepped.replace(
                 data=start["data"], task=start["task"], obs=start["obs"], done=done.astype(jnp.float32), info=new_info
@@ -218,7 +233,8 @@ class FixedEpisodes:
 
 def observation_size(network: NetworkConfig | None = None):
     """What Brax's networks are built for: 78, or a dict {'state': (78,), 'privileged_state': (78 + 10,)
-    (privileged critic), 'residual_active': (1,) (gated policy)}."""
+    (privileged critic), 'residual_active': (1,) (gated policy), 'discounted_return': (1,) (normalised values),
+    'exploration_noise': (7,) (held noise)}."""
     net = network or NetworkConfig()
     if not net.dict_observation:
         return OBS_SIZE
@@ -229,6 +245,8 @@ def observation_size(network: NetworkConfig | None = None):
         size["residual_active"] = (1,)
     if net.normalize_values:
         size[RETURN_KEY] = (1,)
+    if net.noise_hold_steps > 1:
+        size[NOISE_KEY] = (NOISE_SIZE,)
     return size
 
 

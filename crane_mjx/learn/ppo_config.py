@@ -75,9 +75,11 @@ class NetworkConfig:
     # step (mean and std from the current observation), but its Gaussian noise eps, x = mean + std * eps, is
     # drawn once per this many decisions (and at each episode start) and kept in between; the log-probability is
     # the per-step Gaussian's.  Why: white joint-velocity noise at 50 Hz is averaged away by the closed loop
-    # (PID, admittance, IK), so one step's noise hardly moves the hooks and the lift's true gradient drowns
-    # (scripts/diagnostics/gradient_along_lift.py); noise held for a second moves them as a held residual does.
-    # The training wrapper draws eps and hands it to the policy in obs['exploration_noise'].  1 = Brax's.
+    # (PID, admittance, IK), so one step's noise hardly moves the hooks, and neither the critic nor the
+    # advantages see what a higher hook is worth (scripts/diagnostics/gradient_along_lift.py: the training's
+    # estimate along the lift has the wrong sign); held k steps, a deviation moves them as a held residual
+    # does, while the decisions stay per step (the paper's formulation).  The training wrapper draws eps and
+    # hands it to the policy in obs['exploration_noise'].  1 = white noise (Brax's).
     noise_hold_steps: int = spec(
         1, ge=1, help="exploration noise held for this many policy decisions (decisions stay per step; 1 = white)"
     )

@@ -35,6 +35,7 @@ from crane_mjx.fields import replace
 from crane_mjx.learn import checkpoint
 from crane_mjx.learn._brax import ppo_losses
 from crane_mjx.learn.policy import build_networks, param_template
+from crane_mjx.learn.ppo_config import NOISE_KEY, NOISE_SIZE
 from crane_mjx.provenance import environment_info, git_commit
 from crane_mjx.sim.env import CraneLiftEnv
 from crane_mjx.sim.model import tcp_jacobian
@@ -71,6 +72,8 @@ def network_input(s):
         obs["privileged_state"] = jnp.concatenate([s.obs, privileged], axis=-1)
     if net.gate_policy:
         obs["residual_active"] = jax.vmap(env.residual_active_next)(s.task).astype(jnp.float32)[:, None]
+    if net.noise_hold_steps > 1:  # read only by the policy's sampling, which this script does itself (white)
+        obs[NOISE_KEY] = jnp.zeros(s.obs.shape[:-1] + (NOISE_SIZE,))
     return obs
 
 

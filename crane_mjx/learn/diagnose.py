@@ -116,7 +116,7 @@ def learning_rows(run: pathlib.Path) -> list[dict]:
     return rows
 
 
-SUMMARY_STEPS = (2_000_000, 4_000_000, 6_000_000, 10_000_000)  # the evaluations a summary row reports
+SUMMARY_STEPS = (2_000_000, 4_000_000, 6_000_000, 10_000_000, 20_000_000)  # the evaluations a summary row reports
 
 
 def setting(run: pathlib.Path, preset: str = "paper") -> str:
@@ -158,25 +158,25 @@ def verdict(rows: list[dict]) -> str:
 
 
 def summary_row(run: pathlib.Path, rows: list[dict]) -> dict:
-    """One line of the experiments table: success at SUMMARY_STEPS (the nearest evaluation within 10 %), the
-    last evaluation's vz, value RMSE and KL, and the verdict."""
+    """One line of the experiments table: success at SUMMARY_STEPS (the nearest evaluation within 10 %), the best
+    evaluation and its step, the last evaluation's vz, value RMSE and KL, and the verdict."""
     out = {"run": run.name, "setting": setting(run), "steps": rows[-1]["step"], "step0": rows[0]["success"]}
     for target in SUMMARY_STEPS:
         near = min(rows, key=lambda r: abs(r["step"] - target))
         out[f"success_{target // 1_000_000}M"] = (
             near["success"] if abs(near["step"] - target) <= 0.1 * target + 1e5 else None
         )
+    best = max(rows, key=lambda r: r["success"])
+    out.update(best=best["success"], best_step=best["step"])
     last = rows[-1]
     out.update(vz=last["eval_vz_mm_s"], value_rmse=last["value_rmse"], kl=last["kl_mean"], verdict=verdict(rows))
     return out
 
 
 def format_summary(summaries: list[dict]) -> str:
-    head = (
-        "| run | setting (against the paper preset) | steps | step 0 % | 2M % | 4M % | 6M % | 10M % | last vz mm/s | "
-    )
-    head += "last value RMSE | last KL | verdict |"
-    lines = [head, "|" + "---|" * 12]
+    head = "| run | setting (against the paper preset) | steps | step 0 % | 2M % | 4M % | 6M % | 10M % | 20M % "
+    head += "| best % (step) | last vz mm/s | last value RMSE | last KL | verdict |"
+    lines = [head, "|" + "---|" * 14]
 
     def f(x, fmt):
         return "" if x is None else fmt.format(x)
@@ -184,6 +184,7 @@ def format_summary(summaries: list[dict]) -> str:
     for r in summaries:
         cells = [r["run"], r["setting"], f"{r['steps']:,d}", f(r["step0"], "{:.1f}")]
         cells += [f(r[f"success_{t // 1_000_000}M"], "{:.1f}") for t in SUMMARY_STEPS]
+        cells.append(f"{r['best']:.1f} ({r['best_step'] / 1e6:.1f}M)")
         cells += [f(r["vz"], "{:+.1f}"), f(r["value_rmse"], "{:.0f}"), f(r["kl"], "{:.1e}"), r["verdict"]]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

@@ -702,6 +702,25 @@ def test_the_beyond_paper_presets_are_the_committed_runs():
     assert TRAIN_PRESETS["cpu_tcp_1s_perception"]().env.perception.enabled
 
 
+def test_the_documented_paper_recipe_is_the_committed_run_that_learnt_and_its_policy_loads():
+    """docs/training.md's command for the paper's formulation (privileged critic, observations clipped at 5)
+    builds the config of experiments/learning/e8_paper_privileged_clip5 (trained to 10.24M, extended to 20.48M);
+    its best checkpoint loads as a policy of the paper's 78 observations."""
+    from crane_mjx.fields import replace
+    from crane_mjx.learn import flags, policy
+
+    path = ROOT / "experiments" / "learning" / "e8_paper_privileged_clip5"
+    run = checkpoint.read_config(path)
+    argv = ["--preset", "paper", "--backend", "native", "--privileged-critic", "true", "--observation-clip", "5"]
+    argv += ["--num-timesteps", "20480000", "--num-evals", "11"]
+    cfg = flags.build_config(flags.parser("").parse_args(argv))
+    assert dataclasses.replace(cfg, env=replace(cfg.env, model_path=run.env.model_path)) == run
+    pi = policy.load(path)
+    assert pi.step == 18_432_000
+    action = np.asarray(pi(np.zeros((2, 78), np.float32)))
+    assert action.shape == (2, 7) and np.all(np.isfinite(action))
+
+
 def test_config_names_the_packaged_model_relative_to_the_checkout(tmp_path):
     # a run directory copied to another clone or machine must name that clone's MJCF, not the trainer's path
     from crane_mjx.fields import replace

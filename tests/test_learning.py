@@ -399,3 +399,28 @@ def test_skrl_policy_starts_at_the_zero_residual():
     assert float(jnp.abs(out["net_container"]["layers_10"]["kernel"]).sum()) == 0.0
     assert float(jnp.abs(out["net_container"]["layers_10"]["bias"]).sum()) == 0.0
     assert float(out["net_container"]["layers_0"]["kernel"].sum()) == 8.0  # the hidden layers keep their draw
+
+
+def test_policy_io_describes_every_observation_element_in_the_envs_order():
+    """78 entries with unique names whose blocks are the env's LAYOUT, newest sample first, SI units by joint
+    type; the action's scales are the config's; a TCP residual names its 3 outputs and leaves 4 zeros."""
+    from crane_mjx.learn import policy_io
+    from crane_mjx.learn.ppo_config import cpu_tcp_1s, paper
+    from crane_mjx.sim.observations import LAYOUT
+
+    desc = policy_io.describe(paper(), step=5, commit="abc")
+    obs = desc["observation"]
+    assert [e["index"] for e in obs] == list(range(78)) and len({e["name"] for e in obs}) == 78
+    for block, (lo, hi) in LAYOUT.items():
+        assert all(e["name"].startswith(block) for e in obs[lo:hi]), block
+    assert obs[0]["name"] == "crane_q[slew]@t-0" and obs[7]["name"] == "crane_q[slew]@t-1"
+    assert obs[3]["unit"] == "m" and obs[0]["unit"] == "rad" and obs[24]["unit"] == "m/s"
+    assert obs[56]["name"] == "ref_rel[z]@t-0" and obs[56]["unit"] == "m"
+    assert [a["scale"] for a in desc["action"]] == list(paper().env.residual.scale)
+    assert desc["residual_segments"] == ["B (insertion)"] and desc["decision_every_control_steps"] == 1
+    tcp = policy_io.describe(cpu_tcp_1s())
+    assert tcp["action_size"] == 3 and [a["name"] for a in tcp["action"]] == ["v_x", "v_y", "v_z"]
+    assert tcp["observation"][71]["name"] == "prev_action[vx]" and "unused" in tcp["observation"][77]["name"]
+    assert tcp["decision_every_control_steps"] == 50 and "held" in tcp["hold_note"]
+    md = policy_io.to_markdown(desc)
+    assert md.count("\n| ") == 78 + 7 + 2  # every element a row, plus the two tables' header rows

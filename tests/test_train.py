@@ -423,6 +423,9 @@ def test_training_lifecycle_ctrl_c_kill_9_resume_restore_export(tmp_path):
     assert "test CPU" in text and f"step {checkpoint.best_step(logdir):,d}" in text
     assert "--hardware 'test CPU'" in text  # the export command is quoted so that it can be pasted back
     assert "* time-to-train: plateau " in text
+    io = json.loads((dest / "policy_io.json").read_text())
+    assert len(io["observation"]) == 78 and io["action_size"] == 7 and io["step"] == checkpoint.best_step(logdir)
+    assert "| 77 | prev_action[ext4] |" in (dest / "policy_io.md").read_text()
     a = policy.load(logdir)
     b = policy.load(dest)
     assert a.step == b.step

@@ -4,8 +4,9 @@
 
 Copies config.json, the best checkpoint (and the last one, if different), best.json, train_summary.json,
 training_curve.png, init_from.json (a run started from another's parameters) and the TensorBoard events,
-and writes POLICY.md: which checkpoint, its eval success, env steps, wall-clock, steps/s, hardware, the
-training command and what the run started from.  The parameters are not
+and writes policy_io.json / policy_io.md (every observation and action element with its unit, frame and
+source: ``crane_mjx.learn.policy_io``) and POLICY.md: which checkpoint, its eval success, env steps,
+wall-clock, steps/s, hardware, the training command and what the run started from.  The parameters are not
 touched: the exported folder loads bit-for-bit what the run saved.
 """
 
@@ -18,9 +19,9 @@ import sys
 
 from crane_mjx import cli, files
 from crane_mjx.errors import UserError
-from crane_mjx.learn import checkpoint
+from crane_mjx.learn import checkpoint, policy_io
 from crane_mjx.learn.curves import time_to_train
-from crane_mjx.provenance import command_line
+from crane_mjx.provenance import command_line, git_commit
 
 EXTRA_FILES = ("train_summary.json", "training_curve.png", checkpoint.INIT_FROM_FILE)
 
@@ -100,6 +101,7 @@ Training evaluations (deterministic policy, Brax eval envs of the run's config):
 {rows}
 """
     files.write_text(dest / "POLICY.md", text)
+    policy_io.write(dest, policy_io.describe(checkpoint.read_config(run), step=best, commit=git_commit()))
     return dest
 
 

@@ -43,6 +43,7 @@ nav:
   - The nominal controller: controller.md
   - Training the residual policy: training.md
   - Evaluation and metrics: evaluation.md
+  - Deploying a policy: deployment.md
   - Several devices: devices.md
   - Rendered episodes: rendering.md
   - Performance: performance.md

@@ -18,13 +18,18 @@ from crane_mjx.errors import FileContentError
 
 
 def write_text(path: str | os.PathLike, text: str) -> pathlib.Path:
-    """Replace ``path`` by ``text`` atomically (temporary file in the same folder + fsync + rename)."""
+    """Replace ``path`` by ``text`` (UTF-8) atomically, as ``write_bytes``."""
+    return write_bytes(path, text.encode("utf-8"))
+
+
+def write_bytes(path: str | os.PathLike, data: bytes) -> pathlib.Path:
+    """Replace ``path`` by ``data`` atomically (temporary file in the same folder + fsync + rename)."""
     path = pathlib.Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp creates 0600; a result file gets the mode open() would give it
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)

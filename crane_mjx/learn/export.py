@@ -1,6 +1,7 @@
 """Copy a trained run's deployable part into a small folder that ``crane_mjx.learn.policy.load`` reads.
 
     python -m crane_mjx.export runs/gpu/tracking_rrl experiments/policies/tracking_rrl --hardware "one NVIDIA H100"
+    python -m crane_mjx.export --format onnx experiments/policies/tracking_rrl --out deploy/tracking_rrl
 
 Copies config.json, the best checkpoint (and the last one, if different), best.json, train_summary.json,
 training_curve.png, init_from.json (a run started from another's parameters) and the TensorBoard events,
@@ -110,13 +111,31 @@ def main(argv=None) -> int:
         prog="python -m crane_mjx.export", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     p.add_argument("run", type=pathlib.Path, help="run directory (with config.json and checkpoints/)")
-    p.add_argument("dest", type=pathlib.Path, help="destination folder (replaced if it exists)")
-    p.add_argument("--hardware", required=True, help="what trained it, e.g. 'one NVIDIA H100 80GB'")
+    p.add_argument("dest", type=pathlib.Path, nargs="?", default=None, help="destination folder (replaced if there)")
+    p.add_argument("--out", type=pathlib.Path, default=None, help="destination folder (the same as DEST)")
+    p.add_argument(
+        "--format",
+        choices=("folder", "onnx"),
+        default="folder",
+        help="folder: the run's best (and last) checkpoint for crane_mjx.learn.policy.load (default); onnx: "
+        "policy.onnx + policy_io.json/.md for crane_mjx.deploy (crane_mjx.learn.onnx_export)",
+    )
+    p.add_argument("--hardware", default=None, help="what trained it, e.g. 'one NVIDIA H100 80GB' (folder format)")
     args = p.parse_args(argv)
+    dest = args.out or args.dest
+    if dest is None or (args.out is not None and args.dest is not None and args.out != args.dest):
+        p.error("give the destination once, as DEST or --out")
+    if args.format == "folder" and args.hardware is None:
+        p.error("--hardware is required for --format folder")
     try:
-        if not (args.run / checkpoint.CONFIG_FILE).is_file():
-            raise checkpoint.CheckpointError(f"{args.run} is not a run directory (no {checkpoint.CONFIG_FILE})")
-        print(export(args.run, args.dest, args.hardware))
+        if args.format == "onnx":  # a run, its checkpoints/ or one <step>/ (crane_mjx.learn.policy.load)
+            from crane_mjx.learn.onnx_export import export_onnx
+
+            print(export_onnx(args.run, dest))
+        else:
+            if not (args.run / checkpoint.CONFIG_FILE).is_file():
+                raise checkpoint.CheckpointError(f"{args.run} is not a run directory (no {checkpoint.CONFIG_FILE})")
+            print(export(args.run, dest, args.hardware))
     except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

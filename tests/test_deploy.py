@@ -110,3 +110,28 @@ def test_observation_builder_reproduces_the_envs_observation():
         builder.push(*newest(state.task.history))
         obs = builder.observation(state.metrics["tube_delta"], state.task.prev_u_nor, state.task.prev_action)
         np.testing.assert_allclose(obs, np.asarray(state.obs), rtol=0, atol=1e-7)
+
+
+def test_evaluate_runs_the_onnx_policy_in_the_loop_as_the_jax_one(exported, tmp_path, capsys):
+    """crane_mjx.evaluate --policy-onnx: the same episodes, residual from onnxruntime through a host callback,
+    give the JAX policy's outcome and tracking error; --policy with --policy-onnx, or a bad folder, one line."""
+    from crane_mjx.study import evaluate
+
+    common = ["--backend", "native", "--episodes", "2", "--episode-steps", "40", "--no-progress"]
+    out = {}
+    for name, flag in (
+        ("onnx", ["--policy-onnx", str(exported["joint"])]),
+        ("jax", ["--policy", str(POLICIES["joint"])]),
+    ):
+        assert evaluate.main([*flag, *common, "--json", str(tmp_path / f"{name}.json")]) == 0
+        out[name] = json.loads((tmp_path / f"{name}.json").read_text())
+    assert out["onnx"]["policy"]["runtime"] == "onnxruntime" and out["jax"]["policy"]["runtime"] == "jax"
+    assert out["onnx"]["success"] == out["jax"]["success"]
+    te = [out[k]["metrics"]["tracking_error_m"]["mean"] for k in ("onnx", "jax")]
+    assert te[0] == pytest.approx(te[1], rel=1e-4)
+    capsys.readouterr()
+    both = ["--policy", str(POLICIES["joint"]), "--policy-onnx", str(exported["joint"])]
+    for argv in (both, ["--policy-onnx", str(tmp_path)]):
+        assert evaluate.main([*argv, *common]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and err.startswith("error: "), err

@@ -88,3 +88,34 @@ def load_policy(path, which: str = "best", antiswing: bool | None = None):
     logdir, step = checkpoint.resolve(path, which)
     check_antiswing(checkpoint.read_config(logdir).variant, antiswing)
     return policy_lib.load(logdir, str(step))
+
+
+def load_onnx_policy(folder, antiswing: bool | None = None):
+    """An exported ONNX policy folder (``crane_mjx.export --format onnx``) as a policy of the study: its action
+    computed by onnxruntime (``crane_mjx.deploy``) through a host callback from inside the jitted rollout, its
+    config the training config recorded in ``policy_io.json``."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from crane_mjx import deploy
+    from crane_mjx.learn import checkpoint
+    from crane_mjx.learn.policy import Policy
+    from crane_mjx.learn.ppo_config import TrainConfig
+
+    try:
+        runtime = deploy.ResidualPolicy(folder)
+    except deploy.DeployError as err:
+        raise ConfigError(f"--policy-onnx: {err}") from err
+    train_cfg = checkpoint.config_from_dict(TrainConfig, runtime.io["training_config"])
+    check_antiswing(train_cfg.variant, antiswing)
+    size = runtime.action_size
+
+    def act(obs):
+        def host(x):
+            return runtime.action(np.asarray(x, np.float32))
+
+        shape = jax.ShapeDtypeStruct(obs.shape[:-1] + (size,), jnp.float32)
+        return jax.pure_callback(host, shape, obs, vmap_method="broadcast_all")
+
+    return Policy(fn=act, params=None, step=runtime.io["step"], metrics={}, train_config=train_cfg, path=folder)

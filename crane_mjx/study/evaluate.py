@@ -26,7 +26,13 @@ from crane_mjx.errors import ConfigError, UserError
 from crane_mjx.fields import parse_set
 from crane_mjx.provenance import command_line, git_commit
 from crane_mjx.sim.config import EnvConfig
-from crane_mjx.study.conditions import check_episodes, configuration_name, eval_env_config, load_policy
+from crane_mjx.study.conditions import (
+    check_episodes,
+    configuration_name,
+    eval_env_config,
+    load_onnx_policy,
+    load_policy,
+)
 
 # per-step traces kept in --traces files (the figures' inputs)
 TRACE_KEYS = ("tcp", "ref", "tracking_error", "tube_delta", "swing_angle", "container_height", "segment")
@@ -48,6 +54,13 @@ def parse_args(argv=None) -> argparse.Namespace:
         type=int,
         default=None,
         help="envs simulated at once (default: the episodes in the fewest batches of at most 150)",
+    )
+    p.add_argument(
+        "--policy-onnx",
+        type=pathlib.Path,
+        default=None,
+        help="an exported ONNX policy folder (crane_mjx.export --format onnx): the residual computed by "
+        "onnxruntime in the loop, its config from policy_io.json (instead of --policy)",
     )
     p.add_argument("--json", type=pathlib.Path, default=None, help="write the result here")
     p.add_argument(
@@ -116,7 +129,12 @@ def evaluate(
         "residual": cfg.residual.enabled,
         "policy": None
         if policy is None
-        else {"path": str(policy.path), "step": policy.step, "variant": policy.train_config.variant},
+        else {
+            "path": str(policy.path),
+            "step": policy.step,
+            "variant": policy.train_config.variant,
+            "runtime": "jax" if policy.params is not None else "onnxruntime",
+        },
         "backend": cfg.backend,
         "actuator": cfg.actuator.model,
         "perception": cfg.perception.enabled,
@@ -177,7 +195,12 @@ def main(argv=None) -> int:
                 raise ConfigError(f"output folder does not exist: {path.parent}")
         _xla.enable_compilation_cache()  # before anything compiles (JAX decides once whether to use it)
         antiswing = None if args.antiswing is None else args.antiswing == "on"
-        policy = None if args.policy is None else load_policy(args.policy, args.checkpoint, antiswing)
+        if args.policy is not None and args.policy_onnx is not None:
+            raise ConfigError("--policy and --policy-onnx: give one of them")
+        if args.policy_onnx is not None:
+            policy = load_onnx_policy(args.policy_onnx, antiswing)
+        else:
+            policy = None if args.policy is None else load_policy(args.policy, args.checkpoint, antiswing)
         overrides = parse_overrides(args.set)
         cfg = eval_env_config(policy, antiswing, args.scale_range, args.episode_steps, args.backend, overrides)
     except UserError as err:

@@ -36,6 +36,9 @@ class DeployError(ValueError):
 class ObservationBuilder:
     """The 78-value observation from the controller's signals, as the training env built it."""
 
+    def __init__(self):
+        self._history = None
+
     def reset(self, crane_q, crane_qd, unit_q, unit_qd, ref_rel) -> None:
         """Start of an episode: every history slot holds the first sample."""
         sample = self._sample(crane_q, crane_qd, unit_q, unit_qd, ref_rel)
@@ -43,11 +46,15 @@ class ObservationBuilder:
 
     def push(self, crane_q, crane_qd, unit_q, unit_qd, ref_rel) -> None:
         """A new control step's sample becomes t; the oldest is dropped."""
+        if self._history is None:
+            raise DeployError("ObservationBuilder.push before reset: call reset at the episode's first control step")
         self._history = [self._sample(crane_q, crane_qd, unit_q, unit_qd, ref_rel), *self._history[:-1]]
 
     def observation(self, tube_delta, prev_u_nor, prev_action) -> np.ndarray:
         """(78,) float32: the history blocks (each newest first), then the tube margin, the previous nominal
         command (7) and the previous clipped policy output (padded to 7 with zeros)."""
+        if self._history is None:
+            raise DeployError("ObservationBuilder.observation before reset")
         blocks = [np.concatenate([h[i] for h in self._history]) for i in range(5)]
         prev_action = np.asarray(prev_action, np.float32).ravel()
         padded = np.zeros(7, np.float32)
@@ -94,7 +101,8 @@ class ResidualPolicy:
         meta = self.session.get_modelmeta().custom_metadata_map
         if inp.shape[-1] != OBS_SIZE or self.io.get("observation_size") != OBS_SIZE:
             raise DeployError(f"{onnx_path} takes {inp.shape[-1]} inputs, the observation has {OBS_SIZE}")
-        if out.shape[-1] != self.io.get("action_size") or meta.get("crane_mjx.step") != str(self.io.get("step")):
+        fingerprint = self.io.get("onnx", {}).get("params_sha256")
+        if out.shape[-1] != self.io.get("action_size") or meta.get("crane_mjx.params_sha256") != fingerprint:
             raise DeployError(f"{onnx_path} and {io_path} come from different policies")
         self._input, self.action_size = inp.name, int(out.shape[-1])
         self.scale = np.asarray([a["scale"] for a in self.io["action"]], np.float32)

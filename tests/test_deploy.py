@@ -76,6 +76,15 @@ def test_bad_or_mismatched_files_give_one_clear_error(exported, tmp_path):
         rt.residual(np.zeros(77, np.float32))
     with pytest.raises(deploy.DeployError, match="crane_q has 6 values"):
         deploy.ObservationBuilder().reset(np.zeros(6), np.zeros(7), np.zeros(2), np.zeros(2), np.zeros(3))
+    with pytest.raises(deploy.DeployError, match="before reset"):
+        deploy.ObservationBuilder().observation(0.0, np.zeros(7), np.zeros(7))
+    # the same step number, other parameters: the fingerprint tells them apart
+    io = json.loads((exported["joint"] / "policy_io.json").read_text())
+    io["onnx"]["params_sha256"] = "0" * 64
+    (mixed / "policy.onnx").write_bytes((exported["joint"] / "policy.onnx").read_bytes())
+    (mixed / "policy_io.json").write_text(json.dumps(io))
+    with pytest.raises(deploy.DeployError, match="different policies"):
+        deploy.ResidualPolicy(mixed)
 
 
 def test_export_cli_onnx_writes_the_files_and_refuses_a_bad_run_in_one_line(tmp_path, capsys):

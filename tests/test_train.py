@@ -632,10 +632,16 @@ def test_a_real_ctrl_c_stops_at_the_next_evaluation(tmp_path, capsys):
         pytest.fail("the evaluation after the Ctrl-C did not stop the run")
 
     logdir = tmp_path / "run"
-    with mock.patch.object(brax_ppo, "train", train_with_ctrl_c):
-        rc = train.main([*TINY, "--num-timesteps", "1200", "--num-evals", "4", "--logdir", str(logdir)])
+    # the handler an interactive Python starts with: a suite run as a background job of a non-interactive
+    # shell inherits SIGINT ignored, and the training then rightly leaves it so (interrupt.deferred)
+    inherited = sig.signal(sig.SIGINT, sig.default_int_handler)
+    try:
+        with mock.patch.object(brax_ppo, "train", train_with_ctrl_c):
+            rc = train.main([*TINY, "--num-timesteps", "1200", "--num-evals", "4", "--logdir", str(logdir)])
+        assert sig.getsignal(sig.SIGINT) is sig.default_int_handler
+    finally:
+        sig.signal(sig.SIGINT, inherited)
     assert rc == 130
-    assert sig.getsignal(sig.SIGINT) is sig.default_int_handler
     summary = json.loads((logdir / "train_summary.json").read_text())
     assert summary["stopped_early"].startswith("interrupted (Ctrl-C) after the evaluation at step 400")
     assert [h["success"] for h in summary["history"]] == [0.25, 0.5]

@@ -72,11 +72,13 @@ def export_onnx(policy_path: str | pathlib.Path, dest: str | pathlib.Path, which
         node.output[:] = [OUTPUT_NAME if x == old_out else x for x in node.output]
     graph.input[0].name, graph.output[0].name = INPUT_NAME, OUTPUT_NAME
     commit = git_commit()
+    fingerprint = params_fingerprint(pi.params)
     onnx.helper.set_model_props(
         model,
         {
             "crane_mjx.policy": str(pi.path),
             "crane_mjx.step": str(pi.step),
+            "crane_mjx.params_sha256": fingerprint,
             "crane_mjx.residual_space": pi.env_config.residual.space,
             "crane_mjx.commit": commit,
         },
@@ -85,8 +87,23 @@ def export_onnx(policy_path: str | pathlib.Path, dest: str | pathlib.Path, which
     dest = pathlib.Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     files.write_bytes(dest / ONNX_FILE, model.SerializeToString())
-    policy_io.write(dest, policy_io.describe(pi.train_config, step=pi.step, commit=commit) | {"onnx": _onnx_io(pi)})
+    onnx_io = _onnx_io(pi) | {"params_sha256": fingerprint}
+    policy_io.write(dest, policy_io.describe(pi.train_config, step=pi.step, commit=commit) | {"onnx": onnx_io})
     return dest / ONNX_FILE
+
+
+def params_fingerprint(params) -> str:
+    """SHA-256 of the policy's normaliser and policy parameters (the parts the file computes with): the ONNX
+    file's metadata and its policy_io.json carry it, so the runtime refuses an interface of another policy."""
+    import hashlib
+
+    import jax
+    import numpy as np
+
+    digest = hashlib.sha256()
+    for leaf in jax.tree.leaves((params[0], params[1])):
+        digest.update(np.ascontiguousarray(np.asarray(leaf, np.float32)).tobytes())
+    return digest.hexdigest()
 
 
 def _onnx_io(pi) -> dict:

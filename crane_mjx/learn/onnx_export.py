@@ -12,8 +12,8 @@ controller's decision, not the file's.
 
 The converter is jax2onnx (the ``[onnx]`` extra, pinned in constraints-cpu.txt): it traces the same jitted
 function that ``crane_mjx.learn.policy.load`` returns, so the file holds what the JAX policy computes.
-jax2onnx 0.12 is the newest release that accepts this project's orbax-checkpoint (later ones require < 0.11.37);
-the jax2tf/tf2onnx route needs TensorFlow, several hundred MB for a 4-layer MLP.
+jax2onnx 0.12.0 installs beside this project's pins (its releases 0.14.0, 0.16.0 and 0.17.1 require
+orbax-checkpoint < 0.11.37); the jax2tf/tf2onnx route needs TensorFlow, several hundred MB for a 4-layer MLP.
 """
 
 from __future__ import annotations

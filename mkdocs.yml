@@ -45,6 +45,7 @@ nav:
   - Evaluation and metrics: evaluation.md
   - Deploying a policy: deployment.md
   - Several devices: devices.md
+  - Grids on a Ray cluster: grids.md
   - Rendered episodes: rendering.md
   - Performance: performance.md
   - Reliability: reliability.md
@@ -56,6 +57,7 @@ nav:
       - crane_mjx.learn: api/learn.md
       - crane_mjx.study: api/study.md
       - crane_mjx.viz: api/viz.md
+      - crane_mjx.cluster: api/cluster.md
       - crane_mjx (top level): api/top.md
 exclude_docs: |
   hooks.py

@@ -12,7 +12,7 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "crane_mjx"
-LAYERS = ("sim", "learn", "study", "viz")  # each may import only the layers before it
+LAYERS = ("sim", "learn", "study", "viz", "cluster")  # each may import only the layers before it
 
 
 def modules(layer: str) -> list[str]:

@@ -62,20 +62,29 @@ def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
     * an episode ending inside a wrapper step (control step 5) stops there;
     * the held exploration noise (noise_hold_steps 2) changes every 2nd decision and at each new episode."""
     from crane_mjx.fields import replace
-    from crane_mjx.sim.env import PRIVILEGED_FEATURES, CraneLiftEnv
+    from crane_mjx.sim.env import EPISODE_PARAM_FEATURES, PRIVILEGED_FEATURES, CraneLiftEnv
 
     # the native engine: the wrapper's bookkeeping is the point, not MJX (which compiles for minutes)
     cfg = replace(smoke().env, backend="native", **{"termination.episode_steps": 5, "residual.hold_steps": 2})
     env = CraneLiftEnv(cfg)
-    network = NetworkConfig(privileged_critic=True, gate_policy=True, normalize_values=True, noise_hold_steps=2)
+    network = NetworkConfig(
+        privileged_critic=True, critic_episode_params=True, gate_policy=True, normalize_values=True, noise_hold_steps=2
+    )
     wrapped = ResamplingAutoReset(env, network=network, discounting=0.9)
     assert wrapped.action_repeat == 2
     state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
     step = jax.jit(wrapped.step)
-    # the policy's part is the paper's 78 values; the critic's adds the container state
+    # the policy's part is the paper's 78 values; the critic's adds the container state and the episode's
+    # randomised parameters
     obs, priv = np.asarray(state.obs["state"]), np.asarray(state.obs["privileged_state"])
-    assert obs.shape == (2, 78) and priv.shape == (2, 78 + len(PRIVILEGED_FEATURES))
+    assert obs.shape == (2, 78) and priv.shape == (2, 78 + len(PRIVILEGED_FEATURES) + len(EPISODE_PARAM_FEATURES))
+    assert priv.shape[1:] == wrapped.observation_size["privileged_state"]
     np.testing.assert_array_equal(priv[:, :78], obs)
+    params = dict(zip(EPISODE_PARAM_FEATURES, priv[:, 78 + len(PRIVILEGED_FEATURES) :].T))
+    np.testing.assert_array_equal(params["container_mass"], np.asarray(state.task.params.container_mass))
+    np.testing.assert_array_equal(params["kd_scale_6"], np.asarray(state.task.params.kd_scale[:, 6]))
+    np.testing.assert_array_equal(params["gain_scale"], np.asarray(state.task.params.gain_scale))
+    assert params["container_mass"][0] != params["container_mass"][1]  # drawn per episode
     np.testing.assert_array_equal(np.asarray(state.obs["residual_active"]), 0.0)  # segment A: no residual
     first_noise = state.obs["exploration_noise"]
     assert first_noise.shape == (2, 7) and not np.array_equal(first_noise[0], first_noise[1])  # per env
@@ -177,6 +186,14 @@ def test_privileged_critic_networks_and_policy_without_its_inputs():
     # a trained policy runs on the paper's observation alone
     act = inference_fn(nets, params, cfg.ppo.network)
     assert act(jnp.ones((3, 78))).shape == (3, 7)
+    # the episode's randomised parameters as well (23 more inputs), and alone (without the container state)
+    for privileged, inputs in ((True, 78 + 10 + 23), (False, 78 + 23)):
+        net = dataclasses.replace(cfg.ppo.network, privileged_critic=privileged, critic_episode_params=True)
+        cfg_params = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, network=net))
+        nets = build_networks(cfg_params)
+        params = param_template(nets, net)
+        assert (inputs, 256) in kernel_shapes(params[2]) and (78, 128) in kernel_shapes(params[1])
+        assert inference_fn(nets, params, net)(jnp.ones((3, 78))).shape == (3, 7)
 
 
 def test_gated_policy_has_no_gradient_where_the_residual_does_not_act():

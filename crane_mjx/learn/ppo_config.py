@@ -54,6 +54,15 @@ class NetworkConfig:
     privileged_critic: bool = spec(
         False, help="value network also sees the container state (asymmetric actor-critic; ours)"
     )
+    # The critic also sees the episode's randomised parameters (ours; env.EPISODE_PARAM_FEATURES: container
+    # mass and centre of mass, actuator gain scales, cardan damping and friction, admittance gain scale), as
+    # asymmetric actor-critics for domain randomisation do.  Why: they set how far the TCP sags under the load
+    # and how hard the container is to lift; without them a critic can only learn that a TCP above the
+    # reference comes with the episodes that end worse, not that raising it helps
+    # (scripts/diagnostics/gradient_along_lift.py: the critic's bootstrap points the estimate down).
+    critic_episode_params: bool = spec(
+        False, help="value network also sees the episode's randomised parameters (asymmetric actor-critic; ours)"
+    )
     # Policy gated to the residual's segments (ours, not the paper): where the env ignores the residual
     # (segments A and C by default, 2/3 of an episode) the policy's mean is 0 and its std a constant without
     # gradient, so those steps add nothing to the policy gradient.  Why: their sampled actions have no
@@ -97,7 +106,12 @@ class NetworkConfig:
     @property
     def dict_observation(self) -> bool:
         """Whether the networks read Brax's dict observation instead of the plain 78 values."""
-        return self.privileged_critic or self.gate_policy or self.normalize_values or self.noise_hold_steps > 1
+        return self.critic_input or self.gate_policy or self.normalize_values or self.noise_hold_steps > 1
+
+    @property
+    def critic_input(self) -> bool:
+        """Whether the value network reads its own observation ('privileged_state') beside the policy's."""
+        return self.privileged_critic or self.critic_episode_params
 
 
 @dataclasses.dataclass(frozen=True)
@@ -379,7 +393,7 @@ def network_factory(net: NetworkConfig, reward_scaling: float = 1.0):
     )
     if net.zero_init_mean:
         kwargs["mean_kernel_init_fn"] = lambda: jax.nn.initializers.zeros
-    if net.privileged_critic:
+    if net.critic_input:
         kwargs.update(policy_obs_key="state", value_obs_key="privileged_state")
     make = functools.partial(ppo_networks.make_ppo_networks, **kwargs)
 

@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 
 from crane_mjx.learn.ppo_config import NOISE_KEY, NOISE_SIZE, RETURN_KEY, NetworkConfig
-from crane_mjx.sim.env import METRIC_KEYS, PRIVILEGED_FEATURES, CraneLiftEnv, State
+from crane_mjx.sim.env import EPISODE_PARAM_FEATURES, METRIC_KEYS, PRIVILEGED_FEATURES, CraneLiftEnv, State
 from crane_mjx.sim.observations import OBS_SIZE
 from crane_mjx.sim.terminations import FAILURES
 
@@ -55,7 +55,6 @@ class ResamplingAutoReset:
         self.action_repeat = env.cfg.residual.hold_steps
         self._reset = jax.vmap(env.reset)
         self._step = jax.vmap(env.step)
-        self._privileged = jax.vmap(env.privileged_observation)
         self._residual_active = jax.vmap(env.residual_active_next)
 
     @property
@@ -64,14 +63,14 @@ class ResamplingAutoReset:
 
     def _observe(self, state: State) -> State:
         """Plain observation, or Brax's dict form: the policy reads 'state' (the paper's 78 values), a
-        privileged value function 'privileged_state' (the same plus env.PRIVILEGED_FEATURES), a gated
-        policy 'residual_active' (1 where the env's next step applies the residual)."""
+        value function of its own input 'privileged_state' (``critic_observation``), a gated policy
+        'residual_active' (1 where the env's next step applies the residual)."""
         net = self.network
         if not net.dict_observation:
             return state
         obs = {"state": state.obs}
-        if net.privileged_critic:
-            obs["privileged_state"] = jnp.concatenate([state.obs, self._privileged(state.data, state.task)], axis=-1)
+        if net.critic_input:
+            obs["privileged_state"] = critic_observation(self.env, net, state)
         if net.gate_policy:
             obs["residual_active"] = self._residual_active(state.task).astype(jnp.float32)[:, None]
         if net.normalize_values:
@@ -231,16 +230,29 @@ class FixedEpisodes:
         self.seed = seed
 
 
+def critic_observation(env: CraneLiftEnv, net: NetworkConfig, state: State) -> jax.Array:
+    """The value network's own input (batched states): the policy's 78 values, then env.PRIVILEGED_FEATURES
+    (``privileged_critic``), then env.EPISODE_PARAM_FEATURES (``critic_episode_params``)."""
+    parts = [state.obs]
+    if net.privileged_critic:
+        parts.append(jax.vmap(env.privileged_observation)(state.data, state.task))
+    if net.critic_episode_params:
+        parts.append(jax.vmap(env.episode_param_observation)(state.task))
+    return jnp.concatenate(parts, axis=-1)
+
+
 def observation_size(network: NetworkConfig | None = None):
-    """What Brax's networks are built for: 78, or a dict {'state': (78,), 'privileged_state': (78 + 10,)
-    (privileged critic), 'residual_active': (1,) (gated policy), 'discounted_return': (1,) (normalised values),
-    'exploration_noise': (7,) (held noise)}."""
+    """What Brax's networks are built for: 78, or a dict {'state': (78,), 'privileged_state': (78 + 10
+    (privileged critic) + 23 (episode parameters),), 'residual_active': (1,) (gated policy),
+    'discounted_return': (1,) (normalised values), 'exploration_noise': (7,) (held noise)}."""
     net = network or NetworkConfig()
     if not net.dict_observation:
         return OBS_SIZE
     size = {"state": (OBS_SIZE,)}
-    if net.privileged_critic:
-        size["privileged_state"] = (OBS_SIZE + len(PRIVILEGED_FEATURES),)
+    if net.critic_input:
+        extra = len(PRIVILEGED_FEATURES) * net.privileged_critic
+        extra += len(EPISODE_PARAM_FEATURES) * net.critic_episode_params
+        size["privileged_state"] = (OBS_SIZE + extra,)
     if net.gate_policy:
         size["residual_active"] = (1,)
     if net.normalize_values:

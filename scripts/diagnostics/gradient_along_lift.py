@@ -36,6 +36,7 @@ from crane_mjx.learn import checkpoint
 from crane_mjx.learn._brax import ppo_losses
 from crane_mjx.learn.policy import build_networks, param_template
 from crane_mjx.learn.ppo_config import NOISE_KEY, NOISE_SIZE
+from crane_mjx.learn.wrappers import critic_observation
 from crane_mjx.provenance import environment_info, git_commit
 from crane_mjx.sim.env import CraneLiftEnv
 from crane_mjx.sim.model import tcp_jacobian
@@ -67,9 +68,8 @@ def network_input(s):
     if not net.dict_observation:
         return s.obs
     obs = {"state": s.obs}
-    if net.privileged_critic:
-        privileged = jax.vmap(env.privileged_observation)(s.data, s.task)
-        obs["privileged_state"] = jnp.concatenate([s.obs, privileged], axis=-1)
+    if net.critic_input:
+        obs["privileged_state"] = critic_observation(env, net, s)
     if net.gate_policy:
         obs["residual_active"] = jax.vmap(env.residual_active_next)(s.task).astype(jnp.float32)[:, None]
     if net.noise_hold_steps > 1:  # read only by the policy's sampling, which this script does itself (white)

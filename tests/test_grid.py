@@ -238,3 +238,10 @@ def test_a_run_folder_of_another_config_is_refused_before_ray(tmp_path, capsys):
     checkpoint.write_config(job.logdir, flags.build_config(train.parse_args([*job.args, "--learning-rate", "0.01"])))
     line = one_line_error(capsys, [str(path), "--dry-run"])
     assert "run seed0:" in line and "holds a run of another config" in line, line
+
+
+def test_without_ray_the_grid_says_which_extra_to_install(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError, as without the [grid] extra
+    path = write_grid(tmp_path / "g.toml", BASE.format(out=tmp_path / "g", flags=json.dumps(TINY_FLAGS)))
+    assert "needs Ray: pip install -e '.[grid]'" in one_line_error(capsys, [str(path)])
+    assert not (tmp_path / "g").exists()  # refused before anything was written

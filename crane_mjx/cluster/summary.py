@@ -8,12 +8,14 @@ finished, and a restarted grid's first table already shows the runs it will skip
 from __future__ import annotations
 
 import json
+import os
 import pathlib
 import time
 
 from crane_mjx import files
 from crane_mjx.cluster import tasks
 from crane_mjx.cluster.spec import Grid, TrainJob
+from crane_mjx.provenance import cpu_model, git_commit
 from crane_mjx.study.metrics import mcnemar_exact
 
 
@@ -91,7 +93,9 @@ def markdown(grid: Grid, table: list[dict]) -> str:
     for c in conditions:
         head += [f"{c}: success % (95 % CI)", f"{c}: left / right %", f"{c}: nominal %, McNemar p"]
     lines = [
-        f"<!-- python -m crane_mjx.grid {grid.path}; rebuilt {time.strftime('%Y-%m-%d %H:%M:%S')} -->",
+        f"<!-- python -m crane_mjx.grid {grid.path} at commit {git_commit()}, driver on {cpu_model()} "
+        f"({os.cpu_count()} CPUs; each run's machine: its train_summary.json); rebuilt "
+        f"{time.strftime('%Y-%m-%d %H:%M:%S')} -->",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
@@ -123,6 +127,8 @@ def write(grid: Grid, states: dict[str, str] | None = None, extra: dict | None =
     """Rebuild the table and write summary.json and summary.md into the grid's folder (atomically)."""
     table = rows(grid, states)
     grid.out.mkdir(parents=True, exist_ok=True)
-    files.write_json(grid.out / "summary.json", {"grid": str(grid.path), **(extra or {}), "runs": table})
+    head = {"grid": str(grid.path), "git_commit": git_commit(), "driver_cpu": cpu_model()}
+    head["driver_cpus"] = os.cpu_count()
+    files.write_json(grid.out / "summary.json", {**head, **(extra or {}), "runs": table})
     files.write_text(grid.out / "summary.md", markdown(grid, table))
     return table

@@ -223,6 +223,19 @@ def test_grid_on_local_ray_survives_a_killed_worker_and_skips_finished_work_on_r
     assert "2 finished, skipped" in again.stdout and "3 current, skipped" in again.stdout
     assert mtimes == {p: p.stat().st_mtime_ns for p in mtimes}
 
+    # moved elsewhere (a clone, another mount of the shared folder): its results are still its own
+    moved = tmp_path / "moved"
+    out.rename(moved)
+    states = subprocess.run(
+        [sys.executable, "-m", "crane_mjx.grid", str(path), "--out", str(moved), "--dry-run"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        timeout=300,
+    ).stdout.splitlines()
+    assert len(states) == 5 and all("[finished]" in s or "[current]" in s for s in states), states
+
 
 def test_a_run_folder_of_another_config_is_refused_before_ray(tmp_path, capsys):
     """The grid file's flags changed after a run started: a resume would go on with the folder's config."""

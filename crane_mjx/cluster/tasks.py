@@ -80,11 +80,18 @@ def train_command(job: TrainJob) -> list[str]:
     return [sys.executable, "-m", "crane_mjx.train", *args, "--no-progress"]
 
 
+def grid_args(job: StudyJob) -> list[str]:
+    """The evaluation's arguments as its JSON records them: the grid's folder written ``<out>``, so that a
+    grid moved or cloned elsewhere still recognises its results."""
+    out = str(job.json.parent.parent)  # <out>/studies/<name>.json
+    return [a.replace(out, "<out>", 1) if a.startswith(out) else a for a in job.args]
+
+
 def study_current(job: StudyJob) -> bool:
     """The evaluation's JSON exists and was made with this job's arguments and, for a policy, of the run's
     best checkpoint as it is now (a run trained further since gets evaluated again)."""
     result = _read_json(job.json)
-    if result is None or result.get("grid_args") != list(job.args):
+    if result is None or result.get("grid_args") != grid_args(job):
         return False
     if job.run is None:
         return True
@@ -150,7 +157,7 @@ def study(job: StudyJob, out: pathlib.Path, gpus: float = 0, _trained: dict | No
         result = _read_json(partial)
         if result is None:
             raise TaskFailed(f"{job.name}: the evaluation wrote no result")
-        result["grid_args"] = list(job.args)
+        result["grid_args"] = grid_args(job)
         from crane_mjx import files
 
         files.write_json(job.json, result)

@@ -209,7 +209,10 @@ def test_grid_on_local_ray_survives_a_killed_worker_and_skips_finished_work_on_r
         }
         assert checkpoint.complete_steps(job.logdir)[-1] == 1600
     table = json.loads((out / "summary.json").read_text())
-    assert [r["state"] for r in table["runs"]] == ["finished", "finished"] and table["wall_time_s"] > 0
+    assert [r["state"] for r in table["runs"]] == ["finished", "finished"]
+    (invocation,) = table["invocations"]
+    assert invocation["wall_time_s"] > 0 and invocation["num_cpus"] == 2 and not invocation["failed"]
+    assert invocation["tasks_run"] == sorted([*(j.name for j in grid.trains), *(s.name for s in grid.studies)])
     for row in table["runs"]:
         cell = row["studies"]["ideal"]
         assert cell["episodes"] == 4 and 0 <= cell["success"] <= 1 and cell["backend"] == "native"

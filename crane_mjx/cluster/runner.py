@@ -148,7 +148,18 @@ def run(grid: Grid, address: str | None = None, num_cpus: int | None = None, sta
         ray.shutdown()
         print("interrupted: the runs' checkpoints stay; the same command resumes the grid", file=sys.stderr, flush=True)
         return 130
-    table = summary.write(grid, progress.train_states(), {"wall_time_s": time.time() - started})
+    summary.record_invocation(
+        grid,
+        {
+            "started": time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(started)),
+            "wall_time_s": time.time() - started,
+            "address": address,
+            "num_cpus": num_cpus,
+            "tasks_run": sorted(n for n in progress.done if n not in finished + current),
+            "failed": sorted(progress.failed),
+        },
+    )
+    table = summary.write(grid, progress.train_states())
     ray.shutdown()
     print(progress.line(), flush=True)
     print(f"wrote {grid.out / 'summary.md'} ({len(table)} runs)", flush=True)

@@ -123,12 +123,25 @@ def markdown(grid: Grid, table: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write(grid: Grid, states: dict[str, str] | None = None, extra: dict | None = None) -> list[dict]:
+INVOCATIONS = "invocations.json"
+
+
+def record_invocation(grid: Grid, entry: dict) -> None:
+    """Append one finished invocation of the grid (when, how long, on what, which tasks it ran) to
+    ``<out>/invocations.json`` (atomically): the summary's wall times, across restarts."""
+    path = grid.out / INVOCATIONS
+    history = (_read(path) or {}).get("invocations", [])
+    entry = {**entry, "git_commit": git_commit(), "driver_cpu": cpu_model(), "driver_cpus": os.cpu_count()}
+    files.write_json(path, {"grid": str(grid.path), "invocations": [*history, entry]})
+
+
+def write(grid: Grid, states: dict[str, str] | None = None) -> list[dict]:
     """Rebuild the table and write summary.json and summary.md into the grid's folder (atomically)."""
     table = rows(grid, states)
     grid.out.mkdir(parents=True, exist_ok=True)
     head = {"grid": str(grid.path), "git_commit": git_commit(), "driver_cpu": cpu_model()}
     head["driver_cpus"] = os.cpu_count()
-    files.write_json(grid.out / "summary.json", {**head, **(extra or {}), "runs": table})
+    head["invocations"] = (_read(grid.out / INVOCATIONS) or {}).get("invocations", [])
+    files.write_json(grid.out / "summary.json", {**head, "runs": table})
     files.write_text(grid.out / "summary.md", markdown(grid, table))
     return table

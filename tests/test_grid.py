@@ -190,6 +190,7 @@ def test_grid_on_local_ray_survives_a_killed_worker_and_skips_finished_work_on_r
     run_log = tasks.log_path(out, seed0.name).read_text()
     attempts = [line for line in run_log.splitlines() if line.startswith("== 20")]
     assert len(attempts) == 2 and "--resume" in attempts[1] and "--resume" not in attempts[0], run_log[-3000:]
+    assert all(" at commit " in a and " CPUs) " in a for a in attempts), attempts
     assert "resuming" in run_log
     for job in grid.trains:
         s = json.loads((job.logdir / tasks.TRAIN_SUMMARY).read_text())

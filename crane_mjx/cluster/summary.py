@@ -93,9 +93,9 @@ def markdown(grid: Grid, table: list[dict]) -> str:
     for c in conditions:
         head += [f"{c}: success % (95 % CI)", f"{c}: left / right %", f"{c}: nominal %, McNemar p"]
     lines = [
-        f"<!-- python -m crane_mjx.grid {grid.path} at commit {git_commit()}, driver on {cpu_model()} "
-        f"({os.cpu_count()} CPUs; each run's machine: its train_summary.json); rebuilt "
-        f"{time.strftime('%Y-%m-%d %H:%M:%S')} -->",
+        f"<!-- python -m crane_mjx.grid {grid.path}: table rebuilt {time.strftime('%Y-%m-%d %H:%M:%S')} at "
+        f"commit {git_commit()} on {cpu_model()} ({os.cpu_count()} CPUs); each task's commit and machine: the "
+        "first line of each of its attempts in logs/<task>.log -->",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),

@@ -17,12 +17,14 @@ import ctypes
 import json
 import os
 import pathlib
+import platform
 import signal
 import subprocess
 import sys
 import time
 
 from crane_mjx.cluster.spec import StudyJob, TrainJob
+from crane_mjx.provenance import cpu_model, git_commit
 
 TRAIN_SUMMARY = "train_summary.json"
 REFUSED = 2  # the exit code of a command that refused its input (crane_mjx.errors): retrying cannot help
@@ -110,7 +112,11 @@ def run_process(cmd: list[str], out: pathlib.Path, name: str, env: dict | None =
     log.parent.mkdir(parents=True, exist_ok=True)
     child_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
     with open(log, "a", buffering=1) as f:
-        f.write(f"== {time.strftime('%Y-%m-%d %H:%M:%S')} worker {os.getpid()}: {' '.join(cmd[1:])}\n")
+        host = f"{platform.node()} ({cpu_model()}, {os.cpu_count()} CPUs)"
+        f.write(
+            f"== {time.strftime('%Y-%m-%d %H:%M:%S')} worker {os.getpid()} on {host} at commit {git_commit()}: "
+            f"{' '.join(cmd[1:])}\n"
+        )
         proc = subprocess.Popen(
             cmd,
             stdout=f,

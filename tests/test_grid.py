@@ -262,3 +262,18 @@ def test_without_ray_the_grid_says_which_extra_to_install(tmp_path, capsys, monk
     path = write_grid(tmp_path / "g.toml", BASE.format(out=tmp_path / "g", flags=json.dumps(TINY_FLAGS)))
     assert "needs Ray: pip install -e '.[grid]'" in one_line_error(capsys, [str(path)])
     assert not (tmp_path / "g").exists()  # refused before anything was written
+
+
+def test_only_the_runner_imports_ray():
+    """Ray is an optional extra: no other module of the package imports it (at the top or in a function)."""
+    import ast
+
+    importers = []
+    for path in sorted((ROOT / "crane_mjx").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            if any(n == "ray" or n.startswith("ray.") for n in names):
+                importers.append(str(path.relative_to(ROOT)))
+    assert sorted(set(importers)) == ["crane_mjx/cluster/runner.py"]

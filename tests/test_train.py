@@ -187,13 +187,36 @@ def test_privileged_critic_networks_and_policy_without_its_inputs():
     act = inference_fn(nets, params, cfg.ppo.network)
     assert act(jnp.ones((3, 78))).shape == (3, 7)
     # the episode's randomised parameters as well (23 more inputs), and alone (without the container state)
-    for privileged, inputs in ((True, 78 + 10 + 23), (False, 78 + 23)):
-        net = dataclasses.replace(cfg.ppo.network, privileged_critic=privileged, critic_episode_params=True)
+    for privileged, params_in, without_action, inputs in (
+        (True, True, False, 78 + 10 + 23),
+        (False, True, False, 78 + 23),
+        (False, False, True, 71),
+        (True, True, True, 71 + 10 + 23),
+    ):
+        net = dataclasses.replace(
+            cfg.ppo.network,
+            privileged_critic=privileged,
+            critic_episode_params=params_in,
+            critic_without_previous_action=without_action,
+        )
         cfg_params = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, network=net))
         nets = build_networks(cfg_params)
         params = param_template(nets, net)
         assert (inputs, 256) in kernel_shapes(params[2]) and (78, 128) in kernel_shapes(params[1])
         assert inference_fn(nets, params, net)(jnp.ones((3, 78))).shape == (3, 7)
+
+
+def test_critic_without_the_previous_action_drops_the_observations_last_seven():
+    from types import SimpleNamespace
+
+    from crane_mjx.learn.wrappers import critic_observation
+    from crane_mjx.sim.observations import LAYOUT
+
+    obs = jnp.arange(2 * 78, dtype=jnp.float32).reshape(2, 78)
+    net = NetworkConfig(critic_without_previous_action=True)
+    value_input = np.asarray(critic_observation(None, net, SimpleNamespace(obs=obs)))  # no env feature asked for
+    assert LAYOUT["prev_action"] == (71, 78)
+    np.testing.assert_array_equal(value_input, np.asarray(obs)[:, :71])
 
 
 def test_gated_policy_has_no_gradient_where_the_residual_does_not_act():

@@ -63,6 +63,13 @@ class NetworkConfig:
     critic_episode_params: bool = spec(
         False, help="value network also sees the episode's randomised parameters (asymmetric actor-critic; ours)"
     )
+    # The critic without the observation's previous-action slot (ours; observations.LAYOUT['prev_action'], the
+    # sampled, clipped residual of the step before).  Why: through that slot the state a critic values after an
+    # action holds the action's exploration noise itself (for k decisions with noise_hold_steps k), so the
+    # bootstrap in the advantage can read the noise directly instead of its effect on the crane.
+    critic_without_previous_action: bool = spec(
+        False, help="value network does not see the previous residual action (the observation's last 7; ours)"
+    )
     # Policy gated to the residual's segments (ours, not the paper): where the env ignores the residual
     # (segments A and C by default, 2/3 of an episode) the policy's mean is 0 and its std a constant without
     # gradient, so those steps add nothing to the policy gradient.  Why: their sampled actions have no
@@ -111,7 +118,7 @@ class NetworkConfig:
     @property
     def critic_input(self) -> bool:
         """Whether the value network reads its own observation ('privileged_state') beside the policy's."""
-        return self.privileged_critic or self.critic_episode_params
+        return self.privileged_critic or self.critic_episode_params or self.critic_without_previous_action
 
 
 @dataclasses.dataclass(frozen=True)

@@ -74,10 +74,12 @@ class Progress:
         studied = sum(1 for n in self.done if n not in self.train_names)
         running = [n for n, s in states.items() if s == "running"]
         failed = sum(1 for s in states.values() if s == "failed")
+        studies_failed = len(self.failed) - failed
         minutes = (time.monotonic() - self.t0) / 60
         head = (
             f"[grid {minutes:5.1f} min] runs {trained}/{trains} done, {len(running)} running, {failed} failed; "
             f"evaluations {studied}/{len(self.grid.studies)} done"
+            + (f", {studies_failed} failed" if studies_failed else "")
         )
         evals = [f"{n}: {tasks.last_eval_line(self.grid.out, n) or 'compiling'}" for n in running]
         return "\n".join([head, *("  " + e for e in evals)])

@@ -277,3 +277,23 @@ def test_only_the_runner_imports_ray():
             if any(n == "ray" or n.startswith("ray.") for n in names):
                 importers.append(str(path.relative_to(ROOT)))
     assert sorted(set(importers)) == ["crane_mjx/cluster/runner.py"]
+
+
+def test_a_tasks_process_dies_with_its_worker():
+    """The command a task starts gets SIGKILL when the worker process that started it dies (PR_SET_PDEATHSIG,
+    set by a wrapper before exec, not in a preexec_fn of the multithreaded worker)."""
+    worker_code = (
+        "import subprocess, sys, time; from crane_mjx.cluster.tasks import _dies_with_worker; "
+        "p = subprocess.Popen(_dies_with_worker(['sleep', '300'])); print(p.pid, flush=True); time.sleep(300)"
+    )
+    worker = subprocess.Popen([sys.executable, "-c", worker_code], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    child = int(worker.stdout.readline())
+    deadline = time.time() + 30
+    while not open(f"/proc/{child}/cmdline").read().startswith("sleep"):  # the wrapper has exec'd
+        assert time.time() < deadline
+        time.sleep(0.01)
+    worker.kill()
+    worker.wait()
+    while _alive(child):
+        assert time.time() < deadline, "the child outlived its worker"
+        time.sleep(0.01)

@@ -6,19 +6,17 @@ XLA settings.  A training task that finds its folder started (``config.json``) c
 from the last complete checkpoint: a retry after a dead worker, or a restarted grid, never starts a run from
 zero.  A finished run or an evaluation whose JSON is current is not run again.
 
-The child is killed with its worker (Linux: ``PR_SET_PDEATHSIG``), so a worker that Ray loses or a grid
-stopped with Ctrl-C leaves no training behind to race the retried one over the same folder.  No Ray here:
-``runner`` wraps these functions as Ray tasks.
+The child is killed with its worker (Linux: ``PR_SET_PDEATHSIG``, set before it execs the command), so a
+worker that Ray loses or a grid stopped with Ctrl-C leaves no training behind to race the retried one over the
+same folder.  No Ray here: ``runner`` wraps these functions as Ray tasks.
 """
 
 from __future__ import annotations
 
-import ctypes
 import json
 import os
 import pathlib
 import platform
-import signal
 import subprocess
 import sys
 import time
@@ -47,14 +45,19 @@ def pid_path(out: pathlib.Path, name: str) -> pathlib.Path:
     return out / "logs" / f"{name}.pid"
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG: the child gets SIGKILL when the worker dies
-        if os.getppid() == 1:  # the worker died before prctl took effect
-            os._exit(137)
-    except (OSError, AttributeError):
-        pass
+# Run as ``python -c _WITH_PARENT <worker pid> <command...>``: asks the kernel for SIGKILL when the worker dies
+# (PR_SET_PDEATHSIG, kept across exec), checks the worker did not die before that, then becomes the command.
+# A separate step rather than Popen's preexec_fn, which is unsafe in a multithreaded process such as a Ray worker.
+_WITH_PARENT = (
+    "import ctypes, os, signal, sys; ctypes.CDLL(None).prctl(1, signal.SIGKILL); "
+    "os.getppid() == int(sys.argv[1]) or os._exit(137); os.execvp(sys.argv[2], sys.argv[2:])"
+)
+
+
+def _dies_with_worker(cmd: list[str]) -> list[str]:
+    if not sys.platform.startswith("linux"):
+        return cmd  # no PR_SET_PDEATHSIG: a lost worker's child runs to its end (or until killed)
+    return [sys.executable, "-c", _WITH_PARENT, str(os.getpid()), *cmd]
 
 
 def _read_json(path: pathlib.Path) -> dict | None:
@@ -117,13 +120,7 @@ def run_process(cmd: list[str], out: pathlib.Path, name: str, env: dict | None =
             f"== {time.strftime('%Y-%m-%d %H:%M:%S')} worker {os.getpid()} on {host} at commit {git_commit()}: "
             f"{' '.join(cmd[1:])}\n"
         )
-        proc = subprocess.Popen(
-            cmd,
-            stdout=f,
-            stderr=subprocess.STDOUT,
-            env=child_env,
-            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
-        )
+        proc = subprocess.Popen(_dies_with_worker(cmd), stdout=f, stderr=subprocess.STDOUT, env=child_env)
         pid_path(out, name).write_text(f"{os.getpid()} {proc.pid}\n")
         try:
             rc = proc.wait()

@@ -57,9 +57,10 @@ class NetworkConfig:
     # The critic also sees the episode's randomised parameters (ours; env.EPISODE_PARAM_FEATURES: container
     # mass and centre of mass, actuator gain scales, cardan damping and friction, admittance gain scale), as
     # asymmetric actor-critics for domain randomisation do.  Why: they set how far the TCP sags under the load
-    # and how hard the container is to lift; without them a critic can only learn that a TCP above the
-    # reference comes with the episodes that end worse, not that raising it helps
-    # (scripts/diagnostics/gradient_along_lift.py: the critic's bootstrap points the estimate down).
+    # and how hard the container is to lift, which a critic otherwise sees only through their effects (the
+    # critic's bootstrap is what points the training's estimate down along the lift:
+    # scripts/diagnostics/gradient_along_lift.py).  On e8's setting it did not remove the walk down
+    # (experiments/learning/e11_paper_privileged_clip5_params).
     critic_episode_params: bool = spec(
         False, help="value network also sees the episode's randomised parameters (asymmetric actor-critic; ours)"
     )

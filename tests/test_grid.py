@@ -201,7 +201,9 @@ def test_grid_on_local_ray_survives_a_killed_worker_and_skips_finished_work_on_r
         assert checkpoint.read_config(job.logdir) == flags.build_config(
             train.parse_args([*job.args, "--logdir", str(job.logdir)])
         )
-        assert {p.name for p in job.logdir.iterdir()} == {
+        # (a kill -9 during an atomic write leaves its hidden temporary file, .<name>.<random>.tmp, beside)
+        written = {p.name for p in job.logdir.iterdir() if not (p.name.startswith(".") and p.name.endswith(".tmp"))}
+        assert written == {
             "config.json",
             "train_summary.json",
             "training_curve.png",

@@ -356,11 +356,15 @@ def test_damaged_orbax_files_give_one_line_and_no_event_loop_tracebacks(tmp_path
     shutil.copytree(POLICY, run)
     for manifest in run.rglob("manifest.ocdbt"):
         manifest.write_bytes(b"garbage")
+    # its own compilation cache: an entry another test's process left in the shared one can make XLA log an
+    # E-line on loading it ("Loading XLA:CPU AOT result. Target machine feature +prefer-no-gather is not
+    # supported", seen in a clean-clone run on 2026-12-18), which is not what this test is about
     proc = subprocess.run(
         [sys.executable, "-m", "crane_mjx.evaluate", "--policy", str(run), "--episodes", "2"],
         capture_output=True,
         text=True,
         cwd=ROOT,
+        env=dict(os.environ, CRANE_MJX_CACHE=str(tmp_path / "jax_cache")),
         timeout=300,
     )
     assert_one_line(proc.returncode, proc.stderr, "could not be read")

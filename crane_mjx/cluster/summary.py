@@ -7,9 +7,7 @@ finished, and a restarted grid's first table already shows the runs it will skip
 
 from __future__ import annotations
 
-import json
 import os
-import pathlib
 import time
 
 from crane_mjx import files
@@ -19,20 +17,12 @@ from crane_mjx.provenance import cpu_model, git_commit
 from crane_mjx.study.metrics import mcnemar_exact
 
 
-def _read(path: pathlib.Path) -> dict | None:
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    return data if isinstance(data, dict) else None
-
-
 def _study_cells(grid: Grid, job: TrainJob) -> dict:
     cells = {}
     conditions = dict.fromkeys(s.condition for s in grid.studies if s.run == job.name)
     for condition in conditions:
         study = grid.study_of(job.name, condition)
-        result = _read(study.json) if study and tasks.study_current(study) else None
+        result = tasks.read_json(study.json) if study and tasks.study_current(study) else None
         if result is None:
             cells[condition] = None
             continue
@@ -47,7 +37,7 @@ def _study_cells(grid: Grid, job: TrainJob) -> dict:
             "backend": result.get("backend"),
         }
         nominal = grid.nominal_of(job, condition)
-        base = _read(nominal.json) if nominal and tasks.study_current(nominal) else None
+        base = tasks.read_json(nominal.json) if nominal and tasks.study_current(nominal) else None
         if base is not None:
             cell["nominal"] = base["metrics"]["success_rate"]
             cell["mcnemar"] = mcnemar_exact(result["success"], base["success"])
@@ -61,7 +51,7 @@ def rows(grid: Grid, states: dict[str, str] | None = None) -> list[dict]:
     states = states or {}
     out = []
     for job in grid.trains:
-        summary = _read(job.logdir / tasks.TRAIN_SUMMARY) or {}
+        summary = tasks.read_json(job.logdir / tasks.TRAIN_SUMMARY) or {}
         history = summary.get("history") or []
         best = summary.get("best") or {}
         state = "finished" if tasks.train_state(job) == "finished" else states.get(job.name, "pending")
@@ -130,7 +120,7 @@ def record_invocation(grid: Grid, entry: dict) -> None:
     """Append one finished invocation of the grid (when, how long, on what, which tasks it ran) to
     ``<out>/invocations.json`` (atomically): the summary's wall times, across restarts."""
     path = grid.out / INVOCATIONS
-    history = (_read(path) or {}).get("invocations", [])
+    history = (tasks.read_json(path) or {}).get("invocations", [])
     entry = {**entry, "git_commit": git_commit(), "driver_cpu": cpu_model(), "driver_cpus": os.cpu_count()}
     files.write_json(path, {"grid": str(grid.path), "invocations": [*history, entry]})
 
@@ -141,7 +131,7 @@ def write(grid: Grid, states: dict[str, str] | None = None) -> list[dict]:
     grid.out.mkdir(parents=True, exist_ok=True)
     head = {"grid": str(grid.path), "git_commit": git_commit(), "driver_cpu": cpu_model()}
     head["driver_cpus"] = os.cpu_count()
-    head["invocations"] = (_read(grid.out / INVOCATIONS) or {}).get("invocations", [])
+    head["invocations"] = (tasks.read_json(grid.out / INVOCATIONS) or {}).get("invocations", [])
     files.write_json(grid.out / "summary.json", {**head, "runs": table})
     files.write_text(grid.out / "summary.md", markdown(grid, table))
     return table

@@ -21,6 +21,7 @@ import subprocess
 import sys
 import time
 
+from crane_mjx import files
 from crane_mjx.cluster.spec import StudyJob, TrainJob
 from crane_mjx.provenance import cpu_model, git_commit
 
@@ -60,7 +61,8 @@ def _dies_with_worker(cmd: list[str]) -> list[str]:
     return [sys.executable, "-c", _WITH_PARENT, str(os.getpid()), *cmd]
 
 
-def _read_json(path: pathlib.Path) -> dict | None:
+def read_json(path: pathlib.Path) -> dict | None:
+    """The JSON object in ``path``, or None if it is missing, damaged or not an object (a file being made)."""
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError):
@@ -70,7 +72,7 @@ def _read_json(path: pathlib.Path) -> dict | None:
 
 def train_state(job: TrainJob) -> str:
     """'finished' (trained to its budget, not stopped early), 'started' (a folder to resume) or 'new'."""
-    summary = _read_json(job.logdir / TRAIN_SUMMARY)
+    summary = read_json(job.logdir / TRAIN_SUMMARY)
     if summary and summary.get("stopped_early") is None and summary.get("env_steps", 0) >= job.num_timesteps:
         return "finished"
     return "started" if (job.logdir / "config.json").is_file() else "new"
@@ -95,13 +97,13 @@ def grid_args(job: StudyJob) -> list[str]:
 def study_current(job: StudyJob) -> bool:
     """The evaluation's JSON exists and was made with this job's arguments and, for a policy, of the run's
     best checkpoint as it is now (a run trained further since gets evaluated again)."""
-    result = _read_json(job.json)
+    result = read_json(job.json)
     if result is None or result.get("grid_args") != grid_args(job):
         return False
     if job.run is None:
         return True
     logdir = pathlib.Path(job.args[job.args.index("--policy") + 1])
-    best = _read_json(logdir / "checkpoints" / "best.json") or {}
+    best = read_json(logdir / "checkpoints" / "best.json") or {}
     return (result.get("policy") or {}).get("step") == best.get("step")
 
 
@@ -144,7 +146,7 @@ def train(job: TrainJob, out: pathlib.Path, gpus: float = 0) -> dict:
     """Train (or resume, or skip) one run; the run's train_summary.json."""
     if train_state(job) != "finished":
         run_process(train_command(job), out, job.name, gpu_env(gpus))
-    summary = _read_json(job.logdir / TRAIN_SUMMARY)
+    summary = read_json(job.logdir / TRAIN_SUMMARY)
     if summary is None or train_state(job) != "finished":
         raise TaskFailed(f"{job.name}: the training exited 0 without finishing its {job.num_timesteps:,d} steps")
     return summary
@@ -157,15 +159,13 @@ def study(job: StudyJob, out: pathlib.Path, gpus: float = 0, _trained: dict | No
         job.json.parent.mkdir(parents=True, exist_ok=True)
         partial = job.json.with_name(f".{job.json.name}.partial")
         run_process(study_command(job, partial), out, job.name, gpu_env(gpus))
-        result = _read_json(partial)
+        result = read_json(partial)
         if result is None:
             raise TaskFailed(f"{job.name}: the evaluation wrote no result")
         result["grid_args"] = grid_args(job)
-        from crane_mjx import files
-
         files.write_json(job.json, result)
         partial.unlink(missing_ok=True)
-    return _read_json(job.json)
+    return read_json(job.json)
 
 
 def last_eval_line(out: pathlib.Path, name: str) -> str | None:

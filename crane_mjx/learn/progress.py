@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from crane_mjx import _xla, files
+from crane_mjx import _xla, files, provenance
 from crane_mjx.learn import checkpoint, hosts
 from crane_mjx.learn.curves import time_to_train
 from crane_mjx.learn.interrupt import InterruptFlag, StopRequested
@@ -114,6 +114,8 @@ class Logger:
         # the process's offset, then the end of a critic warm-up (train.run sets it)
         self.phase_offset = step_offset
         self.time_budget_s, self.command, self.writes_files = time_budget_s, command, writes_files
+        # the code and the machine of this process (a resumed run's summary names those of its last process)
+        self.git_commit, self.cpu = provenance.git_commit(), provenance.cpu_model()
         # a SummaryWriter creates its events file when it is made: only the process that writes the run's
         # files may make one (the other processes of a multi-host run share the logdir)
         self.writer = SummaryWriter(str(logdir / "tb")) if writes_files else _NoWriter()
@@ -213,6 +215,8 @@ class Logger:
             "devices": devices,
             "processes": jax.process_count(),
             "jax": jax.__version__,
+            "cpu": self.cpu,
+            "git_commit": self.git_commit,
             "best": _best_or_none(self.logdir),
             "command": self.command,
             "stopped_early": stopped,

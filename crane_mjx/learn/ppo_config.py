@@ -67,7 +67,9 @@ class NetworkConfig:
     # The critic without the observation's previous-action slot (ours; observations.LAYOUT['prev_action'], the
     # sampled, clipped residual of the step before).  Why: through that slot the state a critic values after an
     # action holds the action's exploration noise itself (for k decisions with noise_hold_steps k), so the
-    # bootstrap in the advantage can read the noise directly instead of its effect on the crane.
+    # bootstrap in the advantage can read the noise directly instead of its effect on the crane.  On e8's setting
+    # it made the walk down shallower without removing it (experiments/learning/e12*); with gate_policy as well
+    # the residual lifted in all three seeds run (e13*, 10.24M steps each).
     critic_without_previous_action: bool = spec(
         False, help="value network does not see the previous residual action (the observation's last 7; ours)"
     )

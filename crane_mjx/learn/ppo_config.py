@@ -69,7 +69,7 @@ class NetworkConfig:
     # action holds the action's exploration noise itself (for k decisions with noise_hold_steps k), so the
     # bootstrap in the advantage can read the noise directly instead of its effect on the crane.  On e8's setting
     # it made the walk down shallower without removing it (experiments/learning/e12*); with gate_policy as well
-    # the residual lifted in all three seeds run (e13*, 10.24M steps each).
+    # the residual lifted in all three seeds run to 10.24M (e13*), and seed 1 collapsed when run on to 20.48M.
     critic_without_previous_action: bool = spec(
         False, help="value network does not see the previous residual action (the observation's last 7; ours)"
     )

@@ -371,7 +371,7 @@ def test_training_lifecycle_ctrl_c_kill_9_resume_restore_export(tmp_path):
     assert summary["stopped_early"].startswith("interrupted (Ctrl-C) after the evaluation at step")
     assert summary["env_steps"] < 1600 and checkpoint.complete_steps(logdir)[-1] == summary["env_steps"]
     assert summary["processes"] == 1 and summary["devices"] == 1
-    assert summary["git_commit"] == provenance.git_commit() and summary["cpu"] == provenance.cpu_model()
+    assert summary["git_commit"] == provenance.git_commit() and summary["environment"]["cpu"] == provenance.cpu_model()
     # Brax evaluates at step 0 before handing out parameters: checkpoints at every later evaluation
     assert (logdir / "config.json").is_file() and (logdir / "checkpoints" / "best.json").is_file()
     assert (logdir / "training_curve.png").is_file() and len(list((logdir / "tb").iterdir())) == 1

@@ -114,8 +114,9 @@ class Logger:
         # the process's offset, then the end of a critic warm-up (train.run sets it)
         self.phase_offset = step_offset
         self.time_budget_s, self.command, self.writes_files = time_budget_s, command, writes_files
-        # the code and the machine of this process (a resumed run's summary names those of its last process)
-        self.git_commit, self.cpu = provenance.git_commit(), provenance.cpu_model()
+        # the code and the machine of this process, as every other result file records them (a resumed run's
+        # summary names those of its last process)
+        self.git_commit, self.environment = provenance.git_commit(), provenance.environment_info()
         # a SummaryWriter creates its events file when it is made: only the process that writes the run's
         # files may make one (the other processes of a multi-host run share the logdir)
         self.writer = SummaryWriter(str(logdir / "tb")) if writes_files else _NoWriter()
@@ -200,7 +201,6 @@ class Logger:
         import jax
 
         wall = time.perf_counter() - self.t0
-        dev = jax.devices()[0]
         devices = hosts.local_devices_used(self.cfg.ppo)
         final_step = self.history[-1]["step"] if self.history else self.offset
         summary = {
@@ -211,11 +211,11 @@ class Logger:
             "steps_this_run": final_step - self.offset,
             "wall_time_s_total": self.history[-1]["wall_time_s"] if self.history else None,
             "steps_per_s_this_run": (final_step - self.offset) / wall if wall > 0 else None,
-            "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}",
+            "device": self.environment["device"],
             "devices": devices,
             "processes": jax.process_count(),
-            "jax": jax.__version__,
-            "cpu": self.cpu,
+            "jax": self.environment["jax"],
+            "environment": self.environment,
             "git_commit": self.git_commit,
             "best": _best_or_none(self.logdir),
             "command": self.command,

@@ -4,7 +4,7 @@
 # Trains the paper preset of several runs *concurrently* on the one GPU (the env batch of one run does not
 # fill an H100: bench 2048 -> 8192 envs still gains 1.5x), each for at most <train-minutes> of wall-clock
 # (a run stops at the first evaluation after that).  A <logdir> that already holds config.json is resumed
-# (--resume; its flags are then ignored, the run keeps its own config).  Use logdirs under the tracked
+# (--resume; its flags are then ignored but --num-timesteps, which extends it, the run keeps its own config).  Use logdirs under the tracked
 # experiments/ tree so that they travel to the GPU machine without carry.
 # The steps/s each run reports is its share of a GPU that the other runs used at the same time; for clean
 # throughput numbers use gpu_train.sh (one run) or crane_mjx.study.bench.
@@ -26,7 +26,13 @@ i=0
 for spec in "$@"; do
   read -r -a words <<< "$spec"
   logdir=${words[0]} variant=${words[1]} flags=("${words[@]:2}")
-  [ -f "$logdir/config.json" ] && flags=(--resume)
+  if [ -f "$logdir/config.json" ]; then  # resumed: only a --num-timesteps among its flags is kept (extends it)
+    resumed=(--resume)
+    for ((k = 0; k < ${#flags[@]}; k++)); do
+      [ "${flags[k]}" = --num-timesteps ] && resumed+=(--num-timesteps "${flags[k + 1]}")
+    done
+    flags=("${resumed[@]}")
+  fi
   logdirs+=("$logdir")
   echo "run $i: $logdir $variant ${flags[*]}" | tee -a "$OUT/device.txt"
   timeout $(( 60 * ${minutes%.*} + 150 )) python3 -m crane_mjx.train --preset paper --variant "$variant" \

@@ -15,11 +15,11 @@ from crane_mjx.study import conditions, evaluate, sweep
 STEPS = 60  # short episodes: this tests the machinery, not the controller
 
 
-def untrained_policy_run(logdir, variant="tracking_antiswing_rrl"):
+def untrained_policy_run(logdir, variant="tracking_antiswing_rrl", cfg: TrainConfig | None = None):
     """A run directory with the zero-initialised residual (what training starts from): acts as 0."""
     from crane_mjx.learn.policy import build_networks, param_template
 
-    cfg: TrainConfig = paper(variant)
+    cfg = cfg or paper(variant)
     checkpoint.write_config(logdir, cfg)
     template = param_template(build_networks(cfg), cfg.ppo.network)
     checkpoint.save(logdir, 0, template, {"eval/episode_success_at_done": 0.0}, 0.0)
@@ -133,6 +133,8 @@ def test_bad_values_give_one_clear_error(tmp_path, capsys):
     assert "no trained policy" in capsys.readouterr().err
     assert sweep.main(["--episodes", "3"]) == 2
     assert "must be even" in capsys.readouterr().err
+    assert evaluate.main(["--sample-actions", "--episodes", "2"]) == 2
+    assert "--sample-actions draws a trained policy's actions: give --policy" in capsys.readouterr().err
     with pytest.raises(ConfigError, match="contradicts the policy's variant"):
 
         class FakePolicy:
@@ -232,3 +234,43 @@ def test_figures_cli_redraws_a_study_from_its_files(tmp_path, capsys):
     capsys.readouterr()
     assert figures.main([str(tmp_path / "empty")]) == 2
     assert "holds no traces or robustness curve" in capsys.readouterr().err
+
+
+@pytest.mark.slow(seconds=25)
+def test_sampled_actions_are_the_exploring_policys_drawn_per_row_and_recorded(tmp_path, capsys):
+    import jax
+    import jax.numpy as jnp
+
+    from crane_mjx.learn import policy as policy_lib
+
+    run = untrained_policy_run(tmp_path / "run")
+    mean = policy_lib.load(run)
+    drawn = policy_lib.load(run, sampled=True)
+    obs = jnp.zeros((3, 78))
+    keys = jax.random.split(jax.random.PRNGKey(1), 3)
+    np.testing.assert_array_equal(np.asarray(mean(obs)), 0.0)  # the zero-initialised mean
+    a = np.asarray(drawn(obs, keys))
+    assert a.shape == (3, 7) and np.all(np.abs(a) < 1.0)
+    assert 0.15 < a.std() < 0.6  # the initial std 0.3, squashed by tanh
+    np.testing.assert_array_equal(np.asarray(drawn(obs[:2], keys[:2])), a[:2])  # a row's draw is its key's only
+    assert not np.allclose(a[0], a[1])
+    # through the study: recorded as sampled, the same episodes again from the same seed
+    out = tmp_path / "sampled.json"
+    args = ["--policy", str(run), "--sample-actions", "--episodes", "2", "--episode-steps", str(STEPS)]
+    args += ["--backend", "native", "--no-progress", "--json", str(out)]
+    assert evaluate.main(args) == 0
+    first = json.loads(out.read_text())
+    assert first["policy"]["actions"] == "sampled" and first["episodes"] == 2
+    assert evaluate.main(args) == 0
+    assert json.loads(out.read_text())["metrics"] == first["metrics"]
+    # a policy whose training held its noise over several decisions is refused in one line
+    import dataclasses
+
+    cfg = paper()
+    held_net = dataclasses.replace(cfg.ppo.network, noise_hold_steps=4)
+    held = untrained_policy_run(
+        tmp_path / "held", cfg=dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, network=held_net))
+    )
+    capsys.readouterr()
+    assert evaluate.main(["--policy", str(held), "--sample-actions", "--episodes", "2"]) == 2
+    assert "sampled actions are drawn for noise_hold_steps 1 only" in capsys.readouterr().err

@@ -4,6 +4,10 @@ from crane_mjx.learn import policy
 pi = policy.load("experiments/policies/tracking_antiswing_rrl")   # run dir, checkpoints/ or <step>/
 action = pi(obs)            # obs (78,) or (B, 78) -> residual action in [-1, 1]^7 (or ^3, residual.space tcp)
 pi.env_config, pi.step, pi.metrics
+
+``load(..., sampled=True)`` gives the exploring policy that PPO trains instead of its mean: ``pi.fn(obs, keys)``
+with one PRNG key per row of obs (B, 78), the residual drawn from the policy's squashed Gaussian.  Why: PPO
+improves the sampled policy, and a deployed mean can drift away from it (docs/research_log.md, 2026-12-19).
 """
 
 from __future__ import annotations
@@ -12,24 +16,26 @@ import dataclasses
 import pathlib
 from typing import Any
 
+from crane_mjx.errors import ConfigError
 from crane_mjx.learn import checkpoint
 
 
 @dataclasses.dataclass
 class Policy:
-    fn: Any  # jitted obs -> action
+    fn: Any  # jitted obs -> action (sampled: (obs, keys) -> action, one key per row)
     params: Any
     step: int
     metrics: dict
     train_config: Any
     path: pathlib.Path
+    sampled: bool = False  # actions drawn from the policy's distribution, not its mean
 
     @property
     def env_config(self):
         return self.train_config.env
 
-    def __call__(self, obs):
-        return self.fn(obs)
+    def __call__(self, obs, keys=None):
+        return self.fn(obs) if keys is None else self.fn(obs, keys)
 
 
 def build_networks(train_cfg):
@@ -68,8 +74,10 @@ def param_template(networks, network=None):
     return normalizer, networks.policy_network.init(key), networks.value_network.init(key)
 
 
-def inference_fn(networks, params, network=None):
-    """Jitted deterministic obs (78,) or (B, 78) -> action from the paper's 78 observations alone.
+def inference_fn(networks, params, network=None, sampled: bool = False):
+    """Jitted deterministic obs (78,) or (B, 78) -> action from the paper's 78 observations alone; with
+    ``sampled``, (obs (B, 78), keys (B,)) -> an action drawn per row with its own key (a row's draw does not
+    depend on the other rows).
 
     A privileged critic's input is not needed; a gated policy (NetworkConfig.gate_policy) runs ungated:
     outside the residual's segments the env ignores the action anyway."""
@@ -80,36 +88,56 @@ def inference_fn(networks, params, network=None):
     from crane_mjx.learn.wrappers import observation_size
 
     make_policy = ppo_networks.make_inference_fn(networks)
-    policy = make_policy((params[0], params[1]), deterministic=True)
-    key = jax.random.PRNGKey(0)  # unused by the deterministic policy
+    policy = make_policy((params[0], params[1]), deterministic=not sampled)
     size = observation_size(network)
+
+    def policy_input(obs):
+        if isinstance(size, int):
+            return obs
+        # the policy reads 'state' only; the critic's input is a placeholder
+        obs_dict = {k: jnp.zeros(obs.shape[:-1] + v) for k, v in size.items()}
+        obs_dict["state"] = obs
+        if "residual_active" in obs_dict:
+            obs_dict["residual_active"] = jnp.ones(obs.shape[:-1] + (1,))
+        return obs_dict
+
+    if sampled:
+
+        @jax.jit
+        def act_sampled(obs, keys):
+            return jax.vmap(lambda o, k: policy(o, k)[0])(policy_input(obs), keys)
+
+        return act_sampled
+
+    key = jax.random.PRNGKey(0)  # unused by the deterministic policy
 
     @jax.jit
     def act(obs):
-        if not isinstance(size, int):  # the policy reads 'state' only; the critic's input is a placeholder
-            obs_dict = {k: jnp.zeros(obs.shape[:-1] + v) for k, v in size.items()}
-            obs_dict["state"] = obs
-            if "residual_active" in obs_dict:
-                obs_dict["residual_active"] = jnp.ones(obs.shape[:-1] + (1,))
-            obs = obs_dict
-        action, _ = policy(obs, key)
+        action, _ = policy(policy_input(obs), key)
         return action
 
     return act
 
 
-def load(path: str | pathlib.Path, which: str = "best") -> Policy:
-    """Deterministic policy of a run: ``which`` = 'best' (default), 'latest' or a step number."""
+def load(path: str | pathlib.Path, which: str = "best", sampled: bool = False) -> Policy:
+    """Deterministic policy of a run: ``which`` = 'best' (default), 'latest' or a step number; ``sampled``:
+    the exploring policy instead (module docstring)."""
     logdir, step = checkpoint.resolve(path, which)
     train_cfg = checkpoint.read_config(logdir)
+    if sampled and train_cfg.ppo.network.noise_hold_steps > 1:
+        raise ConfigError(
+            f"{logdir}: its policy was trained with exploration noise held {train_cfg.ppo.network.noise_hold_steps} "
+            "decisions; sampled actions are drawn for noise_hold_steps 1 only"
+        )
     networks = build_networks(train_cfg)
     net = train_cfg.ppo.network
     params, meta = checkpoint.restore(logdir, step, param_template(networks, net))
     return Policy(
-        fn=inference_fn(networks, params, net),
+        fn=inference_fn(networks, params, net, sampled),
         params=params,
         step=step,
         metrics=meta.get("metrics", {}),
         train_config=train_cfg,
         path=logdir,
+        sampled=sampled,
     )

@@ -79,15 +79,16 @@ def check_episodes(episodes: int, batch_size: int | None, flag: str = "--episode
     return min(batch_size, episodes) if batch_size is not None else default_batch(episodes)
 
 
-def load_policy(path, which: str = "best", antiswing: bool | None = None):
-    """The policy of a run (``which``: best, latest or a step); ``antiswing`` (if given) is checked against
-    the run's config.json before the networks are built and compiled."""
+def load_policy(path, which: str = "best", antiswing: bool | None = None, sampled: bool = False):
+    """The policy of a run (``which``: best, latest or a step; ``sampled``: its actions drawn, not its mean);
+    ``antiswing`` (if given) is checked against the run's config.json before the networks are built and
+    compiled."""
     from crane_mjx.learn import checkpoint
     from crane_mjx.learn import policy as policy_lib
 
     logdir, step = checkpoint.resolve(path, which)
     check_antiswing(checkpoint.read_config(logdir).variant, antiswing)
-    return policy_lib.load(logdir, str(step))
+    return policy_lib.load(logdir, str(step), sampled=sampled)
 
 
 def load_onnx_policy(folder, antiswing: bool | None = None):

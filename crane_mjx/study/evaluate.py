@@ -62,6 +62,12 @@ def parse_args(argv=None) -> argparse.Namespace:
         help="an exported ONNX policy folder (crane_mjx.export --format onnx): the residual computed by "
         "onnxruntime in the loop, its config from policy_io.json (instead of --policy)",
     )
+    p.add_argument(
+        "--sample-actions",
+        action="store_true",
+        help="draw the residual from the policy's distribution, as its training did (the exploring policy PPO "
+        "improves), instead of its mean; each episode's draws from its own key (with --policy)",
+    )
     p.add_argument("--json", type=pathlib.Path, default=None, help="write the result here")
     p.add_argument(
         "--traces",
@@ -118,6 +124,7 @@ def evaluate(
         side=side,
         batch_size=batch_size,
         policy=None if policy is None else policy.fn,
+        sampled_policy=getattr(policy, "sampled", False),
         progress=progress,
         desc=desc or f"{name} {cfg.randomization.scale_range}",
         scale_range=cfg.randomization.scale_range,
@@ -134,6 +141,7 @@ def evaluate(
             "step": policy.step,
             "variant": policy.train_config.variant,
             "runtime": "jax" if policy.params is not None else "onnxruntime",
+            "actions": "sampled" if getattr(policy, "sampled", False) else "mean",
         },
         "backend": cfg.backend,
         "actuator": cfg.actuator.model,
@@ -197,10 +205,16 @@ def main(argv=None) -> int:
         antiswing = None if args.antiswing is None else args.antiswing == "on"
         if args.policy is not None and args.policy_onnx is not None:
             raise ConfigError("--policy and --policy-onnx: give one of them")
+        if args.sample_actions and args.policy is None:
+            raise ConfigError("--sample-actions draws a trained policy's actions: give --policy")
         if args.policy_onnx is not None:
             policy = load_onnx_policy(args.policy_onnx, antiswing)
         else:
-            policy = None if args.policy is None else load_policy(args.policy, args.checkpoint, antiswing)
+            policy = (
+                None
+                if args.policy is None
+                else load_policy(args.policy, args.checkpoint, antiswing, sampled=args.sample_actions)
+            )
         overrides = parse_overrides(args.set)
         cfg = eval_env_config(policy, antiswing, args.scale_range, args.episode_steps, args.backend, overrides)
     except UserError as err:

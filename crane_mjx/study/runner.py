@@ -30,7 +30,8 @@ RECORDED = (
     "residual_tcp_vz",
 )
 
-PolicyFn = Callable[[jax.Array], jax.Array]  # obs (B, 78) -> action (B, 7)
+PolicyFn = Callable[[jax.Array], jax.Array]  # obs (B, 78) -> action (B, 7); sampled: (obs, keys (B,)) -> action
+NOISE_STREAM = 0x5A  # the policy's action noise of episode i at step t: fold_in(fold_in(episode key, this), t)
 
 
 @dataclasses.dataclass
@@ -63,13 +64,22 @@ def split_sides(num_episodes: int, side: str) -> np.ndarray:
     return np.concatenate([np.ones(half), -np.ones(num_episodes - half)]).astype(np.float32)
 
 
-def _build_chunk(env: CraneLiftEnv, policy: PolicyFn | None, chunk: int, record_qpos: bool = False):
+def _build_chunk(
+    env: CraneLiftEnv, policy: PolicyFn | None, chunk: int, record_qpos: bool = False, sampled: bool = False
+):
     v_step = jax.vmap(env.step)
     names = list(terminations.TERMS)
 
+    def act(state, noise_keys):
+        if policy is None:
+            return jnp.zeros((state.obs.shape[0], env.action_size))
+        if sampled:  # each episode's own noise at each of its steps, whatever the batch
+            return policy(state.obs, jax.vmap(jax.random.fold_in)(noise_keys, state.task.step))
+        return policy(state.obs)
+
     def one(carry, _):
-        state, alive, success, length, cause = carry
-        action = jnp.zeros((state.obs.shape[0], env.action_size)) if policy is None else policy(state.obs)
+        state, alive, success, length, cause, noise_keys = carry
+        action = act(state, noise_keys)
         state = v_step(state, action)
         rec = {k: state.metrics[k] for k in RECORDED}
         rec["reward"] = state.reward
@@ -87,7 +97,7 @@ def _build_chunk(env: CraneLiftEnv, policy: PolicyFn | None, chunk: int, record_
         length = jnp.where(alive, state.task.step, length)
         rec["alive"] = alive
         alive = alive & ~state.done
-        return (state, alive, success, length, cause), rec
+        return (state, alive, success, length, cause, noise_keys), rec
 
     @jax.jit
     def run_chunk(carry):
@@ -130,18 +140,21 @@ def run_episodes(
     scale_range: tuple[float, float] | None = None,
     episodes=None,
     record_qpos: bool = False,
+    sampled_policy: bool = False,
 ) -> EpisodeBatch:
     """Run ``num_episodes`` episodes from ``seed``; episode i gets key fold_in(seed, i), whatever the batch.
 
-    ``episodes`` (optional) runs only these indices of the ``num_episodes`` (their sides are the ones they have
-    among all ``num_episodes``): episode i is then the same episode as in a run of all of them. The batch holds
-    them in the given order. ``record_qpos`` adds the physics state ``qpos`` (T, B, nq) to the traces.
+        ``episodes`` (optional) runs only these indices of the ``num_episodes`` (their sides are the ones they have
+        among all ``num_episodes``): episode i is then the same episode as in a run of all of them. The batch holds
+        them in the given order. ``record_qpos`` adds the physics state ``qpos`` (T, B, nq) to the traces.
+    ``sampled_policy``: ``policy`` takes (obs, keys) and draws its action (``learn.policy.load(sampled=True)``);
+    episode i's draws come from its own key, so they too are the same whatever the batch.
 
-    ``batch_size`` need not divide ``num_episodes``: the last batch is filled up with repeats of its last
-    episode, which are simulated and dropped (every batch has the same shape, so one compiled program
-    serves them all, and an episode's result does not depend on the batch it ran in).
-    ``scale_range`` overrides the env's randomisation range without recompiling (the same env and
-    policy objects reuse their compiled functions across calls)."""
+        ``batch_size`` need not divide ``num_episodes``: the last batch is filled up with repeats of its last
+        episode, which are simulated and dropped (every batch has the same shape, so one compiled program
+        serves them all, and an episode's result does not depend on the batch it ran in).
+        ``scale_range`` overrides the env's randomisation range without recompiling (the same env and
+        policy objects reuse their compiled functions across calls)."""
     all_sides = split_sides(num_episodes, side)
     index = np.arange(num_episodes) if episodes is None else np.asarray(episodes, int).reshape(-1)
     if index.size == 0 or index.min() < 0 or index.max() >= num_episodes:
@@ -158,6 +171,7 @@ def run_episodes(
     scale = jnp.asarray(env.cfg.randomization.scale_range if scale_range is None else scale_range, jnp.float32)
     base = jax.random.PRNGKey(seed)
     keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.asarray(padded))
+    noise_keys = jax.vmap(lambda k: jax.random.fold_in(k, NOISE_STREAM))(keys)
     slot_sides = jnp.asarray(all_sides[padded])
 
     bar = None
@@ -174,7 +188,7 @@ def run_episodes(
         )
         bar.set_postfix_str("compiling the episode programs (minutes under MJX on a CPU)", refresh=True)
     out = []
-    memo_key = (id(env), id(policy), batch_size, chunk, record_qpos)
+    memo_key = (id(env), id(policy), batch_size, chunk, record_qpos, sampled_policy)
     # the env and policy are kept in the value so that their ids cannot be reused while cached
     v_reset, compiled, _, _ = _recall(memo_key) or (None, None, env, policy)
     compile_time = 0.0
@@ -191,10 +205,10 @@ def run_episodes(
         sl = slice(b * batch_size, (b + 1) * batch_size)
         state = v_reset(keys[sl], slot_sides[sl], scale)
         zeros_i = jnp.zeros(batch_size, jnp.int32)
-        carry = (state, jnp.ones(batch_size, bool), jnp.zeros(batch_size, bool), zeros_i, zeros_i)
+        carry = (state, jnp.ones(batch_size, bool), jnp.zeros(batch_size, bool), zeros_i, zeros_i, noise_keys[sl])
         if compiled is None:
             tc = time.perf_counter()
-            compiled = _build_chunk(env, policy, chunk, record_qpos).lower(carry).compile()
+            compiled = _build_chunk(env, policy, chunk, record_qpos, sampled_policy).lower(carry).compile()
             compile_time += time.perf_counter() - tc
             t0 += time.perf_counter() - tc
             _remember(memo_key, (v_reset, compiled, env, policy))
@@ -208,7 +222,7 @@ def run_episodes(
                 succ = float(np.mean(jax.device_get(carry[2])))
                 bar.update(batch_size * chunk)
                 bar.set_postfix(batch=f"{b + 1}/{n_batches}", success=f"{succ:.2f}")
-        state, alive, success, length, cause = jax.device_get(carry)
+        state, alive, success, length, cause, _ = jax.device_get(carry)
         time_limit = list(terminations.TERMS).index("time_limit")
         cause = np.where(alive, time_limit, cause)  # still alive after the last step: time limit
         traces = {k: np.concatenate([r[k] for r in recs], axis=0)[:steps] for k in recs[0]}

@@ -69,7 +69,9 @@ class NetworkConfig:
     # action holds the action's exploration noise itself (for k decisions with noise_hold_steps k), so the
     # bootstrap in the advantage can read the noise directly instead of its effect on the crane.  On e8's setting
     # it made the walk down shallower without removing it (experiments/learning/e12*); with gate_policy as well
-    # the residual lifted in all three seeds run to 10.24M (e13*), and seed 1 collapsed when run on to 20.48M.
+    # the residual lifted in all three seeds run to 10.24M (e13*); run on to 20.48M, seeds 0 and 1 collapsed and
+    # seed 2 held, and seed 1 with a longer credit window after 10.24M (e17s1: 1,024 envs x 80 steps, lambda 0.99)
+    # rose to 100 % of the evaluation episodes.
     critic_without_previous_action: bool = spec(
         False, help="value network does not see the previous residual action (the observation's last 7; ours)"
     )

@@ -144,17 +144,17 @@ def run_episodes(
 ) -> EpisodeBatch:
     """Run ``num_episodes`` episodes from ``seed``; episode i gets key fold_in(seed, i), whatever the batch.
 
-        ``episodes`` (optional) runs only these indices of the ``num_episodes`` (their sides are the ones they have
-        among all ``num_episodes``): episode i is then the same episode as in a run of all of them. The batch holds
-        them in the given order. ``record_qpos`` adds the physics state ``qpos`` (T, B, nq) to the traces.
+    ``episodes`` (optional) runs only these indices of the ``num_episodes`` (their sides are the ones they have
+    among all ``num_episodes``): episode i is then the same episode as in a run of all of them. The batch holds
+    them in the given order. ``record_qpos`` adds the physics state ``qpos`` (T, B, nq) to the traces.
     ``sampled_policy``: ``policy`` takes (obs, keys) and draws its action (``learn.policy.load(sampled=True)``);
     episode i's draws come from its own key, so they too are the same whatever the batch.
 
-        ``batch_size`` need not divide ``num_episodes``: the last batch is filled up with repeats of its last
-        episode, which are simulated and dropped (every batch has the same shape, so one compiled program
-        serves them all, and an episode's result does not depend on the batch it ran in).
-        ``scale_range`` overrides the env's randomisation range without recompiling (the same env and
-        policy objects reuse their compiled functions across calls)."""
+    ``batch_size`` need not divide ``num_episodes``: the last batch is filled up with repeats of its last
+    episode, which are simulated and dropped (every batch has the same shape, so one compiled program
+    serves them all, and an episode's result does not depend on the batch it ran in).
+    ``scale_range`` overrides the env's randomisation range without recompiling (the same env and
+    policy objects reuse their compiled functions across calls)."""
     all_sides = split_sides(num_episodes, side)
     index = np.arange(num_episodes) if episodes is None else np.asarray(episodes, int).reshape(-1)
     if index.size == 0 or index.min() < 0 or index.max() >= num_episodes:

@@ -7,7 +7,8 @@ pi.env_config, pi.step, pi.metrics
 
 ``load(..., sampled=True)`` gives the exploring policy that PPO trains instead of its mean: ``pi.fn(obs, keys)``
 with one PRNG key per row of obs (B, 78), the residual drawn from the policy's squashed Gaussian.  Why: PPO
-improves the sampled policy, and a deployed mean can drift away from it (docs/research_log.md, 2026-12-19).
+improves the sampled policy, and a deployed controller runs the mean; the two on the same episodes say whether
+the mean acts as the trained policy does (on the committed runs it does: docs/research_log.md, 2026-12-19).
 """
 
 from __future__ import annotations
@@ -124,13 +125,13 @@ def load(path: str | pathlib.Path, which: str = "best", sampled: bool = False) -
     the exploring policy instead (module docstring)."""
     logdir, step = checkpoint.resolve(path, which)
     train_cfg = checkpoint.read_config(logdir)
-    if sampled and train_cfg.ppo.network.noise_hold_steps > 1:
+    net = train_cfg.ppo.network
+    if sampled and net.noise_hold_steps > 1:
         raise ConfigError(
-            f"{logdir}: its policy was trained with exploration noise held {train_cfg.ppo.network.noise_hold_steps} "
-            "decisions; sampled actions are drawn for noise_hold_steps 1 only"
+            f"{logdir}: its policy was trained with exploration noise held {net.noise_hold_steps} decisions; "
+            "sampled actions are drawn for noise_hold_steps 1 only"
         )
     networks = build_networks(train_cfg)
-    net = train_cfg.ppo.network
     params, meta = checkpoint.restore(logdir, step, param_template(networks, net))
     return Policy(
         fn=inference_fn(networks, params, net, sampled),

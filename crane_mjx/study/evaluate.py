@@ -117,6 +117,7 @@ def evaluate(
         raise ValueError(
             f"env of {configuration_name(env.cfg)} ({env.cfg.backend}) passed for a {name} ({cfg.backend}) evaluation"
         )
+    sampled = policy is not None and policy.sampled
     batch = run_episodes(
         env,
         seed,
@@ -124,7 +125,7 @@ def evaluate(
         side=side,
         batch_size=batch_size,
         policy=None if policy is None else policy.fn,
-        sampled_policy=getattr(policy, "sampled", False),
+        sampled_policy=sampled,
         progress=progress,
         desc=desc or f"{name} {cfg.randomization.scale_range}",
         scale_range=cfg.randomization.scale_range,
@@ -141,7 +142,7 @@ def evaluate(
             "step": policy.step,
             "variant": policy.train_config.variant,
             "runtime": "jax" if policy.params is not None else "onnxruntime",
-            "actions": "sampled" if getattr(policy, "sampled", False) else "mean",
+            "actions": "sampled" if sampled else "mean",
         },
         "backend": cfg.backend,
         "actuator": cfg.actuator.model,

@@ -4,8 +4,8 @@
 # Trains the paper preset of several runs *concurrently* on the one GPU (the env batch of one run does not
 # fill an H100: bench 2048 -> 8192 envs still gains 1.5x), each for at most <train-minutes> of wall-clock
 # (a run stops at the first evaluation after that).  A <logdir> that already holds config.json is resumed
-# (--resume; its flags are then ignored but --num-timesteps, which extends it, the run keeps its own config).  Use logdirs under the tracked
-# experiments/ tree so that they travel to the GPU machine without carry.
+# (--resume; the run keeps its own config, and of its flags only a --num-timesteps, which extends it, is
+# kept).  Use logdirs under the tracked experiments/ tree so that they travel to the GPU machine without carry.
 # The steps/s each run reports is its share of a GPU that the other runs used at the same time; for clean
 # throughput numbers use gpu_train.sh (one run) or crane_mjx.study.bench.
 # Output in $OUT: device.txt, train_<i>.log per run, runs.tgz (all logdirs), jax_cache_gpu.tgz.  Back here:

@@ -753,16 +753,16 @@ def test_the_beyond_paper_presets_are_the_committed_runs():
     assert TRAIN_PRESETS["cpu_tcp_1s_perception"]().env.perception.enabled
 
 
-def test_the_documented_paper_recipe_is_the_committed_run_that_learnt_and_its_policy_loads():
-    """docs/training.md's command for the paper's formulation (privileged critic, observations clipped at 5)
-    builds the config of experiments/learning/e8_paper_privileged_clip5 (trained to 10.24M, extended to 20.48M);
-    its best checkpoint loads as a policy of the paper's 78 observations."""
+def test_e8s_recipe_is_the_committed_run_that_learnt_and_its_policy_loads():
+    """e8's recipe (the ``paper_plain`` preset with a privileged critic and observations clipped at 5, the
+    command of experiments/learning/README.md) builds the config of experiments/learning/e8_paper_privileged_clip5
+    (trained to 10.24M, extended to 20.48M); its best checkpoint loads as a policy of the paper's 78 observations."""
     from crane_mjx.fields import replace
     from crane_mjx.learn import flags, policy
 
     path = ROOT / "experiments" / "learning" / "e8_paper_privileged_clip5"
     run = checkpoint.read_config(path)
-    argv = ["--preset", "paper", "--backend", "native", "--privileged-critic", "true", "--observation-clip", "5"]
+    argv = ["--preset", "paper_plain", "--backend", "native", "--privileged-critic", "true", "--observation-clip", "5"]
     argv += ["--num-timesteps", "20480000", "--num-evals", "11"]
     cfg = flags.build_config(flags.parser("").parse_args(argv))
     assert dataclasses.replace(cfg, env=replace(cfg.env, model_path=run.env.model_path)) == run
@@ -770,6 +770,25 @@ def test_the_documented_paper_recipe_is_the_committed_run_that_learnt_and_its_po
     assert pi.step == 18_432_000
     action = np.asarray(pi(np.zeros((2, 78), np.float32)))
     assert action.shape == (2, 7) and np.all(np.isfinite(action))
+
+
+def test_the_paper_preset_is_the_committed_runs_that_learnt_and_held():
+    """``--preset paper`` with a seed and e18's budget builds the config of experiments/learning/e18s1_* (the
+    paper's formulation with the PPO settings of ours that the preset's docstring lists, trained to 20.48M), so
+    the preset's README numbers belong to it; ``paper_plain`` differs from it in exactly those settings."""
+    from crane_mjx.fields import replace
+    from crane_mjx.learn import diagnose, flags
+
+    path = ROOT / "experiments" / "learning" / "e18s1_paper_gate_privileged_clip5_noprevaction_window80_lambda099_seed1"
+    run = checkpoint.read_config(path)
+    argv = ["--preset", "paper", "--backend", "native", "--seed", "1", "--num-timesteps", "20480000"]
+    cfg = flags.build_config(flags.parser("").parse_args(argv + ["--num-evals", "11"]))
+    assert dataclasses.replace(cfg, env=replace(cfg.env, model_path=run.env.model_path)) == run
+    changed = diagnose.setting(path)
+    for key in ("num_envs=1024", "unroll_length=80", "batch_size=64", "gae_lambda=0.99", "gate_policy=True"):
+        assert key in changed, (key, changed)
+    assert "privileged_critic=True" in changed and "critic_without_previous_action=True" in changed
+    assert "observation_clip=5.0" in changed and diagnose.setting(path, preset="paper") == "brax: env.backend=native"
 
 
 def test_config_names_the_packaged_model_relative_to_the_checkout(tmp_path):

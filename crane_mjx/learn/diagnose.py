@@ -2,7 +2,7 @@
 
     python -m crane_mjx.diagnose RUN [RUN ...] [--markdown OUT.md] [--json OUT.json]
 
-First a summary, one row per run: what it changed against the ``paper`` preset (and its trainer), eval success
+First a summary, one row per run: what it changed against the ``paper_plain`` preset (and its trainer), eval success
 at step 0 and near 2/4/6/10M, the last evaluation's vz, value RMSE and KL, and a verdict by a stated rule
 (``verdict``).  Then each run's table:
 
@@ -119,7 +119,7 @@ def learning_rows(run: pathlib.Path) -> list[dict]:
 SUMMARY_STEPS = (2_000_000, 4_000_000, 6_000_000, 10_000_000, 20_000_000)  # the evaluations a summary row reports
 
 
-def setting(run: pathlib.Path, preset: str = "paper") -> str:
+def setting(run: pathlib.Path, preset: str = "paper_plain") -> str:
     """What a run changed against a training preset's config (dotted keys), and its trainer."""
     from crane_mjx.learn import checkpoint
     from crane_mjx.learn.ppo_config import TRAIN_PRESETS
@@ -174,7 +174,7 @@ def summary_row(run: pathlib.Path, rows: list[dict]) -> dict:
 
 
 def format_summary(summaries: list[dict]) -> str:
-    head = "| run | setting (against the paper preset) | steps | step 0 % | 2M % | 4M % | 6M % | 10M % | 20M % "
+    head = "| run | setting (against the paper_plain preset) | steps | step 0 % | 2M % | 4M % | 6M % | 10M % | 20M % "
     head += "| best % (step) | last vz mm/s | last value RMSE | last KL | verdict |"
     lines = [head, "|" + "---|" * 14]
 

@@ -5,7 +5,11 @@ Presets:
            CPU cores); its evaluation success rises above the nominal controller's.
   smoke  - minutes on 2 CPU cores: 32 envs, short episodes (TCP starts 0.6 m over the B start, 450-step
            limit), enough updates that the eval return and the residual penalty move measurably.
-  paper  - GPU scale: 2048 envs, full 1300-step episodes, policy MLP [128, 64, 32] as in the paper.
+  paper  - the paper's formulation at its scale (full 1300-step episodes, policy MLP [128, 64, 32], 81,920
+           samples per update, 50M steps) with the PPO settings under which it learns here (``paper``'s
+           docstring says which and why; none is the paper's).
+  paper_plain - the same formulation under Brax's PPO with no change of ours (2,048 envs x 20 steps, the
+           critic on the policy's observation): the setting that did not learn here.
   cpu    - the paper's task and network unchanged (full 1300-step episodes, same evaluation conditions) at
            a batch two CPU cores can carry (128 envs, ~15 s per PPO update): the fallback when no GPU is
            available, run for hours with --time-budget-min and --resume.
@@ -232,6 +236,33 @@ def smoke(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
 
 
 def paper(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    """The paper's formulation (joint-space residual at every control step, its observation, reward and policy
+    network, the paper's task) with the PPO settings under which it learns here.  Where they differ from
+    ``paper_plain`` (none of them is the paper's; docs/training.md, "What made PPO learn here"):
+
+    * the value network sees the container (``privileged_critic``) and not the previous-action slot
+      (``critic_without_previous_action``); the policy keeps the paper's 78 observations;
+    * the policy is gated to segment B, where the residual acts (``gate_policy``);
+    * normalised observations clipped at 5, as skrl's scaler does (``observation_clip``);
+    * a longer credit window at the same 81,920 samples per update: 1,024 envs x 80 steps (batch 64 x 16
+      minibatches) instead of 2,048 x 20, and GAE lambda 0.99 instead of 0.95.
+
+    Under these settings the seeds run to 20.48M lifted and held (99.6 and 100 % of the fixed evaluation
+    episodes from 16M on, experiments/learning/e18*), where the same without the window turned back down after
+    10M in two seeds of three (e13*) and ``paper_plain`` stayed at or below the nominal controller
+    (experiments/training_cpu/native_paper_joint_full)."""
+    network = NetworkConfig(
+        privileged_critic=True, critic_without_previous_action=True, gate_policy=True, observation_clip=5.0
+    )
+    ppo = PPOConfig(num_envs=1024, unroll_length=80, batch_size=64, gae_lambda=0.99, network=network)
+    return TrainConfig(variant=variant, env=PRESETS[variant](), ppo=ppo)
+
+
+def paper_plain(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    """The paper's formulation under Brax's PPO at the paper's scale with no change of ours: 2,048 envs x 20
+    steps per update, GAE lambda 0.95, the critic reading the policy's observation.  It does not learn here
+    (experiments/training_cpu/native_paper_joint_full: 77.3 % -> 30.9 % in 50.5M steps); the reference
+    against which experiments/learning's runs name their changes."""
     return TrainConfig(variant=variant, env=PRESETS[variant](), ppo=PPOConfig())
 
 
@@ -299,6 +330,7 @@ TRAIN_PRESETS = {
     "quick": quick,
     "smoke": smoke,
     "paper": paper,
+    "paper_plain": paper_plain,
     "cpu": cpu,
     "cpu_tcp_1s": cpu_tcp_1s,
     "cpu_tcp_1s_hydraulic": cpu_tcp_1s_hydraulic,

@@ -5,7 +5,7 @@ env, with Isaac Lab's skrl PPO settings, judged by the same fixed evaluation epi
     python -m crane_mjx.skrl_ppo --logdir runs/skrl_paper --num-timesteps 10240000 --num-evals 6
 
 The env, the residual (joint space, every control step), the observation, the reward, the episodes, γ and λ
-and the policy's layer widths are the ``paper`` preset's (``--preset`` picks another); the PPO details are
+and the policy's layer widths are the ``paper_plain`` preset's (``--preset`` picks another); the PPO details are
 skrl's with the values of Isaac Lab's skrl PPO config for its Franka lift task
 (``isaaclab_tasks/manager_based/manipulation/lift/config/franka/agents/skrl_ppo_cfg.yaml``), ``ISAACLAB_PPO``
 below, except the entropy bonus, 0 (skrl's default), the reward scale, the preset's ``reward_scaling``, and the
@@ -255,7 +255,10 @@ def main(argv=None) -> int:
     )
     p.add_argument("--logdir", type=pathlib.Path, required=True, help="the run directory (must not hold a run)")
     p.add_argument(
-        "--preset", choices=sorted(TRAIN_PRESETS), default="paper", help="env and formulation (default paper)"
+        "--preset",
+        choices=sorted(TRAIN_PRESETS),
+        default="paper_plain",
+        help="env and formulation (default paper_plain)",
     )
     p.add_argument("--variant", choices=RRL_VARIANTS, default="tracking_antiswing_rrl", help="RRL configuration")
     p.add_argument("--backend", choices=BACKENDS, default="native", help="physics engine (default native)")

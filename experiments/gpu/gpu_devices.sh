@@ -16,5 +16,5 @@ counts=("$@"); [ ${#counts[@]} -ge 1 ] || counts=(1 2 4 8)
 use=(); for n in "${counts[@]}"; do [ "$n" -le "$gpus" ] && use+=("$n"); done
 echo "GPUs: $gpus; counts: ${use[*]}" | tee -a "$OUT/device.txt"
 timeout 570 python3 scripts/host_devices_throughput.py --device-flag max-devices-per-host --devices "${use[@]}" \
-  --out "$OUT/gpus" -- --preset paper --variant tracking_antiswing_rrl --backend mjx --num-envs 8192 \
+  --out "$OUT/gpus" -- --preset paper_plain --variant tracking_antiswing_rrl --backend mjx --num-envs 8192 \
   --batch-size 512 --num-timesteps "${NUM_TIMESTEPS:-24576000}" --num-evals 3 2>&1 | tee "$OUT/gpus.log"

@@ -20,7 +20,7 @@ timeout 150 python3 -m crane_mjx.bench --batch-sizes "${sizes[@]}" --steps 50 --
 for n in "${sizes[@]}"; do
   # Brax needs batch_size x num_minibatches (16) to be a multiple of the env count: the paper's 256 up to 4,096 envs
   batch=$(( n > 4096 ? n / 16 : 256 ))
-  timeout 200 python3 scripts/train_loop_parts.py --preset paper --backend mjx --num-envs "$n" --epochs 2 \
+  timeout 200 python3 scripts/train_loop_parts.py --preset paper_plain --backend mjx --num-envs "$n" --epochs 2 \
     --epoch-steps 819200 --repeats 2 --json "$OUT/train_loop_parts_$n.json" -- --batch-size "$batch" 2>&1 | grep -v "$noise" \
     | tee "$OUT/train_loop_parts_$n.log"
 done

@@ -218,7 +218,7 @@ def test_diagnose_reads_a_runs_events_into_the_learning_table(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "| 100 | 75.0 | -2.0 |" in out and "| walks down |" not in out and "| learns |" in out
     assert "| 75.0 (0.0M) |" in out  # the best evaluation and its step
-    assert "brax: " in out and "reward_scaling=0.01" in out and "num_envs=8" in out  # against the paper preset
+    assert "brax: " in out and "reward_scaling=0.01" in out and "num_envs=8" in out  # against the paper_plain preset
 
     def row(success, vz):
         return {"success": success, "eval_vz_mm_s": vz}

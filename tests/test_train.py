@@ -784,11 +784,11 @@ def test_the_paper_preset_is_the_committed_runs_that_learnt_and_held():
     argv = ["--preset", "paper", "--backend", "native", "--seed", "1", "--num-timesteps", "20480000"]
     cfg = flags.build_config(flags.parser("").parse_args(argv + ["--num-evals", "11"]))
     assert dataclasses.replace(cfg, env=replace(cfg.env, model_path=run.env.model_path)) == run
-    changed = diagnose.setting(path)
-    for key in ("num_envs=1024", "unroll_length=80", "batch_size=64", "gae_lambda=0.99", "gate_policy=True"):
-        assert key in changed, (key, changed)
-    assert "privileged_critic=True" in changed and "critic_without_previous_action=True" in changed
-    assert "observation_clip=5.0" in changed and diagnose.setting(path, preset="paper") == "brax: env.backend=native"
+    assert diagnose.setting(path) == (
+        "brax: batch_size=64, gae_lambda=0.99, critic_without_previous_action=True, gate_policy=True, "
+        "observation_clip=5.0, privileged_critic=True, num_envs=1024, unroll_length=80, env.backend=native"
+    )
+    assert diagnose.setting(path, preset="paper") == "brax: env.backend=native"
 
 
 def test_config_names_the_packaged_model_relative_to_the_checkout(tmp_path):

@@ -247,9 +247,9 @@ def paper(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     * a longer credit window at the same 81,920 samples per update: 1,024 envs x 80 steps (batch 64 x 16
       minibatches) instead of 2,048 x 20, and GAE lambda 0.99 instead of 0.95.
 
-    Under these settings the seeds run to 20.48M lifted and held (99.6 and 100 % of the fixed evaluation
-    episodes from 16M on, experiments/learning/e18*), where the same without the window turned back down after
-    10M in two seeds of three (e13*) and ``paper_plain`` stayed at or below the nominal controller
+    Under these settings three seeds of three lifted and held to 20.48M (99.6, 100 and 100 % of the fixed
+    evaluation episodes from 16M on, experiments/learning/e18*), where the same without the window turned back
+    down after 10M in two seeds of three (e13*) and ``paper_plain`` stayed near or below the nominal controller
     (experiments/training_cpu/native_paper_joint_full)."""
     network = NetworkConfig(
         privileged_critic=True, critic_without_previous_action=True, gate_policy=True, observation_clip=5.0

@@ -243,7 +243,9 @@ class Logger:
 
     def _training_episodes(self, step, metrics):
         """Brax's EpisodeMetricsLogger: means over the last 100 finished *training* episodes (stochastic
-        policy, exploration noise on), every ppo.training_metrics_steps; its step counts this run only."""
+        policy, exploration noise on), every ppo.training_metrics_steps; its step counts this run only.  Each
+        episode was played over its whole length by the policies of then (at 2,048 envs, the last 2.66M env
+        steps): a lagged view of the policy (experiments/diagnostics/training_episode_stats.txt)."""
         step = int(step) + self.phase_offset
         scalars = {"train_episode/" + k.removeprefix("episode/"): float(v) for k, v in metrics.items() if _is_scalar(v)}
         for k, v in scalars.items():

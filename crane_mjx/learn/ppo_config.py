@@ -251,11 +251,18 @@ def paper(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     evaluation episodes from 16M on, experiments/learning/e18*), where the same without the window turned back
     down after 10M in two seeds of three (e13*) and ``paper_plain`` stayed near or below the nominal controller
     (experiments/training_cpu/native_paper_joint_full)."""
-    network = NetworkConfig(
-        privileged_critic=True, critic_without_previous_action=True, gate_policy=True, observation_clip=5.0
+    base = paper_plain(variant)
+    network = dataclasses.replace(
+        base.ppo.network,
+        privileged_critic=True,
+        critic_without_previous_action=True,
+        gate_policy=True,
+        observation_clip=5.0,
     )
-    ppo = PPOConfig(num_envs=1024, unroll_length=80, batch_size=64, gae_lambda=0.99, network=network)
-    return TrainConfig(variant=variant, env=PRESETS[variant](), ppo=ppo)
+    ppo = dataclasses.replace(
+        base.ppo, num_envs=1024, unroll_length=80, batch_size=64, gae_lambda=0.99, network=network
+    )
+    return dataclasses.replace(base, ppo=ppo)
 
 
 def paper_plain(variant: str = "tracking_antiswing_rrl") -> TrainConfig:

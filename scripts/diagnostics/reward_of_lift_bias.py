@@ -3,6 +3,7 @@ discounted return PPO maximises) for the nominal controller (v = 0) and the hand
 residual of lift_bias_residual.py, on the same episodes.
 
     python scripts/diagnostics/reward_of_lift_bias.py [episodes] [v in m/s ...]   # default 64, 0 0.01 0.03
+    VARIANT=tracking_rrl BACKEND=native python scripts/diagnostics/reward_of_lift_bias.py ...  # no anti-swing, MuJoCo C
 
 If the lifting residual does not earn a clearly higher discounted return, PPO is pushed elsewhere and
 no amount of training will find it.  Output (stdout): committed as experiments/diagnostics/reward_of_lift_bias.txt.
@@ -11,12 +12,14 @@ no amount of training will find it.  Output (stdout): committed as experiments/d
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
 
 # isort: split
+import os
 import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from crane_mjx.fields import replace
 from crane_mjx.learn.ppo_config import PPOConfig
 from crane_mjx.provenance import environment_info
 from crane_mjx.sim import rewards
@@ -27,7 +30,8 @@ from crane_mjx.study.runner import split_sides
 
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 64
 speeds = [float(x) for x in sys.argv[2:]] or [0.0, 0.01, 0.03]
-cfg = PRESETS["tracking_antiswing_rrl"]()
+variant = os.environ.get("VARIANT", "tracking_antiswing_rrl")
+cfg = replace(PRESETS[variant](), backend=os.environ.get("BACKEND", "mjx"))
 env = CraneLiftEnv(cfg)
 gamma = PPOConfig().discounting
 steps = cfg.termination.episode_steps
@@ -35,7 +39,8 @@ base = jax.random.PRNGKey(0)
 keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.arange(n))
 sides = jnp.asarray(split_sides(n, "both"))
 weights = {k: getattr(cfg.reward, k) for k in rewards.TERMS}
-print(f"preset tracking_antiswing_rrl, {n} episodes, seed 0, scale (0.5, 1.5), gamma {gamma}; {environment_info()}")
+print(f"preset {variant}, backend {cfg.backend}, {n} episodes, seed 0, scale (0.5, 1.5), gamma {gamma}")
+print(environment_info())
 print("reward weights:", weights)
 
 

@@ -791,6 +791,27 @@ def test_the_paper_preset_is_the_committed_runs_that_learnt_and_held():
     assert diagnose.setting(path, preset="paper") == "brax: env.backend=native"
 
 
+def test_the_tracking_rrl_command_is_the_committed_run_and_its_export_loads():
+    """docs/training.md's tracking + RRL command (``--preset paper --variant tracking_rrl``, 40.96M steps) builds
+    the config of experiments/learning/e19s0_paper_trackingrrl (trained in three resumed parts), and the export in
+    experiments/policies_paper/tracking_rrl loads its 40.96M checkpoint, without anti-swing, with the 78
+    observations of the paper."""
+    from crane_mjx.fields import replace
+    from crane_mjx.learn import flags, policy
+
+    path = ROOT / "experiments" / "learning" / "e19s0_paper_trackingrrl"
+    run = checkpoint.read_config(path)
+    argv = ["--preset", "paper", "--variant", "tracking_rrl", "--backend", "native"]
+    argv += ["--num-timesteps", "40960000", "--num-evals", "21"]
+    cfg = flags.build_config(flags.parser("").parse_args(argv))
+    assert dataclasses.replace(cfg, env=replace(cfg.env, model_path=run.env.model_path)) == run
+    assert not run.env.antiswing.enabled
+    pi = policy.load(ROOT / "experiments" / "policies_paper" / "tracking_rrl")
+    assert pi.step == 40_960_000
+    action = np.asarray(pi(np.zeros((2, 78), np.float32)))
+    assert action.shape == (2, 7) and np.all(np.isfinite(action))
+
+
 def test_config_names_the_packaged_model_relative_to_the_checkout(tmp_path):
     # a run directory copied to another clone or machine must name that clone's MJCF, not the trainer's path
     from crane_mjx.fields import replace

@@ -30,6 +30,7 @@ class Policy:
     train_config: Any
     path: pathlib.Path
     sampled: bool = False  # actions drawn from the policy's distribution, not its mean
+    mirror: str = "off"  # MIRROR_MODES: the policy as trained, through the left/right mirror, or both averaged
 
     @property
     def env_config(self):
@@ -37,6 +38,51 @@ class Policy:
 
     def __call__(self, obs, keys=None):
         return self.fn(obs) if keys is None else self.fn(obs, keys)
+
+
+MIRROR_MODES = ("off", "mirrored", "averaged")
+
+
+def with_mirror(policy: Policy, mode: str) -> Policy:
+    """The policy seen through the task's left/right mirror (``crane_mjx.sim.symmetry``): 'mirrored' acts on a
+    situation as the policy acts on its mirror image, M_a pi(M_o o), so a left episode gets the policy's
+    right-side behaviour and the other way round; 'averaged' is (pi(o) + M_a pi(M_o o)) / 2, a policy that acts
+    alike on both sides (what ``NetworkConfig.mirror_symmetric_policy`` trains).  'off': the policy itself."""
+    import jax
+
+    from crane_mjx.sim.symmetry import mirror_action, mirror_observation
+
+    if mode not in MIRROR_MODES:
+        raise ConfigError(f"mirror mode must be one of {', '.join(MIRROR_MODES)}, got {mode!r}")
+    if mode == "off":
+        return policy
+    if mode == "averaged" and policy.sampled:
+        raise ConfigError("an averaged mirror of the exploring policy is not the policy's distribution: use its mean")
+    space = policy.env_config.residual.space
+    inner = policy.fn
+
+    if policy.sampled:
+
+        @jax.jit
+        def act_sampled(obs, keys):
+            return mirror_action(inner(mirror_observation(obs, space), keys), space)
+
+        fn = act_sampled
+    elif mode == "mirrored":
+
+        @jax.jit
+        def act_mirrored(obs):
+            return mirror_action(inner(mirror_observation(obs, space)), space)
+
+        fn = act_mirrored
+    else:
+
+        @jax.jit
+        def act_averaged(obs):
+            return 0.5 * (inner(obs) + mirror_action(inner(mirror_observation(obs, space)), space))
+
+        fn = act_averaged
+    return dataclasses.replace(policy, fn=fn, mirror=mode)
 
 
 def build_networks(train_cfg):

@@ -118,6 +118,15 @@ class NetworkConfig:
     observation_clip: float | None = spec(
         None, gt=0, help="normalised observations clipped to [-c, c] for both networks (skrl: 5; default none)"
     )
+    # Policy mean equivariant under the task's left/right mirror (ours; crane_mjx.sim.symmetry): the network f
+    # gives mean(o) = (f(o) + M_a f(M_o o)) / 2, so the mirrored situation gets exactly the mirrored residual and
+    # every sample trains both sides.  Why: the simulated task is mirror-symmetric (scripts/diagnostics/
+    # side_mirror.py: a right-side episode started as the mirror of a left-side one has the same observations
+    # to float rounding until the hooks touch, and the nominal controllers' sides agree), yet trained MLPs lift
+    # one side more often than the other by 2-7 points, a different side per seed.  The std stays the network's.
+    mirror_symmetric_policy: bool = spec(
+        False, help="policy mean made equivariant under the left/right mirror (both sides act alike; ours)"
+    )
 
     @property
     def dict_observation(self) -> bool:
@@ -453,6 +462,9 @@ def network_factory(net: NetworkConfig, reward_scaling: float = 1.0):
             normalize = kw.get("preprocess_observations_fn", _identity)
             kw["preprocess_observations_fn"] = clipped(normalize, net.observation_clip)
         built = make(*args, **kw)
+        if net.mirror_symmetric_policy:
+            action_size = args[1] if len(args) > 1 else kw["action_size"]
+            built = mirror_symmetric_policy(built, residual_space="tcp" if action_size == 3 else "joint")
         if net.gate_policy:
             built = gate_policy(built)
         if net.normalize_values:
@@ -531,6 +543,26 @@ def held_noise(networks):
         policy_network=brax_networks.FeedForwardNetwork(init=inner.init, apply=apply),
         parametric_action_distribution=HeldNoiseNormal(networks.parametric_action_distribution.param_size),
     )
+
+
+def mirror_symmetric_policy(networks, residual_space: str = "joint"):
+    """PPO networks whose policy mean is (f(o) + M_a f(M_o o)) / 2 (NetworkConfig.mirror_symmetric_policy): the
+    observation's mirror on the raw observation, before the normaliser, so both halves see normalised inputs."""
+    from crane_mjx.learn._brax import brax_networks
+    from crane_mjx.sim.symmetry import mirror_action, mirror_observation
+
+    inner = networks.policy_network
+
+    def apply(processor_params, policy_params, obs):
+        if isinstance(obs, dict):  # the policy reads 'state'; the other entries (gate, noise) are side-free
+            mirrored = {**obs, "state": mirror_observation(obs["state"], residual_space)}
+        else:
+            mirrored = mirror_observation(obs, residual_space)
+        loc, std = inner.apply(processor_params, policy_params, obs)
+        loc_mirrored, _ = inner.apply(processor_params, policy_params, mirrored)
+        return 0.5 * (loc + mirror_action(loc_mirrored, residual_space)), std
+
+    return networks.replace(policy_network=brax_networks.FeedForwardNetwork(init=inner.init, apply=apply))
 
 
 def gate_policy(networks):

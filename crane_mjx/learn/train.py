@@ -125,7 +125,11 @@ def prepare(args, argv=None) -> RunPlan:
         if args.init_from is not None:
             init_from = checkpoint.resolve(args.init_from, "best")
             init_cfg = checkpoint.read_config(init_from[0])
-            if (init_cfg.ppo.network, init_cfg.env.residual.space) != (cfg.ppo.network, cfg.env.residual.space):
+            # the mirror-symmetric policy has the plain network's parameters: either may start from the other
+            init_net = dataclasses.replace(
+                init_cfg.ppo.network, mirror_symmetric_policy=cfg.ppo.network.mirror_symmetric_policy
+            )
+            if (init_net, init_cfg.env.residual.space) != (cfg.ppo.network, cfg.env.residual.space):
                 raise ConfigError(
                     f"--init-from {args.init_from}: its network or residual space differs from "
                     "this run's (the parameters would not fit)"

@@ -24,6 +24,7 @@ import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla, cli, files
 from crane_mjx.errors import ConfigError, UserError
 from crane_mjx.fields import parse_set
+from crane_mjx.learn.policy import with_mirror
 from crane_mjx.provenance import command_line, git_commit
 from crane_mjx.sim.config import EnvConfig
 from crane_mjx.study.conditions import (
@@ -67,6 +68,14 @@ def parse_args(argv=None) -> argparse.Namespace:
         action="store_true",
         help="draw the residual from the policy's distribution, as its training did (the exploring policy PPO "
         "improves), instead of its mean; each episode's draws from its own key (with --policy)",
+    )
+    p.add_argument(
+        "--mirror",
+        choices=("off", "mirrored", "averaged"),
+        default="off",
+        help="the policy through the task's left/right mirror: 'mirrored' acts on each episode as the policy acts "
+        "on its mirror image (the sides' behaviours swapped), 'averaged' the mean of both (a policy that acts "
+        "alike on both sides); default off (with --policy)",
     )
     p.add_argument("--json", type=pathlib.Path, default=None, help="write the result here")
     p.add_argument(
@@ -143,6 +152,7 @@ def evaluate(
             "variant": policy.train_config.variant,
             "runtime": "jax" if policy.params is not None else "onnxruntime",
             "actions": "sampled" if sampled else "mean",
+            **({"mirror": policy.mirror} if policy.mirror != "off" else {}),
         },
         "backend": cfg.backend,
         "actuator": cfg.actuator.model,
@@ -208,6 +218,8 @@ def main(argv=None) -> int:
             raise ConfigError("--policy and --policy-onnx: give one of them")
         if args.sample_actions and args.policy is None:
             raise ConfigError("--sample-actions draws a trained policy's actions: give --policy")
+        if args.mirror != "off" and args.policy is None and args.policy_onnx is None:
+            raise ConfigError("--mirror acts on a trained policy: give --policy or --policy-onnx")
         if args.policy_onnx is not None:
             policy = load_onnx_policy(args.policy_onnx, antiswing)
         else:
@@ -216,6 +228,8 @@ def main(argv=None) -> int:
                 if args.policy is None
                 else load_policy(args.policy, args.checkpoint, antiswing, sampled=args.sample_actions)
             )
+        if policy is not None:
+            policy = with_mirror(policy, args.mirror)
         overrides = parse_overrides(args.set)
         cfg = eval_env_config(policy, antiswing, args.scale_range, args.episode_steps, args.backend, overrides)
     except UserError as err:

@@ -2,6 +2,8 @@
 
     python scripts/diagnostics/side_mirror.py [--episodes 8] [--policy RUN --checkpoint STEP]
 
+Output (stdout): committed as experiments/diagnostics/side_mirror.txt.
+
 Physics: episodes whose right-side start is the exact mirror of a left-side one (the same key, the TCP start
 offset and the container's yaw perturbation set to zero so that ``reset_side`` mirrors every draw; the
 randomised parameters are the same draws on both sides), run under native physics with the nominal
@@ -19,13 +21,14 @@ import crane_mjx  # noqa: F401  (XLA flags before JAX)
 
 # isort: split
 import argparse
+import shlex
 import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from crane_mjx.provenance import command_line, environment_info, git_commit
+from crane_mjx.provenance import environment_info, git_commit
 from crane_mjx.sim.env import CraneLiftEnv
 from crane_mjx.sim.observations import LAYOUT
 from crane_mjx.sim.symmetry import mirror_action, mirror_observation, mirrored_start_config
@@ -103,7 +106,7 @@ def policy_asymmetry(name, pi, obs, alive, space):
 
 def main(argv=None):
     args = parse_args(argv)
-    print(f"{command_line('scripts/diagnostics/side_mirror.py', argv)}\ncommit {git_commit()}\n{environment_info()}")
+    print(f"`python {shlex.join(sys.argv)}` at commit {git_commit()}\n{environment_info()}")
     n = args.episodes
     zero = lambda obs: jnp.zeros(obs.shape[:-1] + (7,))  # noqa: E731  (the nominal controller: zero residual)
     for antiswing in (False, True):

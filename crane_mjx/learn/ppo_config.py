@@ -122,8 +122,9 @@ class NetworkConfig:
     # gives mean(o) = (f(o) + M_a f(M_o o)) / 2, so the mirrored situation gets exactly the mirrored residual and
     # every sample trains both sides.  Why: the simulated task is mirror-symmetric (scripts/diagnostics/
     # side_mirror.py: a right-side episode started as the mirror of a left-side one has the same observations
-    # to float rounding until the hooks touch, and the nominal controllers' sides agree), yet trained MLPs lift
-    # one side more often than the other by 2-7 points, a different side per seed.  The std stays the network's.
+    # exactly until the hooks first touch, and the nominal controllers' sides agree), yet a trained MLP is far from
+    # equivariant (|f(o) - M_a f(M_o o)| of the order of |f(o)|) and one seed's 6.7-point side gap was its own (it
+    # swapped sides under the mirror: docs/research_log.md, 2026-12-20).  The std stays the network's.
     mirror_symmetric_policy: bool = spec(
         False, help="policy mean made equivariant under the left/right mirror (both sides act alike; ours)"
     )

@@ -24,7 +24,7 @@ import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla, cli, files
 from crane_mjx.errors import ConfigError, UserError
 from crane_mjx.fields import parse_set
-from crane_mjx.learn.policy import with_mirror
+from crane_mjx.learn.policy import MIRROR_MODES, with_mirror
 from crane_mjx.provenance import command_line, git_commit
 from crane_mjx.sim.config import EnvConfig
 from crane_mjx.study.conditions import (
@@ -71,7 +71,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     p.add_argument(
         "--mirror",
-        choices=("off", "mirrored", "averaged"),
+        choices=MIRROR_MODES,
         default="off",
         help="the policy through the task's left/right mirror: 'mirrored' acts on each episode as the policy acts "
         "on its mirror image (the sides' behaviours swapped), 'averaged' the mean of both (a policy that acts "

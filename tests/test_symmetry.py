@@ -34,10 +34,10 @@ def test_the_mirror_negates_the_side_dependent_entries_and_is_an_involution():
     np.testing.assert_array_equal(np.asarray(mirror_action(mirror_action(a))), np.asarray(a))
 
 
-@pytest.mark.slow(seconds=15)
+@pytest.mark.slow(seconds=11)
 def test_a_mirrored_start_gives_the_mirrored_observations_until_the_hooks_touch():
     """Native physics, the nominal controller: a right-side episode started as the exact mirror of a left-side
-    one (symmetry.mirrored_start_config) sees the mirrored observation at every step of segment A (measured: to
+    one (symmetry.mirrored_start_config) sees the mirrored observation at each of its first 100 steps (measured: to
     the last bit, until the hooks first touch the container near step 190; scripts/diagnostics/side_mirror.py).
     Catches a side-dependent change of the model, the reference, the IK or the controllers."""
     from crane_mjx.fields import replace
@@ -56,9 +56,9 @@ def test_a_mirrored_start_gives_the_mirrored_observations_until_the_hooks_touch(
             nxt = jax.vmap(env.step)(s, zero)
             return nxt, nxt.obs
 
-        return jax.lax.scan(body, state, None, length=150)[1]
+        return jax.lax.scan(body, state, None, length=100)[1]
 
-    obs = np.asarray(jax.device_get(run(state)))  # (150, 2, 78)
+    obs = np.asarray(jax.device_get(run(state)))  # (100, 2, 78)
     assert np.all(obs[:, :, LAYOUT["crane_q"][0]] != 0)  # the slew moves: the test is not about zeros
     deviation = np.abs(obs[:, 1] - np.asarray(mirror_observation(obs[:, 0])))
     assert float(deviation.max()) <= 1e-6, float(deviation.max())

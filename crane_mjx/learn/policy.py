@@ -61,27 +61,13 @@ def with_mirror(policy: Policy, mode: str) -> Policy:
     space = policy.env_config.residual.space
     inner = policy.fn
 
-    if policy.sampled:
+    def through_mirror(obs, *keys):  # keys: the sampled policy's, one per row
+        return mirror_action(inner(mirror_observation(obs, space), *keys), space)
 
-        @jax.jit
-        def act_sampled(obs, keys):
-            return mirror_action(inner(mirror_observation(obs, space), keys), space)
-
-        fn = act_sampled
-    elif mode == "mirrored":
-
-        @jax.jit
-        def act_mirrored(obs):
-            return mirror_action(inner(mirror_observation(obs, space)), space)
-
-        fn = act_mirrored
+    if mode == "mirrored":
+        fn = jax.jit(through_mirror)
     else:
-
-        @jax.jit
-        def act_averaged(obs):
-            return 0.5 * (inner(obs) + mirror_action(inner(mirror_observation(obs, space)), space))
-
-        fn = act_averaged
+        fn = jax.jit(lambda obs: 0.5 * (inner(obs) + through_mirror(obs)))
     return dataclasses.replace(policy, fn=fn, mirror=mode)
 
 

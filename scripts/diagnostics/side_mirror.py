@@ -76,7 +76,7 @@ def report_pairs(name, obs, alive, success, length, n):
     dev = np.abs(right - np.asarray(mirror_observation(left)))  # (T, n, 78)
     print(f"\n== {name}: {n} mirrored pairs (left episode i, right episode i = its mirror)")
     print("largest |obs_right - mirror(obs_left)| over the pairs still running, per group, at control step t:")
-    groups = [g for g in ("crane_q", "crane_qd", "unit_q", "unit_qd", "ref_rel") if g in LAYOUT]
+    groups = ("crane_q", "crane_qd", "unit_q", "unit_qd", "ref_rel")
     print(f"{'t':>6} {'pairs':>5} " + " ".join(f"{g:>10}" for g in groups))
     for t in TIMES:
         if t >= obs.shape[0]:

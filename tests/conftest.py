@@ -5,10 +5,10 @@ at one batch size (``BATCH``) instead of compiling their own, and the tests that
 scope run on one worker (``pytest_collection_modifyitems``). The persistent JAX compilation cache lives
 under the clone (``.jax_cache``): reruns, and subprocesses and workers of the same run, skip compiles.
 
-The suite compiles with the XLA settings the commands use: XLA's backend optimisation level 0 compiles the env
-about a quarter faster, but changes float rounding between programs, and a zero residual then no longer gives
-episodes bit-identical to the nominal controller's, which test_evaluate checks (docs/research_log.md has the
-measurement).
+In its own processes the suite compiles with the XLA settings the commands use: XLA's backend optimisation level 0
+compiles the env about a quarter faster, but changes float rounding between programs, and a zero residual then no
+longer gives episodes bit-identical to the nominal controller's, which test_evaluate checks (docs/research_log.md
+has the measurement). The training, grid and skrl subprocesses compile at level 0 (``subprocess_env``).
 """
 
 from __future__ import annotations
@@ -57,6 +57,22 @@ TINY = [
 # the suite neither reads nor fills the user's ~/.cache
 os.environ.setdefault("CRANE_MJX_CACHE", str(ROOT / ".jax_cache"))
 _xla.enable_compilation_cache(ROOT / ".jax_cache")
+
+# The tests' training, grid and study subprocesses compile at XLA's backend optimisation level 0. Why: programs
+# with the native engine's host callback are never written to JAX's persistent cache, so each such process
+# compiles its training and evaluation programs again, and level 0 compiles them about a fifth faster (a tiny
+# native run, TINY with 800 steps: 52 -> 41 s on 2 cores). Their results are compared with each other (a resume
+# with the run it resumes), never bit for bit with a program compiled at another level, except the initial
+# parameters of the warm-up test, which level 0 leaves the same.
+SUBPROCESS_XLA_FLAG = "--xla_backend_optimization_level=0"
+
+
+def subprocess_env(**extra: str) -> dict:
+    """The environment of a test's crane_mjx subprocess: this clone's compilation cache, the level-0 flag."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_backend_optimization_level" not in flags:
+        flags = (flags + " " + SUBPROCESS_XLA_FLAG).strip()
+    return dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"), XLA_FLAGS=flags, **extra)
 
 
 TESTS = pathlib.Path(__file__).resolve().parent

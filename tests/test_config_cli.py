@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import pytest
+from conftest import subprocess_env
 
 from crane_mjx.errors import ConfigError
 from crane_mjx.fields import replace
@@ -85,7 +86,7 @@ def test_xla_flag_set_unless_user_chose():
 def test_rollout_cli_end_to_end(tmp_path):
     out = tmp_path / "summary.json"
     png = tmp_path / "episode.png"
-    env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
+    env = subprocess_env()
     proc = run_cli(
         "--episodes",
         "2",

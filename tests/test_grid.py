@@ -11,7 +11,7 @@ import sys
 import time
 
 import pytest
-from conftest import ROOT, TINY
+from conftest import ROOT, TINY, subprocess_env
 
 from crane_mjx.cluster import grid as grid_cli
 from crane_mjx.cluster import spec, summary, tasks
@@ -154,7 +154,7 @@ def _alive(pid: int) -> bool:
         return False
 
 
-@pytest.mark.slow(seconds=200)
+@pytest.mark.slow(seconds=130)
 @pytest.mark.timeout(1500)
 def test_grid_on_local_ray_survives_a_killed_worker_and_skips_finished_work_on_restart(tmp_path):
     """Two tiny runs and their evaluations on a local Ray of 2 CPUs. When seed 0 has its first checkpoint, its
@@ -169,7 +169,7 @@ def test_grid_on_local_ray_survives_a_killed_worker_and_skips_finished_work_on_r
     path = write_grid(tmp_path / "g.toml", body)
     grid = spec.load(path)
     cmd = ["timeout", "1200", sys.executable, "-m", "crane_mjx.grid", str(path), "--num-cpus", "2"]
-    env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
+    env = subprocess_env()
     log = tmp_path / "grid.log"
     seed0 = grid.trains[0]
     with open(log, "w") as f:

@@ -150,7 +150,7 @@ def test_new_flags_bad_values_give_one_line(tmp_path, capsys, flags, named):
     assert not (tmp_path / "r").exists()
 
 
-@pytest.mark.slow(seconds=120)
+@pytest.mark.slow(seconds=70)
 def test_critic_warmup_run_keeps_the_policy_bit_identical_then_trains_it(tmp_path):
     """A real tiny run (native physics, normalised values) with a warm-up of 160 env steps: the checkpoint
     at its end holds the policy Brax initialised, bit for bit, and a trained value network; after it the
@@ -354,7 +354,7 @@ def test_value_normalisation_denormalises_with_the_return_statistics_and_standar
     np.testing.assert_allclose(float(total), float(expected), rtol=1e-6)
 
 
-@pytest.mark.slow(seconds=80)
+@pytest.mark.slow(seconds=30)
 def test_skrl_trainer_updates_on_a_tiny_batch_and_writes_a_run_the_tools_read(tmp_path):
     """skrl's PPO on our env (native physics, 8 envs, 40-step episodes): its updates ran (skrl's own losses
     logged), every evaluation ran on the fixed episodes, and the run directory reads like a Brax run's."""
@@ -364,7 +364,10 @@ def test_skrl_trainer_updates_on_a_tiny_batch_and_writes_a_run_the_tools_read(tm
     logdir = tmp_path / "skrl"
     args = ["--logdir", str(logdir), "--preset", "smoke", "--num-envs", "8", "--num-eval-envs", "8"]
     args += ["--num-timesteps", "1600", "--num-evals", "3", "--set", "termination.episode_steps=40", "--no-progress"]
-    assert skrl_ppo.main(args) == 0
+    # a subprocess, as the Brax trainings of these tests (conftest.subprocess_env: compiled at level 0)
+    cmd = ["timeout", "600", sys.executable, "-m", "crane_mjx.skrl_ppo", *args]
+    done = subprocess.run(cmd, cwd=ROOT, env=train_env(), capture_output=True, text=True, timeout=660)
+    assert done.returncode == 0, (done.stdout + done.stderr)[-3000:]
     history = json.loads((logdir / "train_summary.json").read_text())["history"]
     assert [h["step"] for h in history] == [0, 800, 1600]
     assert all(0.0 <= h["success"] <= 1.0 for h in history)

@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import TINY
+from conftest import TINY, subprocess_env
 
 from crane_mjx import provenance
 from crane_mjx.learn import checkpoint
@@ -27,9 +27,9 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
 def train_env(log_compiles: bool = False) -> dict:
-    """The environment of a training subprocess: this clone's compilation cache, and with ``log_compiles`` JAX
+    """The environment of a training subprocess (conftest.subprocess_env), and with ``log_compiles`` JAX
     logging every lowering to stderr ("Compiling jit(<name>) with global shapes ...")."""
-    env = dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"))
+    env = subprocess_env()
     if log_compiles:
         env["JAX_LOG_COMPILES"] = "1"
     return env
@@ -332,9 +332,9 @@ def checkpoint_folders(logdir: pathlib.Path) -> list[int]:
     return sorted(int(p.name) for p in folder.iterdir() if p.name.isdigit()) if folder.is_dir() else []
 
 
-# Three processes, one after the other, on the native engine (compiles in a minute, where MJX takes
-# several): a Ctrl-C, a kill -9, and the resume that ends the run
-@pytest.mark.slow(seconds=280)
+# Three processes, one after the other, on the native engine (each compiles for about half a minute at
+# level 0, where MJX takes several): a Ctrl-C, a kill -9, and the resume that ends the run
+@pytest.mark.slow(seconds=100)
 @pytest.mark.timeout(1800)
 def test_training_lifecycle_ctrl_c_kill_9_resume_restore_export(tmp_path):
     """A tiny training run through everything a run can go through:
@@ -443,16 +443,17 @@ def test_training_lifecycle_ctrl_c_kill_9_resume_restore_export(tmp_path):
     action = pi(jnp.zeros(78))
     assert action.shape == (7,) and np.all(np.abs(np.asarray(action)) <= 1.0)
 
-    # the rollout CLI evaluates nominal + residual with the policy's own env config (native physics, 40 steps),
-    # the evaluation CLI under the physics asked for (in this process: the CLIs as subprocesses are
-    # test_config_cli's)
+    # the rollout CLI evaluates nominal + residual with the policy's own env config (40-step episodes), the
+    # evaluation CLI too; both under the physics asked for (native: MJX's programs would compile for a minute
+    # more; in this process: the CLIs as subprocesses are test_config_cli's)
     from crane_mjx.study import evaluate, rollout
 
     out_json = tmp_path / "rollout.json"
-    assert rollout.main(["--policy", str(logdir), "--episodes", "2", "--json", str(out_json), "--no-progress"]) == 0
+    rollout_args = ["--policy", str(logdir), "--backend", "native", "--episodes", "2", "--json", str(out_json)]
+    assert rollout.main([*rollout_args, "--no-progress"]) == 0
     summary = json.loads(out_json.read_text())
     assert summary["residual"] is True and summary["policy"]["step"] == checkpoint.best_step(logdir)
-    assert summary["episode_steps"] == 40
+    assert summary["episode_steps"] == 40 and summary["backend"] == "native"
     out_json = tmp_path / "evaluate.json"
     evaluate_args = ["--policy", str(logdir), "--backend", "native", "--episodes", "2", "--episode-steps", "30"]
     assert evaluate.main([*evaluate_args, "--no-progress", "--json", str(out_json)]) == 0
@@ -564,8 +565,8 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
-# three training processes (native physics): about 160 s on 2 cores
-@pytest.mark.slow(seconds=160)
+# three training processes (native physics): about 90 s on 2 cores, nothing else running
+@pytest.mark.slow(seconds=90)
 def test_training_across_two_processes_then_resume_on_two_host_devices(tmp_path):
     """A multi-host run on one machine (jax.distributed over gloo, two processes of one CPU device each, one
     shared --logdir): both train, process 0 alone writes the run's files (no TensorBoard events file of

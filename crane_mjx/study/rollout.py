@@ -50,7 +50,7 @@ def parse_args(argv=None) -> argparse.Namespace:
         type=pathlib.Path,
         default=None,
         help="trained run directory or checkpoint: adds its residual; the env config (anti-swing, "
-        "task, episode length) is the policy's own, --scale-range/--side still apply",
+        "task, episode length) is the policy's own; --scale-range, --side and --backend (mjx unless given) still apply",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=pathlib.Path, default=None, help="write the summary here")

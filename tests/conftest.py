@@ -8,7 +8,7 @@ under the clone (``.jax_cache``): reruns, and subprocesses and workers of the sa
 In its own processes the suite compiles with the XLA settings the commands use: XLA's backend optimisation level 0
 compiles the env about a quarter faster, but changes float rounding between programs, and a zero residual then no
 longer gives episodes bit-identical to the nominal controller's, which test_evaluate checks (docs/research_log.md
-has the measurement). The training, grid and skrl subprocesses compile at level 0 (``subprocess_env``).
+has the measurement). Its training, grid, skrl and rollout-CLI subprocesses compile at level 0 (``subprocess_env``).
 """
 
 from __future__ import annotations
@@ -58,21 +58,22 @@ TINY = [
 os.environ.setdefault("CRANE_MJX_CACHE", str(ROOT / ".jax_cache"))
 _xla.enable_compilation_cache(ROOT / ".jax_cache")
 
-# The tests' training, grid and study subprocesses compile at XLA's backend optimisation level 0. Why: programs
-# with the native engine's host callback are never written to JAX's persistent cache, so each such process
-# compiles its training and evaluation programs again, and level 0 compiles them about a fifth faster (a tiny
-# native run, TINY with 800 steps: 52 -> 41 s on 2 cores). Their results are compared with each other (a resume
-# with the run it resumes), never bit for bit with a program compiled at another level, except the initial
-# parameters of the warm-up test, which level 0 leaves the same.
+# The tests' training, grid, skrl and rollout-CLI subprocesses compile at XLA's backend optimisation level 0.
+# Why: programs with the native engine's host callback are never written to JAX's persistent cache, so each
+# such process compiles its training and evaluation programs again, and level 0 compiles them about a fifth
+# faster (a tiny native run, TINY with 800 steps: 52 -> 41 s on the 2-core AMD EPYC machine, 2026-12-21).
+# Their results are compared with each other (a resume with the run it resumes), never bit for bit with a
+# program compiled at another level, except the initial parameters of the warm-up test, which level 0 leaves
+# the same.
 SUBPROCESS_XLA_FLAG = "--xla_backend_optimization_level=0"
 
 
-def subprocess_env(**extra: str) -> dict:
+def subprocess_env() -> dict:
     """The environment of a test's crane_mjx subprocess: this clone's compilation cache, the level-0 flag."""
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_backend_optimization_level" not in flags:
         flags = (flags + " " + SUBPROCESS_XLA_FLAG).strip()
-    return dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"), XLA_FLAGS=flags, **extra)
+    return dict(os.environ, CRANE_MJX_CACHE=str(ROOT / ".jax_cache"), XLA_FLAGS=flags)
 
 
 TESTS = pathlib.Path(__file__).resolve().parent

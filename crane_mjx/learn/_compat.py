@@ -24,12 +24,47 @@ parameters. jit keys its cache on that, so the evaluation program -- the scan of
 steps -- was lowered and compiled a second time at the second evaluation of every training process:
 88 s and again 93 s of XLA compile for the default smoke preset on 2 CPU cores (``JAX_LOG_COMPILES=1``,
 docs/performance.md). Committing the buffer once, where it is made, gives every evaluation the same signature.
+
+Both patches replace what one Brax release calls (pyproject.toml pins ``brax<0.15``). ``check_brax`` fails
+loudly, naming the function, when the Brax installed no longer calls what a patch replaces, instead of
+letting the patch become a silent no-op; the patches call it, and so does a test.
 """
 
 from __future__ import annotations
 
 # brax.training.agents.ppo.train._PMAP_AXIS_NAME (private there; the compile-count test catches a change)
 BRAX_PMAP_AXIS = "i"
+
+
+class BraxChanged(RuntimeError):
+    """The Brax installed is not the one a patch of this module was written against."""
+
+
+def check_brax() -> None:
+    """Raise ``BraxChanged`` unless Brax's PPO still places its training state with
+    ``jax.device_put_replicated`` under the pmap axis ``BRAX_PMAP_AXIS``, and its ``Evaluator`` still keeps
+    the donated eval-state buffer in ``_eval_state_to_donate``: what ``patch_jax`` and
+    ``patch_brax_evaluator`` replace."""
+    import inspect
+
+    from crane_mjx.learn._brax import acting, ppo
+
+    found = {
+        "brax.training.agents.ppo.train calls jax.device_put_replicated": "jax.device_put_replicated("
+        in inspect.getsource(ppo),
+        f"brax.training.agents.ppo.train._PMAP_AXIS_NAME == {BRAX_PMAP_AXIS!r}": getattr(ppo, "_PMAP_AXIS_NAME", None)
+        == BRAX_PMAP_AXIS,
+        "brax.training.acting.Evaluator.__init__ sets _eval_state_to_donate": "self._eval_state_to_donate ="
+        in inspect.getsource(acting.Evaluator.__init__),
+    }
+    missing = [what for what, ok in found.items() if not ok]
+    if missing:
+        import brax
+
+        raise BraxChanged(
+            f"brax {brax.__version__} differs from what crane_mjx.learn._compat patches (written for brax 0.14.2): "
+            f"no longer true: {'; '.join(missing)}"
+        )
 
 
 def _device_put_replicated(x, devices):
@@ -55,6 +90,7 @@ def patch_jax() -> None:
     """Replace ``jax.device_put_replicated`` for this process (the training CLI calls it before brax)."""
     import jax
 
+    check_brax()
     jax.device_put_replicated = _device_put_replicated
 
 
@@ -67,6 +103,7 @@ def patch_brax_evaluator() -> None:
     original = acting.Evaluator.__init__
     if getattr(original, "_crane_mjx_commits_buffer", False):
         return
+    check_brax()
 
     def __init__(self, *args, **kwargs):
         original(self, *args, **kwargs)

@@ -263,14 +263,3 @@ def test_sampled_actions_are_the_exploring_policys_drawn_per_row_and_recorded(tm
     assert first["policy"]["actions"] == "sampled" and first["episodes"] == 2
     assert evaluate.main(args) == 0
     assert json.loads(out.read_text())["metrics"] == first["metrics"]
-    # a policy whose training held its noise over several decisions is refused in one line
-    import dataclasses
-
-    cfg = paper()
-    held_net = dataclasses.replace(cfg.ppo.network, noise_hold_steps=4)
-    held = untrained_policy_run(
-        tmp_path / "held", cfg=dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, network=held_net))
-    )
-    capsys.readouterr()
-    assert evaluate.main(["--policy", str(held), "--sample-actions", "--episodes", "2"]) == 2
-    assert "sampled actions are drawn for noise_hold_steps 1 only" in capsys.readouterr().err

@@ -70,7 +70,8 @@ def test_a_mirrored_start_gives_the_mirrored_observations_until_the_hooks_touch(
 def _networks(symmetric: bool, action_size: int = 7):
     from brax.training.acme import running_statistics
 
-    from crane_mjx.learn.ppo_config import NetworkConfig, network_factory
+    from crane_mjx.learn.networks import network_factory
+    from crane_mjx.learn.ppo_config import NetworkConfig
 
     net = NetworkConfig(policy_hidden=(16,), value_hidden=(8,), zero_init_mean=False, mirror_symmetric_policy=symmetric)
     return network_factory(net)(OBS_SIZE, action_size, preprocess_observations_fn=running_statistics.normalize)

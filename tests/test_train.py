@@ -60,35 +60,24 @@ def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
       episodes of one env differ in container pose and mass;
     * the env holds an action between decisions, and one wrapper step is two control steps with the sums of
       their rewards and metrics;
-    * an episode ending inside a wrapper step (control step 5) stops there;
-    * the held exploration noise (noise_hold_steps 2) changes every 2nd decision and at each new episode."""
+    * an episode ending inside a wrapper step (control step 5) stops there."""
     from crane_mjx.fields import replace
-    from crane_mjx.sim.env import EPISODE_PARAM_FEATURES, PRIVILEGED_FEATURES, CraneLiftEnv
+    from crane_mjx.sim.env import PRIVILEGED_FEATURES, CraneLiftEnv
 
     # the native engine: the wrapper's bookkeeping is the point, not MJX (which compiles for minutes)
     cfg = replace(smoke().env, backend="native", **{"termination.episode_steps": 5, "residual.hold_steps": 2})
     env = CraneLiftEnv(cfg)
-    network = NetworkConfig(
-        privileged_critic=True, critic_episode_params=True, gate_policy=True, normalize_values=True, noise_hold_steps=2
-    )
-    wrapped = ResamplingAutoReset(env, network=network, discounting=0.9)
+    network = NetworkConfig(privileged_critic=True, gate_policy=True)
+    wrapped = ResamplingAutoReset(env, network=network)
     assert wrapped.action_repeat == 2
     state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
     step = jax.jit(wrapped.step)
-    # the policy's part is the paper's 78 values; the critic's adds the container state and the episode's
-    # randomised parameters
+    # the policy's part is the paper's 78 values; the critic's adds the container state
     obs, priv = np.asarray(state.obs["state"]), np.asarray(state.obs["privileged_state"])
-    assert obs.shape == (2, 78) and priv.shape == (2, 78 + len(PRIVILEGED_FEATURES) + len(EPISODE_PARAM_FEATURES))
+    assert obs.shape == (2, 78) and priv.shape == (2, 78 + len(PRIVILEGED_FEATURES))
     assert priv.shape[1:] == wrapped.observation_size["privileged_state"]
     np.testing.assert_array_equal(priv[:, :78], obs)
-    params = dict(zip(EPISODE_PARAM_FEATURES, priv[:, 78 + len(PRIVILEGED_FEATURES) :].T))
-    np.testing.assert_array_equal(params["container_mass"], np.asarray(state.task.params.container_mass))
-    np.testing.assert_array_equal(params["kd_scale_6"], np.asarray(state.task.params.kd_scale[:, 6]))
-    np.testing.assert_array_equal(params["gain_scale"], np.asarray(state.task.params.gain_scale))
-    assert params["container_mass"][0] != params["container_mass"][1]  # drawn per episode
     np.testing.assert_array_equal(np.asarray(state.obs["residual_active"]), 0.0)  # segment A: no residual
-    first_noise = state.obs["exploration_noise"]
-    assert first_noise.shape == (2, 7) and not np.array_equal(first_noise[0], first_noise[1])  # per env
     feat = dict(zip(PRIVILEGED_FEATURES, priv[:, 78:].T))
     np.testing.assert_allclose(feat["container_height"], 0.0, atol=0.02)  # standing on the ground
     np.testing.assert_array_equal(feat["segment_a"], 1.0)
@@ -119,21 +108,9 @@ def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
     firsts = [np.asarray(state.data.qpos[:, 11:14])]
     masses = [np.asarray(state.task.params.container_mass)]
     state = w1
-    # the discounted return of the value normalisation: r + 0.9 x (the previous one, 0 after a done)
-    np.testing.assert_array_equal(np.asarray(state.obs["discounted_return"][:, 0]), np.asarray(w1.reward))
-    np.testing.assert_array_equal(np.asarray(w1.obs["exploration_noise"]), np.asarray(first_noise))  # held
-    redraws = 0
     for t in range(1, 12):
         pooled = np.asarray(state.info["next_start"]["data"].qpos[:, 11:14])
-        before, before_done = np.asarray(state.info["discounted_return"]), np.asarray(state.done)
-        noise_before, age_before = np.asarray(state.obs["exploration_noise"]), np.asarray(state.info["noise_age"])
         state = step(state, second)
-        redraw = (age_before + 1 >= 2) | (np.asarray(state.done) > 0)
-        changed = np.all(np.asarray(state.obs["exploration_noise"]) != noise_before, axis=-1)
-        np.testing.assert_array_equal(changed, redraw)
-        redraws += int(redraw.sum())
-        expected = np.asarray(state.reward) + 0.9 * (1.0 - before_done) * before
-        np.testing.assert_allclose(np.asarray(state.obs["discounted_return"][:, 0]), expected, rtol=1e-6)
         if t % 3 == 2:  # every 3rd wrapper step the time limit ended the episode: a new one began
             np.testing.assert_array_equal(np.asarray(state.done), [1.0, 1.0])
             np.testing.assert_array_equal(np.asarray(state.info["truncation"]), [1.0, 1.0])
@@ -146,7 +123,6 @@ def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
             assert np.array_equal(pooled, firsts[-1]) == (t == 2)
         else:
             assert np.all(np.asarray(state.done) == 0.0) and np.all(np.asarray(state.info["truncation"]) == 0.0)
-    assert redraws >= 2 * 6  # every 2nd decision at least
     firsts, masses = np.stack(firsts), np.stack(masses)
     assert len(firsts) == 5
     for env_i in range(2):
@@ -187,18 +163,10 @@ def test_privileged_critic_networks_and_policy_without_its_inputs():
     # a trained policy runs on the paper's observation alone
     act = inference_fn(nets, params, cfg.ppo.network)
     assert act(jnp.ones((3, 78))).shape == (3, 7)
-    # the episode's randomised parameters as well (23 more inputs), and alone (without the container state)
-    for privileged, params_in, without_action, inputs in (
-        (True, True, False, 78 + 10 + 23),
-        (False, True, False, 78 + 23),
-        (False, False, True, 71),
-        (True, True, True, 71 + 10 + 23),
-    ):
+    # without the previous action (7 fewer inputs), with and without the container state
+    for privileged, without_action, inputs in ((False, True, 71), (True, True, 71 + 10)):
         net = dataclasses.replace(
-            cfg.ppo.network,
-            privileged_critic=privileged,
-            critic_episode_params=params_in,
-            critic_without_previous_action=without_action,
+            cfg.ppo.network, privileged_critic=privileged, critic_without_previous_action=without_action
         )
         cfg_params = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, network=net))
         nets = build_networks(cfg_params)

@@ -17,6 +17,7 @@ appears only once it is whole.
 from __future__ import annotations
 
 import dataclasses
+import json
 import pathlib
 import sys
 from typing import Any
@@ -82,16 +83,88 @@ def write_config(logdir: pathlib.Path, cfg) -> None:
     files.write_json(logdir / CONFIG_FILE, data)
 
 
-def read_config(logdir: pathlib.Path):
-    from crane_mjx.learn.ppo_config import TrainConfig
+# Options that runs of earlier versions may carry in their config.json, with the value that meant "off", and
+# the last commit that had them: a run with one of them off reads as today's config, a run with one of them
+# on only at that commit (docs/research_log.md names the runs that used each).
+RETIRED_OPTIONS = {
+    "ppo.critic_warmup_steps": 0,
+    "ppo.network.critic_episode_params": False,
+    "ppo.network.mean_clip_scale": None,
+    "ppo.network.noise_hold_steps": 1,
+    "ppo.network.normalize_values": False,
+}
+RETIRED_AFTER = "da44537"
 
+
+def read_config_dict(logdir: pathlib.Path) -> dict:
+    """A run's ``config.json`` as a dict, without the retired options it has at their "off" value (those it
+    has on stay: ``read_config`` refuses them, a report such as ``crane_mjx.diagnose`` may show them)."""
     path = logdir / CONFIG_FILE
     if not path.is_file():
         raise CheckpointError(f"no {CONFIG_FILE} in {logdir}: not a crane_mjx training run directory")
     try:
-        cfg = config_from_dict(TrainConfig, files.read_json_dict(path, "run config"))
+        data = files.read_json_dict(path, "run config")
     except FileContentError as err:
         raise CheckpointError(str(err)) from err
+    for dotted, off in RETIRED_OPTIONS.items():
+        section, name = _section(data, dotted)
+        if name in section and section[name] == off:
+            del section[name]
+    return data
+
+
+def _section(data: dict, dotted: str) -> tuple[dict, str]:
+    """The dict that holds a dotted key's last part in a nested config dict ({} where there is none), and
+    that part."""
+    *parents, name = dotted.split(".")
+    for key in parents:
+        data = data.get(key) if isinstance(data, dict) else None
+    return (data if isinstance(data, dict) else {}), name
+
+
+def retired_in(data: dict) -> list[str]:
+    """The retired options a config dict (``read_config_dict``) has on, as ``key = value``."""
+    found = []
+    for dotted in RETIRED_OPTIONS:
+        section, name = _section(data, dotted)
+        if name in section:
+            found.append(f"{dotted} = {json.dumps(section[name])}")
+    return found
+
+
+def config_dict_with_retired(logdir: pathlib.Path) -> dict:
+    """For reports on old runs (``crane_mjx.diagnose``): a run's whole config as ``config_to_dict`` gives it
+    (today's fields, defaults where the run's file has none) plus the retired options the run had on."""
+    from crane_mjx.learn.ppo_config import TrainConfig
+
+    data = read_config_dict(logdir)
+    retired = {}
+    for dotted in RETIRED_OPTIONS:
+        section, name = _section(data, dotted)
+        if name in section:
+            retired[dotted] = section.pop(name)
+    full = config_to_dict(config_from_dict(TrainConfig, data))
+    for dotted, value in retired.items():
+        *parents, name = dotted.split(".")
+        section = full
+        for key in parents:
+            section = section[key]
+        section[name] = value
+    return full
+
+
+def read_config(logdir: pathlib.Path):
+    from crane_mjx.learn.ppo_config import TrainConfig
+
+    path = logdir / CONFIG_FILE
+    data = read_config_dict(logdir)
+    if retired := retired_in(data):
+        raise CheckpointError(
+            f"{path}: the run was trained with {', '.join(retired)}, an option this version no longer has; "
+            f"load or resume it at commit {RETIRED_AFTER} (git checkout {RETIRED_AFTER})"
+        )
+    try:
+        cfg = config_from_dict(TrainConfig, data)
     except (TypeError, ValueError, AttributeError) as err:
         raise CheckpointError(f"{path} is corrupt or from an incompatible version: {err}") from err
     return _localise_model_path(cfg)

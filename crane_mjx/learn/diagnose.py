@@ -79,8 +79,7 @@ def learning_rows(run: pathlib.Path) -> list[dict]:
     """The table's rows of one run directory (its ``tb/`` and ``config.json``)."""
     from crane_mjx.learn import checkpoint
 
-    cfg = checkpoint.read_config(run)
-    p = cfg.ppo
+    p = checkpoint.config_dict_with_retired(run)["ppo"]  # a run may have used a retired option
     s = read_scalars(run / "tb")
     if SUCCESS not in s:
         raise ValueError(f"{run}/tb holds no evaluation ({SUCCESS})")
@@ -107,7 +106,7 @@ def learning_rows(run: pathlib.Path) -> list[dict]:
                 "train_return": before("train_episode/sum_reward") if step else None,
                 "value_rmse": None
                 if v_loss is None
-                else math.sqrt(2.0 * v_loss / p.vf_loss_coefficient) / p.reward_scaling,
+                else math.sqrt(2.0 * v_loss / p["vf_loss_coefficient"]) / p["reward_scaling"],
                 "kl_mean": at("training/kl_mean"),
                 "policy_std": at("training/policy_dist_mean_std"),
                 "policy_mean": at("training/policy_dist_mean_loc"),
@@ -124,7 +123,7 @@ def setting(run: pathlib.Path, preset: str = "paper_plain") -> str:
     from crane_mjx.learn import checkpoint
     from crane_mjx.learn.ppo_config import TRAIN_PRESETS
 
-    cfg = checkpoint.config_to_dict(checkpoint.read_config(run))
+    cfg = checkpoint.config_dict_with_retired(run)  # a retired option a run used shows as a change
     base = checkpoint.config_to_dict(TRAIN_PRESETS[preset](cfg["variant"]))
     ignored = {"num_timesteps", "num_evals", "seed", "model_path"}
 

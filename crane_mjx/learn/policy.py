@@ -74,11 +74,11 @@ def with_mirror(policy: Policy, mode: str) -> Policy:
 def build_networks(train_cfg):
     """Brax PPO networks of a training config (sizes, action space, privileged critic)."""
     from crane_mjx.learn._brax import running_statistics
-    from crane_mjx.learn.ppo_config import network_factory
+    from crane_mjx.learn.networks import network_factory
     from crane_mjx.learn.wrappers import observation_size
     from crane_mjx.sim.config import action_size
 
-    factory = network_factory(train_cfg.ppo.network, train_cfg.ppo.reward_scaling)
+    factory = network_factory(train_cfg.ppo.network)
     preprocess = running_statistics.normalize if train_cfg.ppo.normalize_observations else (lambda x, y: x)
     # action: 7 joint velocities, or 3 TCP velocity components (residual.space)
     return factory(
@@ -158,11 +158,6 @@ def load(path: str | pathlib.Path, which: str = "best", sampled: bool = False) -
     logdir, step = checkpoint.resolve(path, which)
     train_cfg = checkpoint.read_config(logdir)
     net = train_cfg.ppo.network
-    if sampled and net.noise_hold_steps > 1:
-        raise ConfigError(
-            f"{logdir}: its policy was trained with exploration noise held {net.noise_hold_steps} decisions; "
-            "sampled actions are drawn for noise_hold_steps 1 only"
-        )
     networks = build_networks(train_cfg)
     params, meta = checkpoint.restore(logdir, step, param_template(networks, net))
     return Policy(

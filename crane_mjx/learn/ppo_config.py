@@ -25,106 +25,53 @@ Presets:
 from __future__ import annotations
 
 import dataclasses
-import functools
-import math
 from typing import Literal
 
 from crane_mjx import fields
 from crane_mjx.errors import ConfigError
 from crane_mjx.fields import replace, spec
+from crane_mjx.learn import networks
 from crane_mjx.sim.config import PRESETS, EnvConfig
 
 
 @dataclasses.dataclass(frozen=True)
 class NetworkConfig:
-    """Policy and value networks.  A field with a ``help`` is a flag of ``crane_mjx.train`` (its name with
-    dashes); ``zero_init_mean`` is not, a residual that starts at zero being the method."""
+    """Policy and value networks (``crane_mjx.learn.networks`` builds them).  A field with a ``help`` is a flag of
+    ``crane_mjx.train`` (its name with dashes); ``zero_init_mean`` is not, a residual that starts at zero being
+    the method.  The options marked *ours* are not the paper's; docs/training.md ("Options of ours") says what
+    each does and why, and "What made PPO learn here" what it changed."""
 
     policy_hidden: tuple[int, ...] = spec((128, 64, 32), ge=1, help="policy MLP layer widths")  # paper, 3.2.2
     value_hidden: tuple[int, ...] = spec((256, 256, 128), ge=1, help="value MLP layer widths")
     init_noise_std: float = spec(0.3, gt=0, help="initial std of the residual's Gaussian exploration (action units)")
     zero_init_mean: bool = True  # mean layer starts at zero: u = u_nor at the first step
-    # Brax's mean_clip_scale: the mean is c * x / (1 + |x|), inside (-c, c).  Why: the env clips the sampled
-    # action to [-1, 1], so a mean outside the box gets no gradient back from the clipped action (the paper
-    # run's mean reached -1.53); 1.0 keeps the mean inside the box.  None = an unbounded mean (the paper's).
-    mean_clip_scale: float | None = spec(
-        None, gt=0, help="policy mean squashed into (-c, c), c = this value (brax's mean_clip_scale; default none)"
-    )
-    # Asymmetric actor-critic (ours, not the paper): the value network also sees the container state
-    # (env.PRIVILEGED_FEATURES); the policy keeps the paper's 78 observations, so a trained policy runs
-    # without them.  Why: with only the policy's observation, whether the hooks caught the rings becomes
-    # visible to the critic seconds after the insertion, too late for GAE (lambda 0.95: ~20 steps) to
-    # credit the insertion actions with the lift.
+    # Asymmetric actor-critic: the value network also sees the container state (env.PRIVILEGED_FEATURES), the
+    # policy keeps the paper's 78 observations.  Whether the hooks caught the rings is otherwise visible to the
+    # critic only seconds after the insertion, too late for GAE to credit the insertion with the lift.
     privileged_critic: bool = spec(
         False, help="value network also sees the container state (asymmetric actor-critic; ours)"
     )
-    # The critic also sees the episode's randomised parameters (ours; env.EPISODE_PARAM_FEATURES: container
-    # mass and centre of mass, actuator gain scales, cardan damping and friction, admittance gain scale), as
-    # asymmetric actor-critics for domain randomisation do.  Why: they set how far the TCP sags under the load
-    # and how hard the container is to lift, which a critic otherwise sees only through their effects (the
-    # critic's bootstrap is what points the training's estimate down along the lift:
-    # scripts/diagnostics/gradient_along_lift.py).  On e8's setting it did not remove the walk down
-    # (experiments/learning/e11_paper_privileged_clip5_params).
-    critic_episode_params: bool = spec(
-        False, help="value network also sees the episode's randomised parameters (asymmetric actor-critic; ours)"
-    )
-    # The critic without the observation's previous-action slot (ours; observations.LAYOUT['prev_action'], the
-    # sampled, clipped residual of the step before).  Why: through that slot the state a critic values after an
-    # action holds the action's exploration noise itself (for k decisions with noise_hold_steps k), so the
-    # bootstrap in the advantage can read the noise directly instead of its effect on the crane.  On e8's setting
-    # it made the walk down shallower without removing it (experiments/learning/e12*); with gate_policy as well
-    # the residual lifted in all three seeds run to 10.24M (e13*); run on to 20.48M, seeds 0 and 1 collapsed and
-    # seed 2 held, and seed 1 with a longer credit window after 10.24M (e17s1: 1,024 envs x 80 steps, lambda 0.99)
-    # rose to 100 % of the evaluation episodes.
+    # The critic without the observation's previous-action slot (observations.LAYOUT['prev_action'], the
+    # sampled residual of the step before): through it the value of a state holds the exploration noise of the
+    # action that led there, so the bootstrap in the advantage can read the noise instead of its effect.
     critic_without_previous_action: bool = spec(
         False, help="value network does not see the previous residual action (the observation's last 7; ours)"
     )
-    # Policy gated to the residual's segments (ours, not the paper): where the env ignores the residual
-    # (segments A and C by default, 2/3 of an episode) the policy's mean is 0 and its std a constant without
-    # gradient, so those steps add nothing to the policy gradient.  Why: their sampled actions have no
-    # effect, so their advantage-weighted log-probabilities are pure noise in the update, and the shared
-    # network carries that noise into segment B.  The env computes the gate (wrappers: obs['residual_active']).
+    # Where the env ignores the residual (segments A and C, 2/3 of an episode) the policy's mean is 0 and its std
+    # a constant without gradient: those steps' sampled actions have no effect, so their advantage-weighted
+    # log-probabilities would only add noise to the policy gradient.  The env computes the gate
+    # (wrappers: obs['residual_active']).
     gate_policy: bool = spec(False, help="policy mean 0 and no policy gradient where the residual does not act (ours)")
-    # Value normalisation (ours, after skrl's value preprocessor; learn/losses.py): the value network's output
-    # v is standardised, V = mu + sigma * v, and its loss is taken on (target - V) / sigma, so its targets
-    # are O(1) whatever the reward's scale.  mu and sigma are the running mean and std of the discounted
-    # return accumulated since the episode's start (the running return of SB3's VecNormalize: over the steps
-    # of whole episodes it has the spread of the return-to-go, not its exact statistics), which the training
-    # wrapper writes into the observation ('discounted_return') so that Brax's observation normaliser keeps
-    # them (summed over the devices) with no state of our own.
-    normalize_values: bool = spec(
-        False, help="value network learns standardised returns (running mean/std of the discounted return; ours)"
-    )
-
-    # Exploration noise held (ours, after gSDE's noise resampled every n steps): the policy still decides at every
-    # step (mean and std from the current observation), but its Gaussian noise eps, x = mean + std * eps, is
-    # drawn once per this many decisions (and at each episode start) and kept in between; the log-probability is
-    # the per-step Gaussian's.  Why: white joint-velocity noise at 50 Hz is averaged away by the closed loop
-    # (PID, admittance, IK), so one step's noise hardly moves the hooks, and neither the critic nor the
-    # advantages see what a higher hook is worth (scripts/diagnostics/gradient_along_lift.py: the training's
-    # estimate along the lift has the wrong sign); held k steps, a deviation moves them as a held residual
-    # does, while the decisions stay per step (the paper's formulation).  The training wrapper draws eps and
-    # hands it to the policy in obs['exploration_noise'].  1 = white noise (Brax's).
-    noise_hold_steps: int = spec(
-        1, ge=1, help="exploration noise held for this many policy decisions (decisions stay per step; 1 = white)"
-    )
-    # Normalised observations clipped to [-c, c] before both networks (skrl's RunningStandardScaler, which the
-    # paper trained with, clips at 5; Brax does not clip).  Why: a feature that hardly varies in the first
-    # batches gets a tiny running std, and when it does vary its normalised value is huge (observations.py
-    # measured 2.9e4 for the previous residual before it was made to vary).  The privileged critic's container
-    # height and velocity do not vary until the first lifts: without a clip its value loss averaged 1.3e8
-    # (scaled units) over the first 2M steps (e7 in experiments/learning), its gradient filled the joint gradient
-    # clip and the policy hardly moved (KL 2e-4 -> 8e-5).  None = no clip (Brax's, and the committed runs').
+    # Normalised observations clipped to [-c, c] before both networks, as skrl's RunningStandardScaler (the
+    # paper's trainer) clips at 5; Brax does not clip.  A feature that hardly varies in the first batches (the
+    # privileged critic's container height before the first lifts) gets a tiny running std, and once it varies
+    # its normalised value is huge.  None = no clip (Brax's).
     observation_clip: float | None = spec(
         None, gt=0, help="normalised observations clipped to [-c, c] for both networks (skrl: 5; default none)"
     )
-    # Policy mean equivariant under the task's left/right mirror (ours; crane_mjx.sim.symmetry): the network f
-    # gives mean(o) = (f(o) + M_a f(M_o o)) / 2, so the mirrored situation gets exactly the mirrored residual and
-    # every sample trains both sides.  Why: the simulated task is mirror-symmetric (scripts/diagnostics/
-    # side_mirror.py: a right-side episode started as the mirror of a left-side one has the same observations
-    # exactly until the hooks first touch, and the nominal controllers' sides agree), yet a trained MLP is far from
-    # equivariant (|f(o) - M_a f(M_o o)| of the order of |f(o)|) and one seed's 6.7-point side gap was its own (it
-    # swapped sides under the mirror: docs/research_log.md, 2026-12-20).  The std stays the network's.
+    # Policy mean equivariant under the task's left/right mirror (crane_mjx.sim.symmetry): mean(o) = (f(o) +
+    # M_a f(M_o o)) / 2, so the mirrored situation gets exactly the mirrored residual and every sample trains
+    # both sides.  The simulated task is mirror-symmetric, a trained MLP is not.  The std stays the network's.
     mirror_symmetric_policy: bool = spec(
         False, help="policy mean made equivariant under the left/right mirror (both sides act alike; ours)"
     )
@@ -132,12 +79,12 @@ class NetworkConfig:
     @property
     def dict_observation(self) -> bool:
         """Whether the networks read Brax's dict observation instead of the plain 78 values."""
-        return self.critic_input or self.gate_policy or self.normalize_values or self.noise_hold_steps > 1
+        return self.critic_input or self.gate_policy
 
     @property
     def critic_input(self) -> bool:
         """Whether the value network reads its own observation ('privileged_state') beside the policy's."""
-        return self.privileged_critic or self.critic_episode_params or self.critic_without_previous_action
+        return self.privileged_critic or self.critic_without_previous_action
 
 
 @dataclasses.dataclass(frozen=True)
@@ -183,13 +130,6 @@ class PPOConfig:
         "NONE", help="NONE (a constant learning rate) or ADAPTIVE_KL (it follows desired_kl)"
     )
     desired_kl: float = spec(0.01, gt=0, help="KL per update that learning_rate_schedule ADAPTIVE_KL aims at")
-    # Critic warm-up (ours; learn/losses.py): the first critic_warmup_steps env steps train the value network
-    # alone, the policy's parameters bit-identical (its gradient is zero, so Adam moves nothing); then a
-    # fresh optimizer trains both.  Why: the actor otherwise learns from the first batch on, on normalised
-    # advantages of a critic still far from its targets.
-    critic_warmup_steps: int = spec(
-        0, ge=0, help="env steps of value-only updates at the start, the policy unchanged (ours; default 0)"
-    )
     normalize_observations: bool = spec(True, help="running observation normalisation")
     seed: int = spec(0, ge=0, help="training seed")
     # Every evaluation runs the same num_eval_envs episodes (seed eval_seed, the same for every run), so
@@ -368,15 +308,6 @@ def evals_for(p: PPOConfig, remaining: int) -> int:
     return max(2, round(remaining / eval_interval(p)) + 1)
 
 
-def trained_steps(brax_kwargs: dict) -> int:
-    """The env steps ``ppo.train(**brax_kwargs)`` trains for: Brax rounds num_timesteps up to whole training
-    steps, the same number between every two evaluations."""
-    k = brax_kwargs
-    per_training_step = k["batch_size"] * k["unroll_length"] * k["num_minibatches"] * k["action_repeat"]
-    intervals = max(k["num_evals"] - 1, 1)
-    return math.ceil(k["num_timesteps"] / (intervals * per_training_step)) * intervals * per_training_step
-
-
 def extend_run(cfg: TrainConfig, num_timesteps: int) -> TrainConfig:
     """The run's config with a new total step count (``--resume --num-timesteps``), same eval interval."""
     p = cfg.ppo
@@ -395,12 +326,6 @@ def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
     validate(cfg.env)
     fields.check(cfg.ppo, "ppo.")  # every PPO value's type and range, from the field definitions above
     p = cfg.ppo
-    if p.network.normalize_values and not p.normalize_observations:
-        raise ConfigError(
-            "ppo.network.normalize_values needs ppo.normalize_observations = True (the return's statistics are "
-            "kept by the observation normaliser)",
-            key="ppo.network.normalize_values",
-        )
     if not cfg.env.residual.enabled:
         raise ConfigError("training needs residual.enabled = True", key="residual.enabled")
     if p.num_envs % device_count:
@@ -430,157 +355,6 @@ def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
             key="residual.hold_steps",
         )
     return cfg
-
-
-RETURN_KEY = "discounted_return"  # the observation entry whose running statistics normalise the values
-
-
-def network_factory(net: NetworkConfig, reward_scaling: float = 1.0):
-    """``network_factory`` for ppo.train: Brax PPO networks with the configured sizes.  ``reward_scaling``
-    (the run's ppo.reward_scaling) is the unit of a normalised value network's output."""
-    import jax
-
-    from crane_mjx.learn._brax import ppo_networks
-
-    # 'normal' (not Brax's default 'tanh_normal'): only that policy module honours init_noise_std and
-    # mean_kernel_init; Brax's tanh_normal MLP ignores both silently.  The env clips actions to [-1, 1].
-    kwargs = dict(
-        policy_hidden_layer_sizes=net.policy_hidden,
-        value_hidden_layer_sizes=net.value_hidden,
-        distribution_type="normal",
-        noise_std_type="scalar",
-        init_noise_std=net.init_noise_std,
-        mean_clip_scale=net.mean_clip_scale,
-    )
-    if net.zero_init_mean:
-        kwargs["mean_kernel_init_fn"] = lambda: jax.nn.initializers.zeros
-    if net.critic_input:
-        kwargs.update(policy_obs_key="state", value_obs_key="privileged_state")
-    make = functools.partial(ppo_networks.make_ppo_networks, **kwargs)
-
-    def networks(*args, **kw):
-        if net.observation_clip is not None:
-            normalize = kw.get("preprocess_observations_fn", _identity)
-            kw["preprocess_observations_fn"] = clipped(normalize, net.observation_clip)
-        built = make(*args, **kw)
-        if net.mirror_symmetric_policy:
-            action_size = args[1] if len(args) > 1 else kw["action_size"]
-            built = mirror_symmetric_policy(built, residual_space="tcp" if action_size == 3 else "joint")
-        if net.gate_policy:
-            built = gate_policy(built)
-        if net.normalize_values:
-            built = denormalized_values(built, reward_scaling)
-        if net.noise_hold_steps > 1:
-            built = held_noise(built)
-        return built
-
-    return networks
-
-
-def _identity(obs, processor_params):
-    return obs
-
-
-def clipped(preprocess, clip: float):
-    """Brax's observation preprocessing (the running normaliser) followed by a clip to [-clip, clip], on every
-    entry of a dict observation."""
-    import jax
-    import jax.numpy as jnp
-
-    def apply(obs, processor_params):
-        return jax.tree_util.tree_map(lambda x: jnp.clip(x, -clip, clip), preprocess(obs, processor_params))
-
-    return apply
-
-
-def return_statistics(normalizer_params, reward_scaling: float):
-    """(mean, std) of the discounted return in scaled reward units, from Brax's observation normaliser, with
-    no gradient: the normalisation's constants, not parameters."""
-    import jax
-
-    mean = jax.lax.stop_gradient(normalizer_params.mean[RETURN_KEY][..., 0])
-    std = jax.lax.stop_gradient(normalizer_params.std[RETURN_KEY][..., 0])
-    return reward_scaling * mean, reward_scaling * std
-
-
-def denormalized_values(networks, reward_scaling: float):
-    """The value network's output v read as standardised: V = mean + std * v (``NetworkConfig.normalize_values``)."""
-    from crane_mjx.learn._brax import brax_networks
-
-    inner = networks.value_network
-
-    def apply(processor_params, value_params, obs):
-        mean, std = return_statistics(processor_params, reward_scaling)
-        return mean + std * inner.apply(processor_params, value_params, obs)
-
-    return networks.replace(value_network=brax_networks.FeedForwardNetwork(init=inner.init, apply=apply))
-
-
-NOISE_KEY = "exploration_noise"  # the observation entry with the held exploration noise (noise_hold_steps > 1)
-NOISE_SIZE = 7  # drawn for the largest action (7 joints); a 3-d TCP residual reads the first 3
-
-
-def held_noise(networks):
-    """PPO networks whose policy samples x = mean + std * obs['exploration_noise'] (``noise_hold_steps``): the
-    policy's output carries the wrapper's noise as a third entry, which only sampling reads; the
-    log-probability, entropy, mode and KL are those of the Gaussian (mean, std)."""
-    from crane_mjx.learn._brax import brax_distribution, brax_networks
-
-    inner = networks.policy_network
-
-    def apply(processor_params, policy_params, obs):
-        loc, std = inner.apply(processor_params, policy_params, obs)
-        return loc, std, obs[NOISE_KEY][..., : loc.shape[-1]]
-
-    class HeldNoiseNormal(brax_distribution.NormalDistribution):
-        def create_dist(self, parameters):
-            return super().create_dist(parameters[:2])
-
-        def sample_no_postprocessing(self, parameters, seed):
-            loc, std, eps = parameters
-            return loc + std * eps
-
-    return networks.replace(
-        policy_network=brax_networks.FeedForwardNetwork(init=inner.init, apply=apply),
-        parametric_action_distribution=HeldNoiseNormal(networks.parametric_action_distribution.param_size),
-    )
-
-
-def mirror_symmetric_policy(networks, residual_space: str = "joint"):
-    """PPO networks whose policy mean is (f(o) + M_a f(M_o o)) / 2 (NetworkConfig.mirror_symmetric_policy): the
-    observation's mirror on the raw observation, before the normaliser, so both halves see normalised inputs."""
-    from crane_mjx.learn._brax import brax_networks
-    from crane_mjx.sim.symmetry import mirror_action, mirror_observation
-
-    inner = networks.policy_network
-
-    def apply(processor_params, policy_params, obs):
-        if isinstance(obs, dict):  # the policy reads 'state'; the other entries (gate, noise) are side-free
-            mirrored = {**obs, "state": mirror_observation(obs["state"], residual_space)}
-        else:
-            mirrored = mirror_observation(obs, residual_space)
-        loc, std = inner.apply(processor_params, policy_params, obs)
-        loc_mirrored, _ = inner.apply(processor_params, policy_params, mirrored)
-        return 0.5 * (loc + mirror_action(loc_mirrored, residual_space)), std
-
-    return networks.replace(policy_network=brax_networks.FeedForwardNetwork(init=inner.init, apply=apply))
-
-
-def gate_policy(networks):
-    """PPO networks whose policy outputs mean 0 and a gradient-free std where obs['residual_active'] is 0."""
-    import jax
-    import jax.numpy as jnp
-
-    from crane_mjx.learn._brax import brax_networks
-
-    inner = networks.policy_network
-
-    def apply(processor_params, policy_params, obs):
-        loc, std = inner.apply(processor_params, policy_params, obs)
-        on = jnp.asarray(obs["residual_active"], loc.dtype)
-        return loc * on, on * std + (1.0 - on) * jax.lax.stop_gradient(std)
-
-    return networks.replace(policy_network=brax_networks.FeedForwardNetwork(init=inner.init, apply=apply))
 
 
 def ppo_kwargs(cfg: TrainConfig) -> dict:
@@ -613,7 +387,7 @@ def ppo_kwargs(cfg: TrainConfig) -> dict:
         log_training_metrics=p.log_training_metrics,
         # Brax's EpisodeMetricsLogger counts decisions (wrapper steps), not control steps
         training_metrics_steps=max(1, p.training_metrics_steps // cfg.env.residual.hold_steps),
-        network_factory=network_factory(p.network, p.reward_scaling),
+        network_factory=networks.network_factory(p.network),
         action_repeat=cfg.env.residual.hold_steps,
         max_devices_per_host=p.max_devices_per_host,
     )

@@ -110,9 +110,6 @@ class Logger:
         from tensorboardX import SummaryWriter
 
         self.logdir, self.cfg, self.offset = logdir, cfg, step_offset
-        # the run's step at the start of the current ppo.train call (Brax counts from 0 in each call):
-        # the process's offset, then the end of a critic warm-up (train.run sets it)
-        self.phase_offset = step_offset
         self.time_budget_s, self.command, self.writes_files = time_budget_s, command, writes_files
         # the code and the machine of this process, as every other result file records them (a resumed run's
         # summary names those of its last process)
@@ -140,9 +137,9 @@ class Logger:
     def progress_fn(self, step, metrics):
         if not any(k.startswith("eval/") for k in metrics):
             return self._training_episodes(step, metrics)
-        step = int(step) + self.phase_offset
-        if self.phase_offset and step == self.phase_offset and any(h["step"] == step for h in self.history):
-            return  # the initial evaluation of a resumed run or after a warm-up repeats the last one: keep that row
+        step = int(step) + self.offset  # Brax counts from 0 in each process
+        if self.offset and step == self.offset and any(h["step"] == step for h in self.history):
+            return  # the initial evaluation of a resumed run repeats the last one: keep that row
         elapsed = time.perf_counter() - self.t0
         scalars = {k: float(v) for k, v in metrics.items() if _is_scalar(v)}
         for k, v in scalars.items():
@@ -246,7 +243,7 @@ class Logger:
         policy, exploration noise on), every ppo.training_metrics_steps; its step counts this run only.  Each
         episode was played over its whole length by the policies of then (at 2,048 envs, the last 2.66M env
         steps): a lagged view of the policy (experiments/diagnostics/training_episode_stats.txt)."""
-        step = int(step) + self.phase_offset
+        step = int(step) + self.offset
         scalars = {"train_episode/" + k.removeprefix("episode/"): float(v) for k, v in metrics.items() if _is_scalar(v)}
         for k, v in scalars.items():
             self.writer.add_scalar(k, v, step)

@@ -21,9 +21,9 @@ import sys
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
 from crane_mjx import _xla, cli, files
 from crane_mjx.errors import ConfigError, UserError
-from crane_mjx.learn import checkpoint, flags, hosts, losses
+from crane_mjx.learn import checkpoint, flags, hosts
 from crane_mjx.learn.interrupt import StopRequested
-from crane_mjx.learn.ppo_config import TrainConfig, evals_for, extend_run, ppo_kwargs, trained_steps, validate_train
+from crane_mjx.learn.ppo_config import TrainConfig, evals_for, extend_run, ppo_kwargs, validate_train
 from crane_mjx.learn.progress import Logger, TimeBudgetReached, read_history
 from crane_mjx.provenance import command_line
 
@@ -48,21 +48,12 @@ class RunPlan:
         """Env steps this process trains."""
         return self.cfg.ppo.num_timesteps - self.offset
 
-    def phases(self) -> list[tuple[int, bool]]:
-        """(end step, value only) of this process's ``ppo.train`` calls: what is left of the critic warm-up
-        (``ppo.critic_warmup_steps``, value-only updates), then the rest of the run."""
-        warmup = min(self.cfg.ppo.critic_warmup_steps, self.cfg.ppo.num_timesteps)
-        ends = [(warmup, True)] if self.offset < warmup else []
-        return ends + [(self.cfg.ppo.num_timesteps, False)]
-
-    def brax_kwargs(self, start: int | None = None, end: int | None = None) -> dict:
-        """``brax.training.agents.ppo.train``'s keywords for the steps ``start`` to ``end`` (default: this
-        process's part of the run) at the run's own evaluation interval, with fresh randomness after a resume
-        or a warm-up."""
+    def brax_kwargs(self) -> dict:
+        """``brax.training.agents.ppo.train``'s keywords for this process's part of the run, at the run's own
+        evaluation interval, with fresh randomness after a resume."""
         p = self.cfg.ppo
-        start = self.offset if start is None else start
-        steps = (p.num_timesteps if end is None else end) - start
-        part = dataclasses.replace(p, num_timesteps=steps, num_evals=evals_for(p, steps), seed=p.seed + start)
+        steps = p.num_timesteps - self.offset
+        part = dataclasses.replace(p, num_timesteps=steps, num_evals=evals_for(p, steps), seed=p.seed + self.offset)
         return ppo_kwargs(dataclasses.replace(self.cfg, ppo=part))
 
     def describe(self) -> str:
@@ -70,11 +61,9 @@ class RunPlan:
         p, what = self.cfg.ppo, "resume" if self.resume else "new run"
         start = f" from step {self.offset:,d}" if self.offset else ""
         init = f", parameters of {self.init_from[0]} step {self.init_from[1]:,d}" if self.init_from else ""
-        warmup = [end for end, value_only in self.phases() if value_only]
-        warmup_text = f", value-only updates (critic warm-up) to step {warmup[0]:,d}" if warmup else ""
         return (
             f"{what}{start}{init}: {self.logdir}, {self.cfg.variant}, {self.cfg.env.backend} physics, "
-            f"{self.remaining:,d} env steps to {p.num_timesteps:,d} in {p.num_envs} envs{warmup_text}, "
+            f"{self.remaining:,d} env steps to {p.num_timesteps:,d} in {p.num_envs} envs, "
             f"{evals_for(p, self.remaining)} evaluations of {p.num_eval_envs} episodes"
         )
 
@@ -221,26 +210,15 @@ def run(plan: RunPlan) -> int:
     try:
         eval_env = FixedEpisodes(CraneLiftEnv(cfg.env), cfg.ppo.eval_seed) if cfg.ppo.fixed_eval_episodes else None
         with logger.interrupt.deferred():  # Ctrl-C: stop at the next evaluation (see learn/interrupt.py)
-            start, params = plan.offset, restore_params
-            for end, value_only in plan.phases():
-                if start >= end:  # Brax's rounding carried the warm-up past the run's end
-                    break
-                kwargs = plan.brax_kwargs(start, end)
-                logger.phase_offset = start
-                # a warm-up's end: the next call starts from its parameters with a fresh optimizer
-                with losses.installed(value_only=value_only, normalize_values=cfg.ppo.network.normalize_values):
-                    _, params, _ = ppo.train(
-                        environment=CraneLiftEnv(cfg.env),
-                        eval_env=eval_env,
-                        wrap_env_fn=functools.partial(
-                            wrap_for_brax_training, network=cfg.ppo.network, discounting=cfg.ppo.discounting
-                        ),
-                        progress_fn=logger.progress_fn,
-                        policy_params_fn=logger.policy_params_fn,
-                        restore_params=params,
-                        **kwargs,
-                    )
-                start += trained_steps(kwargs)
+            ppo.train(
+                environment=CraneLiftEnv(cfg.env),
+                eval_env=eval_env,
+                wrap_env_fn=functools.partial(wrap_for_brax_training, network=cfg.ppo.network),
+                progress_fn=logger.progress_fn,
+                policy_params_fn=logger.policy_params_fn,
+                restore_params=restore_params,
+                **plan.brax_kwargs(),
+            )
     except TimeBudgetReached as err:
         stopped = str(err)
         print(stopped)

@@ -27,8 +27,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from crane_mjx.learn.ppo_config import NOISE_KEY, NOISE_SIZE, RETURN_KEY, NetworkConfig
-from crane_mjx.sim.env import EPISODE_PARAM_FEATURES, METRIC_KEYS, PRIVILEGED_FEATURES, CraneLiftEnv, State
+from crane_mjx.learn.ppo_config import NetworkConfig
+from crane_mjx.sim.env import METRIC_KEYS, PRIVILEGED_FEATURES, CraneLiftEnv, State
 from crane_mjx.sim.observations import LAYOUT, OBS_SIZE
 from crane_mjx.sim.terminations import FAILURES
 
@@ -44,11 +44,9 @@ class ResamplingAutoReset:
         env: CraneLiftEnv,
         network: NetworkConfig | None = None,
         fixed_reset_seed: int | None = None,
-        discounting: float = 1.0,
     ):
         self.env = env
         self.network = network or NetworkConfig()
-        self.discounting = discounting  # per wrapper step: the discounted return of NetworkConfig.normalize_values
         self.fixed_reset_seed = fixed_reset_seed
         self.restarts = fixed_reset_seed is None
         # one wrapper step = residual.hold_steps control steps with the same action (Brax's action_repeat)
@@ -73,16 +71,7 @@ class ResamplingAutoReset:
             obs["privileged_state"] = critic_observation(self.env, net, state)
         if net.gate_policy:
             obs["residual_active"] = self._residual_active(state.task).astype(jnp.float32)[:, None]
-        if net.normalize_values:
-            obs[RETURN_KEY] = state.info["discounted_return"][:, None]
-        if net.noise_hold_steps > 1:
-            obs[NOISE_KEY] = state.info[NOISE_KEY]
         return state.replace(obs=obs)
-
-    def _noise(self, rng: jax.Array) -> jax.Array:
-        """Fresh exploration noise per env (NetworkConfig.noise_hold_steps), from a key folded off the env's
-        rng (the rng's own splits, which draw the episodes, stay what they are without the noise)."""
-        return jax.vmap(lambda k: jax.random.normal(jax.random.fold_in(k, 0x6E6F), (NOISE_SIZE,)))(rng)
 
     @property
     def action_size(self) -> int:
@@ -121,10 +110,6 @@ class ResamplingAutoReset:
         }
         if self.restarts:
             info.update(next_start=_start(pool), next_start_fresh=jnp.ones(n))
-        if self.network.normalize_values:
-            info["discounted_return"] = jnp.zeros(n)
-        if self.network.noise_hold_steps > 1:
-            info.update({NOISE_KEY: self._noise(keys[:, 2]), "noise_age": jnp.zeros(n)})
         return self._observe(state.replace(info=info, done=state.done.astype(jnp.float32)))
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -175,15 +160,6 @@ class ResamplingAutoReset:
         }
         if self.restarts:
             new_info.update(next_start=pool, next_start_fresh=jnp.where(done, 0.0, fresh))
-        if self.network.normalize_values:
-            # r_t + gamma * (the same sum one step before, 0 at an episode's start); kept on the done step
-            new_info["discounted_return"] = stepped.reward + self.discounting * keep * info["discounted_return"]
-        if self.network.noise_hold_steps > 1:
-            # a new draw after noise_hold_steps decisions and for each new episode (the next step starts one)
-            age = info["noise_age"] + 1.0
-            redraw = (age >= self.network.noise_hold_steps) | done
-            new_info[NOISE_KEY] = jnp.where(redraw[:, None], self._noise(keys[:, 0]), info[NOISE_KEY])
-            new_info["noise_age"] = jnp.where(redraw, 0.0, age)
         return self._observe(
             stepped.replace(
                 data=start["data"], task=start["task"], obs=start["obs"], done=done.astype(jnp.float32), info=new_info
@@ -232,23 +208,18 @@ class FixedEpisodes:
 
 def critic_observation(env: CraneLiftEnv, net: NetworkConfig, state: State) -> jax.Array:
     """The value network's own input (batched states): the policy's 78 values (without the previous action,
-    71, with ``critic_without_previous_action``), then env.PRIVILEGED_FEATURES (``privileged_critic``), then
-    env.EPISODE_PARAM_FEATURES (``critic_episode_params``)."""
+    71, with ``critic_without_previous_action``), then env.PRIVILEGED_FEATURES (``privileged_critic``)."""
     start, end = LAYOUT["prev_action"]
     assert end == OBS_SIZE  # the slot is the observation's last: dropping it keeps the rest in place
     parts = [state.obs[..., :start] if net.critic_without_previous_action else state.obs]
     if net.privileged_critic:
         parts.append(jax.vmap(env.privileged_observation)(state.data, state.task))
-    if net.critic_episode_params:
-        parts.append(jax.vmap(env.episode_param_observation)(state.task))
     return jnp.concatenate(parts, axis=-1)
 
 
 def observation_size(network: NetworkConfig | None = None):
     """What Brax's networks are built for: 78, or a dict {'state': (78,), 'privileged_state': (78 - 7
-    (without the previous action) + 10 (privileged critic) + 23 (episode parameters),), 'residual_active':
-    (1,) (gated policy), 'discounted_return': (1,) (normalised values), 'exploration_noise': (7,) (held
-    noise)}."""
+    (without the previous action) + 10 (privileged critic),), 'residual_active': (1,) (gated policy)}."""
     net = network or NetworkConfig()
     if not net.dict_observation:
         return OBS_SIZE
@@ -256,15 +227,10 @@ def observation_size(network: NetworkConfig | None = None):
     if net.critic_input:
         start, end = LAYOUT["prev_action"]
         extra = len(PRIVILEGED_FEATURES) * net.privileged_critic
-        extra += len(EPISODE_PARAM_FEATURES) * net.critic_episode_params
         extra -= (end - start) * net.critic_without_previous_action
         size["privileged_state"] = (OBS_SIZE + extra,)
     if net.gate_policy:
         size["residual_active"] = (1,)
-    if net.normalize_values:
-        size[RETURN_KEY] = (1,)
-    if net.noise_hold_steps > 1:
-        size[NOISE_KEY] = (NOISE_SIZE,)
     return size
 
 
@@ -294,7 +260,6 @@ def wrap_for_brax_training(
     action_repeat: int = 1,
     randomization_fn=None,
     network: NetworkConfig | None = None,
-    discounting: float = 1.0,
 ) -> ResamplingAutoReset:
     """``wrap_env_fn`` for ``brax.training.agents.ppo.train``.
 
@@ -315,4 +280,4 @@ def wrap_for_brax_training(
         raise ValueError(
             f"episode_length {episode_length} != env termination.episode_steps {env.cfg.termination.episode_steps}"
         )
-    return ResamplingAutoReset(env, network=network, fixed_reset_seed=fixed_seed, discounting=discounting)
+    return ResamplingAutoReset(env, network=network, fixed_reset_seed=fixed_seed)

@@ -35,7 +35,6 @@ from crane_mjx.fields import replace
 from crane_mjx.learn import checkpoint
 from crane_mjx.learn._brax import ppo_losses
 from crane_mjx.learn.policy import build_networks, param_template
-from crane_mjx.learn.ppo_config import NOISE_KEY, NOISE_SIZE
 from crane_mjx.learn.wrappers import critic_observation
 from crane_mjx.provenance import environment_info, git_commit
 from crane_mjx.sim.env import CraneLiftEnv
@@ -46,8 +45,6 @@ step = int(sys.argv[2])
 episodes = int(sys.argv[3]) if len(sys.argv) > 3 else 256
 delta = float(sys.argv[4]) if len(sys.argv) > 4 else 0.1
 cfg = checkpoint.read_config(run)
-if cfg.ppo.network.normalize_values:
-    raise SystemExit("error: this diagnostic does not read runs with normalised values")
 env = CraneLiftEnv(replace(cfg.env, backend="native"))
 p = cfg.ppo
 nets = build_networks(cfg)
@@ -72,8 +69,6 @@ def network_input(s):
         obs["privileged_state"] = critic_observation(env, net, s)
     if net.gate_policy:
         obs["residual_active"] = jax.vmap(env.residual_active_next)(s.task).astype(jnp.float32)[:, None]
-    if net.noise_hold_steps > 1:  # read only by the policy's sampling, which this script does itself (white)
-        obs[NOISE_KEY] = jnp.zeros(s.obs.shape[:-1] + (NOISE_SIZE,))
     return obs
 
 

@@ -18,13 +18,29 @@ class ArgumentParser(argparse.ArgumentParser):
         self.exit(2, f"error: {' '.join(message.split())} (--help lists the flags of {self.prog})\n")
 
 
-def add_episode_flags(
-    p: argparse.ArgumentParser, *, episodes_help: str, antiswing_help: str, backend_help: str
-) -> None:
+# --backend of every command: "auto" (the default) picks the physics engine that suits JAX's default device
+BACKEND_CHOICES = ("auto", "mjx", "native")
+BACKEND_HELP = (
+    "physics engine: auto (default: MuJoCo C on the host where JAX's default device is a CPU, MJX where it is a "
+    "GPU or TPU), mjx (MuJoCo XLA) or native (MuJoCo C through a host callback); docs/task.md"
+)
+
+
+def resolve_backend(backend: str | None) -> str:
+    """The engine ``--backend`` names; ``auto`` (or None) asks JAX for its default device (which starts JAX's
+    backends: call it after the host-device count is set): MuJoCo's C engine on a CPU, where it runs the same
+    episodes several times faster than MJX, and MJX on a GPU or TPU, where the native engine's callback would
+    leave the accelerator idle."""
+    if backend not in (None, "auto"):
+        return backend
+    import jax
+
+    return "native" if jax.default_backend() == "cpu" else "mjx"
+
+
+def add_episode_flags(p: argparse.ArgumentParser, *, episodes_help: str, antiswing_help: str) -> None:
     """The flags that say which of the study's episodes run and under which controller and conditions, shared
     by ``crane_mjx.evaluate`` and ``crane_mjx.render`` (so that episode i of the one is episode i of the other)."""
-    from crane_mjx.sim.config import BACKENDS
-
     p.add_argument(
         "--policy",
         type=pathlib.Path,
@@ -45,7 +61,7 @@ def add_episode_flags(
     p.add_argument("--side", choices=("left", "right", "both"), default="both")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--episode-steps", type=int, default=None, help="time limit (default: the paper's 1300)")
-    p.add_argument("--backend", choices=BACKENDS, default="mjx", help=backend_help)
+    p.add_argument("--backend", choices=BACKEND_CHOICES, default="auto", help=BACKEND_HELP)
     p.add_argument(
         "--set",
         action="append",
@@ -59,7 +75,7 @@ def add_episode_flags(
 
 def note_engine(backend: str, flag: str = "--backend") -> None:
     """One line on stderr when MJX physics runs on a CPU, where MuJoCo's C engine runs the same episodes several
-    times faster (docs/task.md, physics back-ends): the user chose MJX or left the default."""
+    times faster (docs/task.md, physics back-ends): the user chose MJX."""
     if backend != "mjx":
         return
     import jax

@@ -107,7 +107,9 @@ def test_axes_expand_into_runs_with_trains_own_config(tmp_path):
         "tracking_antiswing_rrl__seed2__perception.enabled=true__termination.episode_steps=1000",
     ]
     job = grid.trains[1]
-    assert job.logdir == (tmp_path / "g" / "runs" / job.name) and job.backend == "native"  # the quick preset's
+    assert (
+        job.logdir == (tmp_path / "g" / "runs" / job.name) and job.backend == "auto"
+    )  # no --backend: each process picks its machine's
     cfg = flags.build_config(train.parse_args([*job.args, "--logdir", "x"]))
     assert (cfg.variant, cfg.ppo.seed, cfg.ppo.num_evals) == ("tracking_rrl", 2, 3)
     assert cfg.env.perception.enabled and cfg.env.termination.episode_steps == 1000

@@ -908,14 +908,17 @@ def test_training_envs_restart_and_evaluation_envs_stay_at_their_last_state():
 
 
 def test_dry_run_checks_and_prints_the_plan_without_writing_or_compiling(tmp_path, capsys):
-    from crane_mjx import _xla
+    from crane_mjx import _xla, cli
     from crane_mjx.learn import train
 
     counter = _xla.CompilationCounter()
     logdir = tmp_path / "run"
     assert train.main([*TINY, "--num-timesteps", "800", "--num-evals", "3", "--logdir", str(logdir), "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith(f"new run: {logdir}, tracking_antiswing_rrl, mjx physics, 800 env steps to 800 in 8 envs")
+    engine = cli.resolve_backend("auto")  # no --backend: the machine's engine (native on a CPU)
+    assert out.startswith(
+        f"new run: {logdir}, tracking_antiswing_rrl, {engine} physics, 800 env steps to 800 in 8 envs"
+    )
     assert "3 evaluations of 8 episodes" in out
     assert not logdir.exists() and counter.lowerings == 0
     # a resumed run's plan starts at its last complete checkpoint

@@ -20,7 +20,7 @@
 
     [study]                            # optional: each run's best policy on the study's paired episodes
     episodes = 300
-    backend = "native"                 # default: the run's own
+    backend = "native"                 # default: the run's --backend, else auto
     scale_range = [0.5, 1.5]
     nominal = true                     # the nominal controller on the same episodes (McNemar in the summary)
     [study.conditions]                 # name -> crane_mjx.evaluate --set items (default: ideal = [])
@@ -81,7 +81,7 @@ class TrainJob:
     args: tuple[str, ...]  # without --logdir / --no-progress, which the task adds
     num_timesteps: int  # the run's budget as its config holds it (a resumed attempt passes it again)
     axes: dict  # the axis values that made this run, for the summary
-    backend: str  # the run's physics engine (its config's env.backend)
+    backend: str  # the run's --backend (its config's env.backend), or auto where it gives none
     antiswing: bool  # the run's variant has the anti-swing term (its nominal controller's)
     overrides: tuple[str, ...]  # the run's --set items
     config: Any = None  # the run's TrainConfig as crane_mjx.train builds it from ``args``
@@ -285,7 +285,7 @@ def load(path: str | pathlib.Path, out: pathlib.Path | None = None) -> Grid:
                 args=tuple(args),
                 num_timesteps=cfg.ppo.num_timesteps,
                 axes=point,
-                backend=cfg.env.backend,
+                backend=cfg.env.backend if "--backend" in args else "auto",  # as the run's process resolves it
                 antiswing=bool(cfg.env.antiswing.enabled),
                 overrides=tuple(sets),
                 config=cfg,

@@ -17,7 +17,6 @@ import typing
 from crane_mjx import cli, fields
 from crane_mjx.fields import parse_set, replace
 from crane_mjx.learn.ppo_config import RRL_VARIANTS, TRAIN_PRESETS, NetworkConfig, PPOConfig, TrainConfig
-from crane_mjx.sim.config import BACKENDS
 
 PPO_FIELDS = tuple(f for f in dataclasses.fields(PPOConfig) if f.name != "network")
 NETWORK_FIELDS = tuple(f for f in dataclasses.fields(NetworkConfig) if fields.help_of(f) is not None)
@@ -95,13 +94,7 @@ def parser(description: str) -> argparse.ArgumentParser:
         default=None,
         help="default: runs/<preset>_<variant>, with --backend native runs/<preset>_<variant>_native",
     )
-    p.add_argument(
-        "--backend",
-        choices=BACKENDS,
-        default=None,
-        help="physics engine: mjx (MuJoCo XLA, the default) or native (MuJoCo C on the host through a "
-        "callback, several times faster on CPU; not on a GPU; docs/task.md)",
-    )
+    p.add_argument("--backend", choices=cli.BACKEND_CHOICES, default=None, help=cli.BACKEND_HELP)
     p.add_argument("--resume", action="store_true", help="continue from the last complete checkpoint in --logdir")
     p.add_argument(
         "--init-from",
@@ -212,13 +205,19 @@ def config_overrides(args) -> list[str]:
     return given
 
 
+def engine_left_to_the_machine(args) -> bool:
+    """Whether the command line leaves the physics engine to ``--backend auto`` (neither ``--backend mjx|native``
+    nor ``--set backend=...``): ``train.prepare`` then picks the machine's engine."""
+    return args.backend in (None, "auto") and not any(parse_set(item)[0] == "backend" for item in args.set)
+
+
 def build_config(args) -> TrainConfig:
     """The preset's config with the command line's changes (not yet checked: ``validate_train`` does that)."""
     cfg = TRAIN_PRESETS[args.preset](args.variant)
     env_changes = {}
     if args.scale_range is not None:
         env_changes["randomization.scale_range"] = tuple(args.scale_range)
-    if args.backend is not None:
+    if args.backend not in (None, "auto"):  # auto (the default): train.prepare picks the machine's engine
         env_changes["backend"] = args.backend
     for item in args.set:
         key, value = parse_set(item)

@@ -248,7 +248,6 @@ def train(cfg, logdir: pathlib.Path, *, progress: bool = True, command: str = ""
 
 def main(argv=None) -> int:
     from crane_mjx.learn.ppo_config import RRL_VARIANTS, TRAIN_PRESETS, validate_train
-    from crane_mjx.sim.config import BACKENDS
 
     p = cli.ArgumentParser(
         prog="python -m crane_mjx.skrl_ppo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -261,7 +260,7 @@ def main(argv=None) -> int:
         help="env and formulation (default paper_plain)",
     )
     p.add_argument("--variant", choices=RRL_VARIANTS, default="tracking_antiswing_rrl", help="RRL configuration")
-    p.add_argument("--backend", choices=BACKENDS, default="native", help="physics engine (default native)")
+    p.add_argument("--backend", choices=cli.BACKEND_CHOICES, default="auto", help=cli.BACKEND_HELP)
     p.add_argument("--num-timesteps", type=int, default=10_240_000, help="env steps (default 10,240,000)")
     p.add_argument("--num-evals", type=int, default=6, help="evaluations, the first at step 0 (default 6)")
     p.add_argument("--num-envs", type=int, default=None, help="parallel envs (default: the preset's)")
@@ -277,7 +276,7 @@ def main(argv=None) -> int:
     try:
         cfg = TRAIN_PRESETS[args.preset](args.variant)
         env_changes = dict(parse_set(item) for item in args.set)
-        env_changes["backend"] = args.backend
+        env_changes["backend"] = cli.resolve_backend(args.backend)  # recorded in the run's config.json
         ppo_changes = {"num_timesteps": args.num_timesteps, "num_evals": args.num_evals, "seed": args.seed}
         if args.num_envs is not None:
             ppo_changes["num_envs"] = args.num_envs

@@ -21,6 +21,7 @@ import sys
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
 from crane_mjx import _xla, cli, files
 from crane_mjx.errors import ConfigError, UserError
+from crane_mjx.fields import replace
 from crane_mjx.learn import checkpoint, flags, hosts
 from crane_mjx.learn.interrupt import StopRequested
 from crane_mjx.learn.ppo_config import TrainConfig, evals_for, extend_run, ppo_kwargs, validate_train
@@ -69,7 +70,7 @@ class RunPlan:
 
 
 def default_logdir(args) -> pathlib.Path:
-    suffix = "" if args.backend in (None, "mjx") else f"_{args.backend}"
+    suffix = "" if args.backend in (None, "auto", "mjx") else f"_{args.backend}"
     return pathlib.Path("runs") / f"{args.preset}_{args.variant}{suffix}"
 
 
@@ -124,6 +125,10 @@ def prepare(args, argv=None) -> RunPlan:
                     "this run's (the parameters would not fit)"
                 )
     import jax  # after the hosts joined and the host device count is set
+
+    if not args.resume and flags.engine_left_to_the_machine(args):
+        # whatever the preset's engine: the one that suits this machine, recorded in config.json
+        cfg = dataclasses.replace(cfg, env=replace(cfg.env, backend=cli.resolve_backend("auto")))
 
     # Brax splits the envs over every device of every process
     validate_train(cfg, device_count=hosts.local_devices_used(cfg.ppo) * jax.process_count())

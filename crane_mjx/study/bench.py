@@ -39,7 +39,6 @@ import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla, cli, files
 from crane_mjx.errors import ConfigError, UserError
 from crane_mjx.fields import replace
-from crane_mjx.sim.config import BACKENDS
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -50,9 +49,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument(
         "--backends",
         nargs="+",
-        choices=BACKENDS,
-        default=list(BACKENDS),
-        help="physics back-ends of the env and training-wrapper rows (default: mjx native)",
+        choices=cli.BACKEND_CHOICES,
+        default=["auto"],
+        help="physics back-ends of the env and training-wrapper rows: auto (default: MuJoCo C where JAX's "
+        "default device is a CPU, MJX on a GPU), mjx, native, or both",
     )
     p.add_argument("--steps", type=int, default=100, help="control steps per timed run (default 100)")
     p.add_argument("--repeats", type=int, default=2, help="timed runs per measurement, best kept (default 2)")
@@ -328,6 +328,7 @@ def bench_native(env, start, ctrl, batch: int, nstep: int, threads: int, repeats
 def main(argv=None) -> int:
     args = parse_args(argv)
     try:
+        args.backends = list(dict.fromkeys(cli.resolve_backend(b) for b in args.backends))  # as recorded
         check_args(args)
     except UserError as err:
         print(f"error: {err}", file=sys.stderr)

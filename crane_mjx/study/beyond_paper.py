@@ -1,6 +1,6 @@
 """The study's episodes beyond the paper: under hydraulic actuation, and under perception noise of several levels.
 
-    python -m crane_mjx.beyond_paper [--levels 0 0.5 1 2 4] [--episodes 300] [--backend native]
+    python -m crane_mjx.beyond_paper [--levels 0 0.5 1 2 4] [--episodes 300] [--backend auto]
         [--policies experiments/policies] [--policy NAME=RUN ...] [--configurations NAME ...]
         [--conditions paper hydraulic perception hydraulic-effects] [--out experiments/beyond_paper] [--resume]
 
@@ -147,7 +147,7 @@ def main(argv=None) -> int:
     )
     p.add_argument("--levels", type=float, nargs="+", default=[0.0, 0.5, 1.0, 2.0, 4.0])
     p.add_argument("--episodes", type=int, default=300)
-    p.add_argument("--backend", choices=("mjx", "native"), default="native")
+    p.add_argument("--backend", choices=cli.BACKEND_CHOICES, default="auto", help=cli.BACKEND_HELP)
     p.add_argument("--policies", type=pathlib.Path, default=ROOT / "experiments" / "policies")
     p.add_argument(
         "--policy",
@@ -196,6 +196,7 @@ def main(argv=None) -> int:
         print(f"error: --policy: no such run or policy folder: {', '.join(missing)}", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
+    args.backend = cli.resolve_backend(args.backend)  # the engine used, as the study records it
 
     from crane_mjx import files
     from crane_mjx.provenance import git_commit

@@ -18,8 +18,11 @@ def eval_env_config(
     overrides: dict | None = None,
 ) -> EnvConfig:
     """The paper's task with the controller of the configuration (nominal or the policy's variant), simulated by
-    ``backend`` (whatever back-end a policy was trained with); ``overrides`` (dotted keys) change it further
-    (perception, hydraulics: conditions the study's episodes are run under)."""
+    ``backend`` (whatever back-end a policy was trained with; ``auto``: the machine's, ``cli.resolve_backend``);
+    ``overrides`` (dotted keys) change it further (perception, hydraulics: conditions the study's episodes are
+    run under)."""
+    from crane_mjx.cli import resolve_backend
+
     if policy is None:
         cfg = PRESETS["tracking_antiswing" if antiswing in (None, True) else "tracking"]()
     else:
@@ -34,7 +37,7 @@ def eval_env_config(
             actuator=policy.env_config.actuator,
             perception=policy.env_config.perception,
         )
-    changes = {"randomization.scale_range": tuple(scale_range), "backend": backend}
+    changes = {"randomization.scale_range": tuple(scale_range), "backend": resolve_backend(backend)}
     if episode_steps is not None:
         changes["termination.episode_steps"] = episode_steps
     changes.update(overrides or {})

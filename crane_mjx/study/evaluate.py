@@ -47,8 +47,6 @@ def parse_args(argv=None) -> argparse.Namespace:
         p,
         episodes_help="episodes, half left, half right (default 300)",
         antiswing_help="anti-swing term (default: on, or the policy's variant)",
-        backend_help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, "
-        "several times faster on CPU; docs/task.md)",
     )
     p.add_argument(
         "--batch-size",
@@ -231,6 +229,7 @@ def main(argv=None) -> int:
         if policy is not None:
             policy = with_mirror(policy, args.mirror)
         overrides = parse_overrides(args.set)
+        args.backend = cli.resolve_backend(args.backend)  # the engine used, as the result records it
         cfg = eval_env_config(policy, antiswing, args.scale_range, args.episode_steps, args.backend, overrides)
     except UserError as err:
         print(f"error: {err}", file=sys.stderr)

@@ -19,7 +19,7 @@ from crane_mjx import _xla, cli, files
 from crane_mjx.errors import ConfigError, UserError
 from crane_mjx.fields import replace
 from crane_mjx.provenance import command_line, environment_info
-from crane_mjx.sim.config import BACKENDS, EnvConfig, validate
+from crane_mjx.sim.config import EnvConfig, validate
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -50,18 +50,12 @@ def parse_args(argv=None) -> argparse.Namespace:
         type=pathlib.Path,
         default=None,
         help="trained run directory or checkpoint: adds its residual; the env config (anti-swing, "
-        "task, episode length) is the policy's own; --scale-range, --side and --backend (mjx unless given) still apply",
+        "task, episode length) is the policy's own; --scale-range, --side and --backend still apply",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=pathlib.Path, default=None, help="write the summary here")
     p.add_argument("--plot", type=pathlib.Path, default=None, help="plot the first episode to this PNG")
-    p.add_argument(
-        "--backend",
-        choices=BACKENDS,
-        default="mjx",
-        help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, several times "
-        "faster on CPU; docs/task.md)",
-    )
+    p.add_argument("--backend", choices=cli.BACKEND_CHOICES, default="auto", help=cli.BACKEND_HELP)
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
@@ -95,6 +89,7 @@ def main(argv=None) -> int:
     policy = None
     try:
         check_args(args)
+        args.backend = cli.resolve_backend(args.backend)  # the engine used, as the summary records it
         if args.policy is not None:
             from crane_mjx.learn import policy as policy_lib
 

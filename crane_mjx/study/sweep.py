@@ -39,7 +39,6 @@ import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
 from crane_mjx import _xla, cli, files
 from crane_mjx.errors import ConfigError, FileContentError, UserError
 from crane_mjx.provenance import command_line, git_commit
-from crane_mjx.sim.config import BACKENDS
 from crane_mjx.study.conditions import check_episodes, eval_env_config, load_policy
 from crane_mjx.study.plan import ABLATIONS, NOMINAL, NOMINAL_OF, TRAINING_GROUP, Run, plan
 
@@ -58,16 +57,10 @@ def parse_args(argv=None) -> argparse.Namespace:
         "--out",
         type=pathlib.Path,
         default=None,
-        help="output folder (default runs/study, with --backend native runs/study_native; the "
+        help="output folder (default runs/study under MJX, runs/study_native under MuJoCo C; the "
         "committed studies are experiments/results and experiments/results_native)",
     )
-    p.add_argument(
-        "--backend",
-        choices=BACKENDS,
-        default="mjx",
-        help="physics engine: mjx (MuJoCo XLA, default) or native (MuJoCo C on the host, several times "
-        "faster on CPU; docs/task.md)",
-    )
+    p.add_argument("--backend", choices=cli.BACKEND_CHOICES, default="auto", help=cli.BACKEND_HELP)
     p.add_argument("--episodes", type=int, default=300, help="episodes per run (default 300)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
@@ -144,11 +137,12 @@ def _matches(path: pathlib.Path, run: Run, seed: int, policy, episode_steps: int
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    if args.out is None:
-        args.out = default_out(args.backend)
     try:
         validate_args(args)
         _xla.enable_compilation_cache()  # before anything compiles (JAX decides once whether to use it)
+        args.backend = cli.resolve_backend(args.backend)  # the engine used, as every result records it
+        if args.out is None:
+            args.out = default_out(args.backend)
         variants = [c for c in ABLATIONS if c in NOMINAL_OF]
         tags = {v: policy_tags(args.policies, v) for v in variants} if args.policies.is_dir() else {}
         runs = plan(args.episodes, args.curve_bins, args.curve_episodes, args.paper_only, tags)

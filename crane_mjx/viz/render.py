@@ -42,7 +42,6 @@ def parse_args(argv=None) -> argparse.Namespace:
         p,
         episodes_help="episodes of the study the index refers to: sets the side of each (default 300)",
         antiswing_help="anti-swing of the nominal controller (default: on, or the policy's variant)",
-        backend_help="physics engine of the rollout (default mjx)",
     )
     p.add_argument(
         "--compare",
@@ -219,6 +218,7 @@ def main(argv=None) -> int:
         from crane_mjx.study.conditions import load_policy
 
         _xla.enable_compilation_cache()
+        args.backend = cli.resolve_backend(args.backend)  # the engine used, as the record names it
         antiswing = None if args.antiswing is None else args.antiswing == "on"
         policy = None if args.policy is None else load_policy(args.policy, args.checkpoint, antiswing)
         rows = build_rows(args, policy)

@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # One call on a GPU machine (one command, its output folder in $OUT), run from the repository root, carry [".whl"]:
 #   bash experiments/gpu/gpu_parts.sh [num-envs ...]        (default: 4096 16384 1024)
+# carry [".whl", ".jax_cache_gpu"] once a call brought the cache back (tar xzf jax_cache_gpu.tgz here)
 # Where a training run's time goes on one GPU (docs/performance.md), one process per row:
-# 1) crane_mjx.bench (MJX) at the same batch sizes: the bare env's control steps/s, MJX physics alone, and the
-#    host's native MuJoCo on 1,024 rollouts (16 threads)  -> $OUT/bench_gpu.json
+# 1) with BENCH=1 only: crane_mjx.bench (MJX) at the same batch sizes, the bare env's control steps/s, MJX
+#    physics alone and the host's native MuJoCo on 1,024 rollouts  -> $OUT/bench_gpu.json (on 2026-12-24 it
+#    printed nothing in 150 s; scripts/rollout_along_episode.py, gpu_step_profile.sh, gives the bare env)
 # 2) scripts/train_loop_parts.py with the paper preset (full system, MJX) at each env count: a real training
 #    run of 2 epochs (at least 2 PPO updates each) with its evaluations (256 envs x 1,300 steps), its callbacks
 #    timed, and the epoch's rollout alone (with the policy and bare) in the same process
@@ -17,12 +19,14 @@ sizes=("$@"); [ ${#sizes[@]} -ge 1 ] || sizes=(4096 16384 1024)
 start=$SECONDS; budget=${BUDGET_S:-560}
 left() { echo $(( budget - (SECONDS - start) )); }
 source experiments/gpu/site_packages.sh
-export CRANE_MJX_CACHE=$PWD/.jax_cache_gpu
+export CRANE_MJX_CACHE=$PWD/.jax_cache_gpu  # carried in and packed back
 noise="Failed to import warp\|Failed to import mujoco_warp\|cuda_timer.cc"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/device.txt"
 python3 -c "import jax, brax, mujoco; print('jax', jax.__version__, 'brax', brax.__version__, 'mujoco', mujoco.__version__, jax.devices())" 2>&1 | grep -v "$noise" | tee -a "$OUT/device.txt"
-timeout 150 python3 -m crane_mjx.bench --batch-sizes "${sizes[@]}" --steps 50 --backends mjx --native-batch 1024 \
-  --json "$OUT/bench_gpu.json" 2>&1 | grep -v "$noise" | tee "$OUT/bench.log"
+if [ "${BENCH:-0}" = 1 ]; then
+  timeout 150 python3 -m crane_mjx.bench --batch-sizes "${sizes[@]}" --steps 50 --backends mjx --native-batch 1024 \
+    --json "$OUT/bench_gpu.json" 2>&1 | grep -v "$noise" | tee "$OUT/bench.log"
+fi
 for n in "${sizes[@]}"; do
   t=$(( $(left) - 25 )); [ "$t" -gt 60 ] || { echo "skipped $n envs: ${t} s left"; continue; }
   batch=$(( n / 16 ))

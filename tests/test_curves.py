@@ -29,10 +29,13 @@ def test_time_to_fraction_of_plateau_and_of_gain():
     # gain: 0.5 + 0.9 * (0.9 - 0.5) = 0.86: also index 4
     assert t["of_gain"]["threshold"] == pytest.approx(0.86) and t["of_gain"]["step"] == 4000
     assert t["initial_success"] == 0.5 and t["enough_evaluations"]
+    # the absolute goal: the first evaluation at or above 95 % (index 7, the 1.0), and never in h2 below
+    assert (t["to_goal"]["threshold"], t["to_goal"]["step"], t["to_goal"]["wall_time_s"]) == (0.95, 7000, 480.0)
     # a threshold hit exactly counts as reached; rows without a success are skipped
     h2 = [{"step": 0, "wall_time_s": 1.0, "success": None}] + _history([0.0, 0.45, 0.5, 0.5, 0.5])
     t2 = curves.time_to_train(h2)
     assert t2["evaluations"] == 5 and t2["of_plateau"]["step"] == 1000  # 0.45 = 0.9 * 0.5
+    assert t2["to_goal"]["step"] is None and t2["to_goal"]["wall_time_s"] is None
 
 
 def test_never_reached_and_too_few_evaluations():

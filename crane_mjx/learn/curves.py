@@ -51,7 +51,13 @@ def first_reaching(history: list[dict], threshold: float) -> dict | None:
     return None
 
 
+# the absolute level the project's time-to-train goals name (docs/performance.md): the first evaluation at or above
+SUCCESS_GOAL = 0.95
+
+
 def time_to_train(history: list[dict], fraction: float = 0.9, window: float = 0.2) -> dict:
+    """The first evaluations reaching ``fraction`` of the plateau, of the gain over the start, and the absolute
+    ``SUCCESS_GOAL`` (``to_goal``; step and wall-clock None where no evaluation reached it)."""
     if not 0.0 < fraction <= 1.0:
         raise ValueError(f"fraction must be in (0, 1], got {fraction}")
     if not 0.0 < window <= 1.0:
@@ -71,7 +77,8 @@ def time_to_train(history: list[dict], fraction: float = 0.9, window: float = 0.
         # a plateau needs evaluations before its window: with fewer, "time to plateau" means little
         "enough_evaluations": len(rows) >= 2 * n,
     }
-    for name, threshold in (("of_plateau", fraction * level), ("of_gain", start + fraction * (level - start))):
+    levels = (("of_plateau", fraction * level), ("of_gain", start + fraction * (level - start)))
+    for name, threshold in (*levels, ("to_goal", SUCCESS_GOAL)):
         row = first_reaching(rows, threshold)
         out[name] = {
             "threshold": threshold,

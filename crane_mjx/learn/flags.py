@@ -79,8 +79,9 @@ def parser(description: str) -> argparse.ArgumentParser:
         "--preset",
         choices=sorted(TRAIN_PRESETS),
         default="quick",
-        help="quick (the default: learns in about 10 min on 2 CPU cores, native physics), smoke (seconds-long "
-        "runs for tests), cpu, cpu_tcp_1s (learns on CPU), paper (GPU scale); crane_mjx.learn.ppo_config",
+        help="quick (the default: learns in about 10 min on 2 CPU cores), smoke (seconds-long runs for tests), "
+        "paper (the paper's formulation, the settings under which it learns), paper_plain, cpu, cpu_tcp_1s, "
+        "cpu_tcp_1s_hydraulic, cpu_tcp_1s_perception; crane_mjx.learn.ppo_config",
     )
     p.add_argument(
         "--variant",

@@ -1,25 +1,17 @@
 """Typed PPO configuration and presets; ``ppo_kwargs`` maps it onto ``brax.training.agents.ppo.train``.
 
-Presets:
-  quick  - the default: the cpu_tcp_1s recipe below under native physics, 5.12M steps (about 10 min on 2
-           CPU cores); its evaluation success rises above the nominal controller's.
-  smoke  - minutes on 2 CPU cores: 32 envs, short episodes (TCP starts 0.6 m over the B start, 450-step
-           limit), enough updates that the eval return and the residual penalty move measurably.
+Presets (docs/training.md, "Presets", has what each was measured to do):
+  quick  - the default: the cpu_tcp_1s recipe under native physics, 5.12M steps (about 10 min on 2 CPU cores).
+  smoke  - seconds to minutes on 2 CPU cores: 32 envs, short episodes; the tests' runs start from it.
   paper  - the paper's formulation at its scale (full 1300-step episodes, policy MLP [128, 64, 32], 81,920
            samples per update, 50M steps) with the PPO settings under which it learns here (``paper``'s
-           docstring says which and why; none is the paper's).
-  paper_plain - the same formulation under Brax's PPO with no change of ours (2,048 envs x 20 steps, the
-           critic on the policy's observation): the setting that did not learn here.
-  cpu    - the paper's task and network unchanged (full 1300-step episodes, same evaluation conditions) at
-           a batch two CPU cores can carry (128 envs, ~15 s per PPO update): the fallback when no GPU is
-           available, run for hours with --time-budget-min and --resume.
-  cpu_tcp_1s - the cpu preset with the changes under which PPO raises success on 2 CPU cores (none of
-           them the paper's; docs/training.md): the residual is a TCP velocity (residual.space 'tcp'), a new
-           decision every 50 control steps = 1 s (residual.hold_steps), the policy gated to segment B,
-           discount 0.99 per decision, reward_scaling 0.01 (value targets of tens, not hundreds), learning
-           rate 1e-3, 32k control steps per update.  tracking_rrl (no anti-swing controller: larger swing
-           penalties per step, larger returns) takes reward_scaling 0.003 and 8M steps, the scale at which
-           its value loss comes down (docs/research_log.md has the runs at other scales).
+           docstring says which; none is the paper's).
+  paper_plain - the same formulation under Brax's PPO with no change of ours (2,048 envs x 20 steps).
+  cpu    - the paper's task and network at a batch two CPU cores carry (128 envs).
+  cpu_tcp_1s - cpu with a TCP-velocity residual decided every second, the policy gated to segment B,
+           discount 0.99 per decision, reward_scaling 0.01 (0.003 for tracking_rrl), learning rate 1e-3.
+  cpu_tcp_1s_hydraulic, cpu_tcp_1s_perception - cpu_tcp_1s with the hydraulic actuators or the perception
+           model on.
 """
 
 from __future__ import annotations
@@ -197,10 +189,7 @@ def paper(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     * a longer credit window at the same 81,920 samples per update: 1,024 envs x 80 steps (batch 64 x 16
       minibatches) instead of 2,048 x 20, and GAE lambda 0.99 instead of 0.95.
 
-    Under these settings three seeds of three lifted and held to 20.48M (99.6, 100 and 100 % of the fixed
-    evaluation episodes from 16M on, experiments/learning/e18*), where the same without the window turned back
-    down after 10M in two seeds of three (e13*) and ``paper_plain`` stayed near or below the nominal controller
-    (experiments/training_cpu/native_paper_joint_full)."""
+    What each changed, with the runs, is in docs/training.md ("What made PPO learn here")."""
     base = paper_plain(variant)
     network = dataclasses.replace(
         base.ppo.network,

@@ -1,6 +1,6 @@
 """Train the residual policy with Brax PPO (paper, section 3.2.2).
 
-    python -m crane_mjx.train                                   # smoke preset, full system, CPU minutes
+    python -m crane_mjx.train                                   # quick preset, full system, ~10 min on 2 cores
     python -m crane_mjx.train --preset paper --variant tracking_rrl --logdir runs/trk_rrl
     python -m crane_mjx.train --logdir runs/trk_rrl --resume    # continue a killed run
 

@@ -11,6 +11,19 @@ import pathlib
 import sys
 
 
+def run_main(main, argv=None) -> int:
+    """A command's ``main`` with a result that could not be written (``errors.OutputError``: a full disk, a
+    read-only folder) as one error line and exit 2 instead of a traceback; what was complete stays, and a
+    command that reuses its finished parts (train --resume, sweep) continues where it stopped."""
+    from crane_mjx.errors import OutputError
+
+    try:
+        return main(argv)
+    except OutputError as err:
+        print(f"error: {err}; free space (or choose another output) and run the command again", file=sys.stderr)
+        return 2
+
+
 class ArgumentParser(argparse.ArgumentParser):
     """``argparse.ArgumentParser`` whose errors are one line: ``error: argument --num-envs: invalid int value: 'x'``."""
 

@@ -2,7 +2,8 @@
 
 import sys
 
+from crane_mjx.cli import run_main
 from crane_mjx.learn.curves import main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_main(main))

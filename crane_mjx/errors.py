@@ -25,3 +25,12 @@ class ConfigError(UserError, ValueError):
 
 class FileContentError(UserError, ValueError):
     """A file the project wrote (JSON summary, marker, result) is truncated, damaged or of another layout."""
+
+
+class OutputError(UserError, OSError):
+    """A result could not be written (a full disk, a read-only folder): the message names the file and the
+    cause, and the command that raised it says what to do."""
+
+
+class FolderInUse(UserError):
+    """Another process holds the output folder's lock (``crane_mjx.files.FolderLock``)."""

@@ -2,7 +2,8 @@
 
 import sys
 
+from crane_mjx.cli import run_main
 from crane_mjx.viz.render import main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_main(main))

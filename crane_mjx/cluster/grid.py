@@ -21,7 +21,7 @@ import pathlib
 import shlex
 import sys
 
-from crane_mjx import cli
+from crane_mjx import cli, files
 from crane_mjx.errors import UserError
 
 
@@ -55,6 +55,8 @@ def main(argv=None) -> int:
         from crane_mjx.cluster import spec, tasks
 
         grid = spec.load(args.grid, args.out)
+        lock = files.FolderLock(grid.out, "grid")  # one grid process per grid folder
+        lock.check()
         spec.check_started_runs(grid)
         if args.dry_run:
             for job in grid.trains:
@@ -66,6 +68,7 @@ def main(argv=None) -> int:
         from crane_mjx.cluster import runner
 
         runner.import_ray()
+        lock.acquire()  # after the checks: a refused grid writes nothing
         return runner.run(grid, args.address, args.num_cpus, args.status_every)
     except UserError as err:
         print(f"error: {err}", file=sys.stderr)

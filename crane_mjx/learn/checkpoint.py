@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from crane_mjx import files
-from crane_mjx.errors import FileContentError, UserError
+from crane_mjx.errors import FileContentError, OutputError, UserError
 
 CONFIG_FILE = "config.json"
 META_FILE = "meta.json"
@@ -200,6 +200,21 @@ def complete_steps(logdir: pathlib.Path) -> list[int]:
     return sorted(steps)
 
 
+def remove_incomplete(logdir: pathlib.Path) -> list[pathlib.Path]:
+    """Remove the step folders of ``checkpoints/`` that are not complete (no meta.json or params/: a save that a
+    kill or a full disk stopped; never read, ``complete_steps``), and return them."""
+    import shutil
+
+    root = checkpoint_dir(logdir)
+    complete = set(complete_steps(logdir))
+    removed = []
+    for child in sorted(root.iterdir()) if root.is_dir() else []:
+        if child.is_dir() and child.name.isdigit() and int(child.name) not in complete:
+            shutil.rmtree(child, ignore_errors=True)
+            removed.append(child)
+    return removed
+
+
 def latest_step(logdir: pathlib.Path) -> int | None:
     steps = complete_steps(logdir)
     return steps[-1] if steps else None
@@ -265,14 +280,42 @@ def save(
     wall_time: float,
     selection_metric: str = "eval/episode_success_at_done",
 ) -> pathlib.Path:
-    """Write checkpoint ``step``; update best.json if ``selection_metric`` improved."""
+    """Write checkpoint ``step``; update best.json if ``selection_metric`` improved.  A checkpoint that cannot be
+    written (a full disk) is removed and an ``OutputError`` names it, the cause and the last complete one."""
+    import shutil
+
     target = checkpoint_dir(logdir) / str(step)
-    target.mkdir(parents=True, exist_ok=True)
-    with _checkpointer() as ckptr:
-        ckptr.save((target / "params").absolute(), params_to_tree(params), force=True)
-        ckptr.wait_until_finished()
-    meta = {"step": int(step), "wall_time_s": float(wall_time), "metrics": {k: float(v) for k, v in metrics.items()}}
-    files.write_json(target / META_FILE, meta)  # last, and atomically: its presence marks a complete checkpoint
+    tree = params_to_tree(params)
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+        # Orbax writes from background threads, which log every failed write as a traceback: refuse a write
+        # that cannot fit before it starts (the arrays' bytes and 64 KiB for Orbax's metadata: a paper-preset
+        # checkpoint holds 540 KB of files for 564 KB of arrays)
+        import jax
+
+        needed = sum(int(leaf.nbytes) for leaf in jax.tree.leaves(tree)) + (64 << 10)
+        free = shutil.disk_usage(target).free
+        if free < needed:
+            raise OutputError(
+                f"cannot write {target}: No space left on device ({free:,d} bytes free, ~{needed:,d} needed)"
+            )
+        with _checkpointer() as ckptr:
+            ckptr.save((target / "params").absolute(), tree, force=True)
+            ckptr.wait_until_finished()
+        meta = {
+            "step": int(step),
+            "wall_time_s": float(wall_time),
+            "metrics": {k: float(v) for k, v in metrics.items()},
+        }
+        files.write_json(target / META_FILE, meta)  # last, and atomically: its presence marks a complete checkpoint
+    except Exception as err:
+        shutil.rmtree(target, ignore_errors=True)  # a partial checkpoint is never left to be read
+        last = latest_step(logdir)
+        where = f"the last complete checkpoint is step {last:,d}" if last is not None else "no checkpoint is complete"
+        cause = (
+            err if isinstance(err, OutputError) else f"cannot write {target}: {getattr(err, 'strerror', None) or err}"
+        )
+        raise OutputError(f"{cause}; {where}") from err
     score = meta["metrics"].get(selection_metric)
     if score is not None:
         try:

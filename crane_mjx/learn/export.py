@@ -128,6 +128,7 @@ def main(argv=None) -> int:
     if args.format == "folder" and args.hardware is None:
         p.error("--hardware is required for --format folder")
     try:
+        lock = files.FolderLock(dest.parent, "export folder").acquire()  # one exporter per folder  # noqa: F841
         if args.format == "onnx":  # a run, its checkpoints/ or one <step>/ (crane_mjx.learn.policy.load)
             from crane_mjx.learn.onnx_export import export_onnx
 

@@ -5,6 +5,7 @@ its history and curve up to its last checkpoint)."""
 
 from __future__ import annotations
 
+import io
 import pathlib
 import sys
 import threading
@@ -290,8 +291,10 @@ def plot_curve(history: list[dict], path: pathlib.Path, title: str) -> None:
     ax[1].set_xlabel("env steps"), ax[1].set_ylabel("eval episode return"), ax[1].grid(alpha=0.3)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
     plt.close(fig)
+    files.write_bytes(path, buffer.getvalue())  # atomically; a full disk is one OutputError naming the file
 
 
 def _best_or_none(logdir: pathlib.Path) -> dict | None:

@@ -20,7 +20,7 @@ import sys
 
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
 from crane_mjx import _xla, cli, files
-from crane_mjx.errors import ConfigError, UserError
+from crane_mjx.errors import ConfigError, OutputError, UserError
 from crane_mjx.fields import replace
 from crane_mjx.learn import checkpoint, flags, hosts
 from crane_mjx.learn.interrupt import StopRequested
@@ -43,6 +43,7 @@ class RunPlan:
     progress: bool = True  # status lines between evaluations
     time_budget_s: float | None = None
     command: str = ""  # the command line, recorded in the summary
+    lock: files.FolderLock | None = None  # the run folder's, held while this process trains
 
     @property
     def remaining(self) -> int:
@@ -84,6 +85,9 @@ def prepare(args, argv=None) -> RunPlan:
     multi_host = hosts.join_hosts(args)
     hosts.request_host_devices(args.host_devices)
     primary = hosts.primary_process(multi_host)  # after the device count is set
+    lock = files.FolderLock(logdir, "training run")
+    if primary:  # one writer per run folder (the processes of a multi-host run share process 0's)
+        lock.check()
     offset, history, init_from = 0, [], None
     if args.resume:
         ignored = [f for f in flags.config_overrides(args) if f != "--num-timesteps"]
@@ -108,9 +112,9 @@ def prepare(args, argv=None) -> RunPlan:
             )
         if primary and (logdir / checkpoint.CONFIG_FILE).is_file():
             raise ConfigError(
-                f"{logdir} holds the {checkpoint.CONFIG_FILE} of a run that has no checkpoint yet "
-                "(killed before its first evaluation?): pass --resume to start it with that config, "
-                "or choose another --logdir"
+                f"{logdir} holds the {checkpoint.CONFIG_FILE} of a run that has no checkpoint yet and that no "
+                "process is writing (it stopped before its first evaluation): pass --resume to start it with "
+                "that config, or choose another --logdir"
             )
         if args.init_from is not None:
             init_from = checkpoint.resolve(args.init_from, "best")
@@ -132,6 +136,10 @@ def prepare(args, argv=None) -> RunPlan:
 
     # Brax splits the envs over every device of every process
     validate_train(cfg, device_count=hosts.local_devices_used(cfg.ppo) * jax.process_count())
+    if primary and not args.dry_run:
+        lock.acquire(command_line("crane_mjx.train", argv))  # held until the process ends
+        for removed in checkpoint.remove_incomplete(logdir):  # a partial checkpoint of a killed or full-disk save
+            print(f"removed the incomplete checkpoint {removed}")
     return RunPlan(
         cfg=cfg,
         logdir=logdir,
@@ -143,6 +151,7 @@ def prepare(args, argv=None) -> RunPlan:
         progress=not args.no_progress,
         time_budget_s=None if args.time_budget_min is None else 60.0 * args.time_budget_min,
         command=command_line("crane_mjx.train", argv),
+        lock=lock if primary and not args.dry_run else None,
     )
 
 
@@ -227,6 +236,11 @@ def run(plan: RunPlan) -> int:
     except TimeBudgetReached as err:
         stopped = str(err)
         print(stopped)
+    except OutputError as err:  # a full disk: what was complete stays, the partial checkpoint is gone
+        print(
+            f"error: {err}; free space, then run the same command with --resume --logdir {plan.logdir}", file=sys.stderr
+        )
+        return 2
     except (StopRequested, KeyboardInterrupt):
         # StopRequested: the first Ctrl-C, raised at the evaluation after it (its checkpoint saved);
         # KeyboardInterrupt: a Ctrl-C outside the armed block (compilation set-up) or from a caller's handler.
@@ -243,7 +257,11 @@ def run(plan: RunPlan) -> int:
     if not plan.primary:  # Brax evaluated, checkpointed and reported on process 0 only
         print(f"process {jax.process_index()} of {jax.process_count()}: done")
         return 130 if interrupted else 0
-    summary = logger.write_summary(stopped)
+    try:
+        summary = logger.write_summary(stopped)
+    except OutputError as err:
+        print(f"error: {err}; the run's checkpoints are complete: free space, then look at them", file=sys.stderr)
+        return 2
     print(
         f"done: {summary['env_steps']:,d} env steps, {summary['wall_time_s_this_run']:.0f} s this run; "
         f"best {summary['best'] and summary['best']['score']}"

@@ -195,7 +195,14 @@ def main(argv=None) -> int:
     if missing:
         print(f"error: --policy: no such run or policy folder: {', '.join(missing)}", file=sys.stderr)
         return 2
-    args.out.mkdir(parents=True, exist_ok=True)
+    from crane_mjx import files
+    from crane_mjx.errors import UserError
+
+    try:
+        lock = files.FolderLock(args.out, "study").acquire()  # one writer per study folder  # noqa: F841
+    except UserError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     args.backend = cli.resolve_backend(args.backend)  # the engine used, as the study records it
 
     from crane_mjx import files

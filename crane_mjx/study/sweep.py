@@ -172,7 +172,7 @@ def main(argv=None) -> int:
                     "conditions only (compare it under its own: crane_mjx.beyond_paper --policy)"
                 )
         runs = [r for r in runs if not r.uses_policy or (r.configuration, r.policy_tag) in policies]
-        args.out.mkdir(parents=True, exist_ok=True)
+        lock = files.FolderLock(args.out, "study").acquire()  # one writer per study folder, held to the end  # noqa: F841
     except UserError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -27,7 +27,7 @@ import sys
 import time
 
 import crane_mjx  # noqa: F401  (sets XLA flags before JAX initialises)
-from crane_mjx import cli
+from crane_mjx import cli, files
 from crane_mjx.errors import UserError
 
 PICKS = ("gained", "lost")
@@ -211,7 +211,7 @@ def main(argv=None) -> int:
         from crane_mjx.viz import gl, video
 
         out = args.out or default_out(args)
-        out.parent.mkdir(parents=True, exist_ok=True)
+        lock = files.FolderLock(out.parent, "render folder").acquire()  # one writer per folder  # noqa: F841
         video.check_writer_installed(out)
         gl_backend = gl.prepare()  # before the first import of mujoco
         from crane_mjx import _xla

@@ -120,43 +120,19 @@ class ResamplingAutoReset:
         done = stepped.done.astype(bool)
         keys = jax.vmap(jax.random.split)(info["rng"])
         if self.restarts:
-            # redraw the spent pool entries only when an env with a spent entry has just finished
-            spent = info["next_start_fresh"] < 0.5
-            refill = jnp.any(done & spent)
-            pool = jax.lax.cond(
-                refill, lambda p: _where(spent, _start(self._reset(keys[:, 1])), p), lambda p: p, info["next_start"]
-            )
-            fresh = jnp.where(refill, 1.0, info["next_start_fresh"])
+            pool, fresh = self._refilled_pool(info, done, keys[:, 1])
             start = _where(done, pool, _start(stepped))
         else:
-            # an episode that ended on an earlier step stays at its last state, contributing zeros (Brax's
-            # evaluator multiplies them by 0; a further step of a failed state could give NaN, and NaN * 0 stays NaN)
-            ended = info["episode_done"] > 0
-            start = _where(ended, _start(plain), _start(stepped))
-            stepped = stepped.replace(
-                reward=jnp.where(ended, 0.0, stepped.reward),
-                metrics={k: jnp.where(ended, 0.0, v) for k, v in stepped.metrics.items()},
-            )
-            done = done | ended
-        # truncated = ended by the time limit alone (PPO bootstraps the value there)
-        truncation = jnp.where(done, stepped.metrics["termination/time_limit"] * (1.0 - _any_failure(stepped)), 0.0)
-        # steps of the current episode, kept at its length on the done step (Brax's EvalWrapper reads the
-        # episode length there) and restarted on the step after
-        steps = jnp.where(info["episode_done"] > 0, 0.0, info["steps"]) + substeps
-        # running sums over the current episode (restarted after a done), as Brax's EpisodeWrapper keeps them
-        keep = 1.0 - info["episode_done"]
-        prev = info["episode_metrics"]
-        episode_metrics = {
-            "sum_reward": prev["sum_reward"] * keep + stepped.reward,
-            "length": prev["length"] * keep + substeps,
-        }
-        episode_metrics.update({k: prev[k] * keep + v for k, v in stepped.metrics.items()})
+            stepped, done = _frozen_after_its_end(plain, stepped, done, info["episode_done"] > 0)
+            start = _where(info["episode_done"] > 0, _start(plain), _start(stepped))
         new_info = {
             "rng": keys[:, 0],
-            "truncation": truncation,
-            "steps": steps,
+            "truncation": _truncation(stepped, done),
+            # steps of the current episode, kept at its length on the done step (Brax's EvalWrapper reads the
+            # episode length there) and restarted on the step after
+            "steps": jnp.where(info["episode_done"] > 0, 0.0, info["steps"]) + substeps,
             "episode_done": done.astype(jnp.float32),
-            "episode_metrics": episode_metrics,
+            "episode_metrics": _episode_sums(info["episode_metrics"], info["episode_done"], stepped, substeps),
         }
         if self.restarts:
             new_info.update(next_start=pool, next_start_fresh=jnp.where(done, 0.0, fresh))
@@ -165,6 +141,17 @@ class ResamplingAutoReset:
                 data=start["data"], task=start["task"], obs=start["obs"], done=done.astype(jnp.float32), info=new_info
             )
         )
+
+    def _refilled_pool(self, info: dict, done: jax.Array, key: jax.Array) -> tuple[dict, jax.Array]:
+        """The pool of next-episode starts, its spent entries redrawn (one batched ``env.reset`` under
+        ``lax.cond``) only on a step where an env with a spent entry has just finished; and which entries are
+        fresh."""
+        spent = info["next_start_fresh"] < 0.5
+        refill = jnp.any(done & spent)
+        pool = jax.lax.cond(
+            refill, lambda p: _where(spent, _start(self._reset(key)), p), lambda p: p, info["next_start"]
+        )
+        return pool, jnp.where(refill, 1.0, info["next_start_fresh"])
 
     def _repeat_step(self, state: State, action: jax.Array) -> tuple[State, jax.Array]:
         """``action_repeat`` control steps with one action: (state, control steps taken per env).
@@ -232,6 +219,30 @@ def observation_size(network: NetworkConfig | None = None):
     if net.gate_policy:
         size["residual_active"] = (1,)
     return size
+
+
+def _frozen_after_its_end(plain: State, stepped: State, done: jax.Array, ended: jax.Array) -> tuple[State, jax.Array]:
+    """Evaluation: an episode that ended on an earlier step (``ended``) contributes zero reward and metrics and
+    stays done (Brax's evaluator multiplies them by 0, but a further step of a failed state could give NaN, and
+    NaN * 0 stays NaN); the caller keeps its last state."""
+    stepped = stepped.replace(
+        reward=jnp.where(ended, 0.0, stepped.reward),
+        metrics={k: jnp.where(ended, 0.0, v) for k, v in stepped.metrics.items()},
+    )
+    return stepped, done | ended
+
+
+def _truncation(stepped: State, done: jax.Array) -> jax.Array:
+    """1 where the episode ended by the time limit alone: PPO bootstraps the value there."""
+    return jnp.where(done, stepped.metrics["termination/time_limit"] * (1.0 - _any_failure(stepped)), 0.0)
+
+
+def _episode_sums(prev: dict, episode_done: jax.Array, stepped: State, substeps: jax.Array) -> dict:
+    """Running sums over the current episode, restarted after a done, as Brax's EpisodeWrapper keeps them."""
+    keep = 1.0 - episode_done
+    sums = {"sum_reward": prev["sum_reward"] * keep + stepped.reward, "length": prev["length"] * keep + substeps}
+    sums.update({k: prev[k] * keep + v for k, v in stepped.metrics.items()})
+    return sums
 
 
 def _start(state: State) -> dict:

@@ -119,3 +119,15 @@ def test_a_command_whose_result_cannot_be_written_ends_in_one_line(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: cannot write /proc/crane_mjx_cannot_write_here.json: ")
     assert "run the command again" in err[0]
+
+
+def test_a_training_that_cannot_write_its_summary_names_the_last_complete_checkpoint(tmp_path):
+    checkpoint.save(tmp_path, 100, _fake_params(), {"eval/episode_success_at_done": 0.5}, 1.0)
+    err = OutputError(f"cannot write {tmp_path}/train_summary.json: No space left on device")
+    line = train.full_disk_line(err, tmp_path)
+    assert line.startswith(f"cannot write {tmp_path}/train_summary.json: No space left on device; ")
+    assert "the last complete checkpoint is step 100; free space, then run the same command with --resume" in line
+    checkpoint_line = train.full_disk_line(
+        OutputError("cannot write x; the last complete checkpoint is step 7"), tmp_path
+    )
+    assert checkpoint_line.count("complete checkpoint") == 1

@@ -237,9 +237,7 @@ def run(plan: RunPlan) -> int:
         stopped = str(err)
         print(stopped)
     except OutputError as err:  # a full disk: what was complete stays, the partial checkpoint is gone
-        print(
-            f"error: {err}; free space, then run the same command with --resume --logdir {plan.logdir}", file=sys.stderr
-        )
+        print(f"error: {full_disk_line(err, plan.logdir)}", file=sys.stderr)
         return 2
     except (StopRequested, KeyboardInterrupt):
         # StopRequested: the first Ctrl-C, raised at the evaluation after it (its checkpoint saved);
@@ -270,6 +268,18 @@ def run(plan: RunPlan) -> int:
     if cfg.ppo.fixed_eval_episodes and (line := against_the_nominal(logger.history, from_zero)):
         print(line)
     return 130 if interrupted else 0
+
+
+def full_disk_line(err: OutputError, logdir: pathlib.Path) -> str:
+    """What a training that could not write a file says: the file and the cause, the last complete checkpoint,
+    and the command that continues from it."""
+    line = str(err)
+    if "complete checkpoint" not in line:  # a summary or curve, not a checkpoint, failed
+        last = checkpoint.latest_step(logdir)
+        line += (
+            f"; the last complete checkpoint is step {last:,d}" if last is not None else "; no checkpoint is complete"
+        )
+    return f"{line}; free space, then run the same command with --resume --logdir {logdir}"
 
 
 def against_the_nominal(history: list[dict], started_from_zero: bool) -> str | None:

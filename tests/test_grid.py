@@ -206,6 +206,7 @@ def test_grid_on_local_ray_survives_a_killed_worker_and_skips_finished_work_on_r
         # (a kill -9 during an atomic write leaves its hidden temporary file, .<name>.<random>.tmp, beside)
         written = {p.name for p in job.logdir.iterdir() if not (p.name.startswith(".") and p.name.endswith(".tmp"))}
         assert written == {
+            ".lock",  # the run folder's writer lock (files.FolderLock), left for the next process to take
             "config.json",
             "train_summary.json",
             "training_curve.png",

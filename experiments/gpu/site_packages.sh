@@ -6,7 +6,7 @@
 #   - .whl/site-py312.tar.xz, the same wheels unpacked without what no GPU script imports (MuJoCo's
 #     experimental studio, its MJX test models, the Filament renderer, the viewer; 6 MiB), made here by
 #     `bash experiments/gpu/pack_site.sh`: the working tree (37 MiB tracked on 2026-12-24) plus the wheels
-#     is over the 64 MiB a GPU call carries, the tree plus the archive is not.
+#     is over the 64 MiB that the copy to the GPU machine may hold, the tree plus the archive is not.
 site=/tmp/site
 mkdir -p "$site"
 if compgen -G ".whl/*.whl" >/dev/null; then

@@ -119,11 +119,9 @@ class FolderLock:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = _holder(fd)
+            err = self._in_use(fd)
             os.close(fd)
-            raise FolderInUse(
-                f"{self.folder} is in use by {holder}: one process writes a {self.what} at a time"
-            ) from None
+            raise err from None
         holder = {
             "pid": os.getpid(),
             "host": socket.gethostname(),

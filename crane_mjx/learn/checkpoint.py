@@ -145,10 +145,7 @@ def config_dict_with_retired(logdir: pathlib.Path) -> dict:
             retired[dotted] = section.pop(name)
     full = config_to_dict(config_from_dict(TrainConfig, data))
     for dotted, value in retired.items():
-        *parents, name = dotted.split(".")
-        section = full
-        for key in parents:
-            section = section[key]
+        section, name = _section(full, dotted)  # today's config has every section a retired option sat in
         section[name] = value
     return full
 
@@ -213,6 +210,13 @@ def remove_incomplete(logdir: pathlib.Path) -> list[pathlib.Path]:
             shutil.rmtree(child, ignore_errors=True)
             removed.append(child)
     return removed
+
+
+def last_complete(logdir: pathlib.Path) -> str:
+    """'the last complete checkpoint is step N' (or 'no checkpoint is complete'), for the line a failed write
+    ends with."""
+    last = latest_step(logdir)
+    return f"the last complete checkpoint is step {last:,d}" if last is not None else "no checkpoint is complete"
 
 
 def latest_step(logdir: pathlib.Path) -> int | None:
@@ -310,12 +314,10 @@ def save(
         files.write_json(target / META_FILE, meta)  # last, and atomically: its presence marks a complete checkpoint
     except Exception as err:
         shutil.rmtree(target, ignore_errors=True)  # a partial checkpoint is never left to be read
-        last = latest_step(logdir)
-        where = f"the last complete checkpoint is step {last:,d}" if last is not None else "no checkpoint is complete"
         cause = (
             err if isinstance(err, OutputError) else f"cannot write {target}: {getattr(err, 'strerror', None) or err}"
         )
-        raise OutputError(f"{cause}; {where}") from err
+        raise OutputError(f"{cause}; {last_complete(logdir)}") from err
     score = meta["metrics"].get(selection_metric)
     if score is not None:
         try:

@@ -8,7 +8,7 @@ pi.env_config, pi.step, pi.metrics
 ``load(..., sampled=True)`` gives the exploring policy that PPO trains instead of its mean: ``pi.fn(obs, keys)``
 with one PRNG key per row of obs (B, 78), the residual drawn from the policy's squashed Gaussian.  Why: PPO
 improves the sampled policy, and a deployed controller runs the mean; the two on the same episodes say whether
-the mean acts as the trained policy does (on the committed runs it does: docs/research_log.md, 2026-12-19).
+the mean acts as the trained policy does (docs/research_log.md has the committed runs' comparison).
 """
 
 from __future__ import annotations

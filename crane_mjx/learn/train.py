@@ -274,11 +274,8 @@ def full_disk_line(err: OutputError, logdir: pathlib.Path) -> str:
     """What a training that could not write a file says: the file and the cause, the last complete checkpoint,
     and the command that continues from it."""
     line = str(err)
-    if "complete checkpoint" not in line:  # a summary or curve, not a checkpoint, failed
-        last = checkpoint.latest_step(logdir)
-        line += (
-            f"; the last complete checkpoint is step {last:,d}" if last is not None else "; no checkpoint is complete"
-        )
+    if not any(said in line for said in ("complete checkpoint", "no checkpoint is complete")):
+        line += f"; {checkpoint.last_complete(logdir)}"  # a summary or curve failed, not a checkpoint
     return f"{line}; free space, then run the same command with --resume --logdir {logdir}"
 
 

@@ -118,19 +118,20 @@ class ResamplingAutoReset:
         plain = state.replace(info={}, obs=plain_obs)
         stepped, substeps = self._repeat_step(plain, action)
         done = stepped.done.astype(bool)
+        ended = info["episode_done"] > 0  # the episode ended on the step before this one
         keys = jax.vmap(jax.random.split)(info["rng"])
         if self.restarts:
             pool, fresh = self._refilled_pool(info, done, keys[:, 1])
             start = _where(done, pool, _start(stepped))
         else:
-            stepped, done = _frozen_after_its_end(plain, stepped, done, info["episode_done"] > 0)
-            start = _where(info["episode_done"] > 0, _start(plain), _start(stepped))
+            stepped, done = _frozen_after_its_end(stepped, done, ended)
+            start = _where(ended, _start(plain), _start(stepped))
         new_info = {
             "rng": keys[:, 0],
             "truncation": _truncation(stepped, done),
             # steps of the current episode, kept at its length on the done step (Brax's EvalWrapper reads the
             # episode length there) and restarted on the step after
-            "steps": jnp.where(info["episode_done"] > 0, 0.0, info["steps"]) + substeps,
+            "steps": jnp.where(ended, 0.0, info["steps"]) + substeps,
             "episode_done": done.astype(jnp.float32),
             "episode_metrics": _episode_sums(info["episode_metrics"], info["episode_done"], stepped, substeps),
         }
@@ -221,7 +222,7 @@ def observation_size(network: NetworkConfig | None = None):
     return size
 
 
-def _frozen_after_its_end(plain: State, stepped: State, done: jax.Array, ended: jax.Array) -> tuple[State, jax.Array]:
+def _frozen_after_its_end(stepped: State, done: jax.Array, ended: jax.Array) -> tuple[State, jax.Array]:
     """Evaluation: an episode that ended on an earlier step (``ended``) contributes zero reward and metrics and
     stays done (Brax's evaluator multiplies them by 0, but a further step of a failed state could give NaN, and
     NaN * 0 stays NaN); the caller keeps its last state."""

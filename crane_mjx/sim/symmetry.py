@@ -18,7 +18,7 @@ action mirrors the same way (joint space: the slew rate; TCP space: the y veloci
 
 Whether the simulated task is in fact symmetric is a measurement, not an assumption:
 ``scripts/diagnostics/side_mirror.py`` runs episodes whose right-side start is the exact mirror of a left-side
-one and compares the two observation streams step by step (docs/research_log.md, 2026-12-20).
+one and compares the two observation streams step by step (its findings: docs/research_log.md).
 """
 
 from __future__ import annotations

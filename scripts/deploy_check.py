@@ -19,6 +19,7 @@ beside ``--policy POLICY`` on the same episodes (docs/deployment.md).
 import crane_mjx  # noqa: F401  (XLA flags before JAX)
 
 # isort: split
+import argparse
 import pathlib
 import shlex
 import sys
@@ -35,64 +36,76 @@ from crane_mjx.sim.env import CraneLiftEnv
 from crane_mjx.study.conditions import eval_env_config
 from crane_mjx.study.runner import split_sides
 
-source, out = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
-episodes = int(sys.argv[3]) if len(sys.argv) > 3 else 16
-onnx_export.export_onnx(source, out)
-pi = policy.load(source)
-runtime = deploy.ResidualPolicy(out, threads=1)
-cfg = eval_env_config(pi, backend="native")
-env = CraneLiftEnv(cfg)
-keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(0), i))(jnp.arange(episodes))
-sides = jnp.asarray(split_sides(episodes, "both"))
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("policy", type=pathlib.Path, help="a trained policy's directory (crane_mjx.train --logdir)")
+    parser.add_argument("out", type=pathlib.Path, help="folder for policy.onnx, policy_io.json/.md and check.json")
+    parser.add_argument("episodes", type=int, nargs="?", default=16, help="study episodes for parity (default 16)")
+    given = sys.argv[1:] if argv is None else list(argv)
+    args = parser.parse_args(given)
+    source, out, episodes = args.policy, args.out, args.episodes
+    onnx_export.export_onnx(source, out)
+    pi = policy.load(source)
+    runtime = deploy.ResidualPolicy(out, threads=1)
+    cfg = eval_env_config(pi, backend="native")
+    env = CraneLiftEnv(cfg)
+    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(0), i))(jnp.arange(episodes))
+    sides = jnp.asarray(split_sides(episodes, "both"))
+
+    @jax.jit
+    def record():
+        state = jax.vmap(env.reset_side)(keys, sides)
+
+        def body(carry, _):
+            s, alive = carry
+            nxt = jax.vmap(env.step)(s, pi.fn(s.obs))
+            return (nxt, alive & ~nxt.done), (s.obs, alive)
+
+        _, (obs, alive) = jax.lax.scan(
+            body, (state, jnp.ones(episodes, bool)), None, length=cfg.termination.episode_steps
+        )
+        return obs, alive
+
+    obs, alive = jax.device_get(record())
+    obs = np.asarray(obs)[np.asarray(alive)]
+    jax_action = np.asarray(jnp.clip(pi.fn(jnp.asarray(obs)), -1.0, 1.0))
+    onnx_action = runtime.action(obs)
+    diff = np.abs(onnx_action - jax_action)
+
+    one = obs[:1]
+    for _ in range(500):
+        runtime.residual(one)
+    times = np.empty(10_000)
+    for i in range(times.size):
+        t = time.perf_counter()
+        runtime.residual(one)
+        times[i] = time.perf_counter() - t
+
+    result = {
+        "command": shlex.join(["python", "scripts/deploy_check.py", *given]),
+        "commit": git_commit(),
+        "environment": environment_info(),
+        "policy": {"path": str(source), "step": pi.step, "residual_space": cfg.residual.space},
+        "parity": {
+            "episodes": episodes,
+            "observations": int(obs.shape[0]),
+            "max_abs_diff_action_units": float(diff.max()),
+            "mean_abs_diff_action_units": float(diff.mean()),
+        },
+        "latency_us": {
+            "threads": 1,
+            "calls": int(times.size),
+            "median": float(1e6 * np.median(times)),
+            "p99": float(1e6 * np.percentile(times, 99)),
+            "control_period_us": 1e6 * cfg.control_dt,
+        },
+        "file_bytes": (out / onnx_export.ONNX_FILE).stat().st_size,
+    }
+    files.write_json(out / "check.json", result)
+    print(result)
+    return 0
 
 
-@jax.jit
-def record():
-    state = jax.vmap(env.reset_side)(keys, sides)
-
-    def body(carry, _):
-        s, alive = carry
-        nxt = jax.vmap(env.step)(s, pi.fn(s.obs))
-        return (nxt, alive & ~nxt.done), (s.obs, alive)
-
-    _, (obs, alive) = jax.lax.scan(body, (state, jnp.ones(episodes, bool)), None, length=cfg.termination.episode_steps)
-    return obs, alive
-
-
-obs, alive = jax.device_get(record())
-obs = np.asarray(obs)[np.asarray(alive)]
-jax_action = np.asarray(jnp.clip(pi.fn(jnp.asarray(obs)), -1.0, 1.0))
-onnx_action = runtime.action(obs)
-diff = np.abs(onnx_action - jax_action)
-
-one = obs[:1]
-for _ in range(500):
-    runtime.residual(one)
-times = np.empty(10_000)
-for i in range(times.size):
-    t = time.perf_counter()
-    runtime.residual(one)
-    times[i] = time.perf_counter() - t
-
-result = {
-    "command": f"python {shlex.join(sys.argv)}",
-    "commit": git_commit(),
-    "environment": environment_info(),
-    "policy": {"path": str(source), "step": pi.step, "residual_space": cfg.residual.space},
-    "parity": {
-        "episodes": episodes,
-        "observations": int(obs.shape[0]),
-        "max_abs_diff_action_units": float(diff.max()),
-        "mean_abs_diff_action_units": float(diff.mean()),
-    },
-    "latency_us": {
-        "threads": 1,
-        "calls": int(times.size),
-        "median": float(1e6 * np.median(times)),
-        "p99": float(1e6 * np.percentile(times, 99)),
-        "control_period_us": 1e6 * cfg.control_dt,
-    },
-    "file_bytes": (out / onnx_export.ONNX_FILE).stat().st_size,
-}
-files.write_json(out / "check.json", result)
-print(result)
+if __name__ == "__main__":
+    sys.exit(main())

@@ -38,7 +38,7 @@ def test_the_mirror_negates_the_side_dependent_entries_and_is_an_involution():
 def test_a_mirrored_start_gives_the_mirrored_observations_until_the_hooks_touch():
     """Native physics, the nominal controller: a right-side episode started as the exact mirror of a left-side
     one (symmetry.mirrored_start_config) sees the mirrored observation at each of its first 100 steps (measured: to
-    the last bit, until the hooks first touch the container near step 190; scripts/diagnostics/side_mirror.py).
+    the last bit, until the hooks first touch the container near step 190; experiments/diagnostics/side_mirror.py).
     Catches a side-dependent change of the model, the reference, the IK or the controllers."""
     from crane_mjx.fields import replace
     from crane_mjx.sim.config import tracking_only

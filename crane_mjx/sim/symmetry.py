@@ -17,7 +17,7 @@ TCP, the previous nominal slew rate and the previous residual's slew (or TCP y) 
 action mirrors the same way (joint space: the slew rate; TCP space: the y velocity).
 
 Whether the simulated task is in fact symmetric is a measurement, not an assumption:
-``scripts/diagnostics/side_mirror.py`` runs episodes whose right-side start is the exact mirror of a left-side
+``experiments/diagnostics/side_mirror.py`` runs episodes whose right-side start is the exact mirror of a left-side
 one and compares the two observation streams step by step (its findings: docs/research_log.md).
 """
 

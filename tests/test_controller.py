@@ -16,25 +16,22 @@ ANTISWING = AntiSwingConfig()
 
 def step(state=None, *, tcp=(1.0, 0.0, 2.0), x_ref=None, theta=(0.0, 0.0), antiswing=ANTISWING, k_theta=4.0):
     tcp = jnp.asarray(tcp)
-    return ctl.nominal_velocity(
-        ctl.nominal_init(tcp) if state is None else state,
+    controller = ctl.NominalController(
+        admittance=AdmittanceConfig(), antiswing=antiswing, ik=IK, k_theta=k_theta, k_omega=1.5, dt=DT
+    )
+    kin = ctl.Kinematics(
         tcp=tcp,
         tcp_vel=jnp.zeros(3),
+        hook=tcp,
         theta=jnp.asarray(theta),
         theta_dot=jnp.zeros(2),
-        q=Q,
-        jac=JAC,
-        x_ref=tcp if x_ref is None else jnp.asarray(x_ref),
-        v_ref=jnp.zeros(3),
-        path_dir=jnp.array([0.0, 0.0, 1.0]),
-        gain_scale=1.0,
-        k_theta=k_theta,
-        k_omega=1.5,
-        admittance=AdmittanceConfig(),
-        antiswing=antiswing,
-        ik=IK,
-        dt=DT,
+        swing=jnp.float32(0.0),
     )
+    target = ctl.ReferenceTarget(
+        point=tcp if x_ref is None else jnp.asarray(x_ref), velocity=jnp.zeros(3), direction=jnp.array([0.0, 0.0, 1.0])
+    )
+    state = ctl.nominal_init(tcp) if state is None else state
+    return ctl.nominal_velocity(controller, state, kin, Q, JAC, target, gain_scale=1.0)
 
 
 def test_at_rest_on_the_reference_it_commands_nothing():

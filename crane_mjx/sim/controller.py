@@ -10,6 +10,8 @@ Pipeline per control step:
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -110,40 +112,67 @@ def nominal_init(tcp) -> NominalState:
     return NominalState(admittance=admittance_init(tcp), theta_f=jnp.zeros(2), theta_dot_f=jnp.zeros(2))
 
 
+@struct.dataclass
+class Kinematics:
+    """What the controllers read of the crane at the end of a control step (``model.swing_state``)."""
+
+    tcp: jax.Array  # (3,) TCP position, world frame, m
+    tcp_vel: jax.Array  # (3,) m/s
+    hook: jax.Array  # (3,) hook crook centre, m
+    theta: jax.Array  # (2,) swing tilt in world x and y, rad
+    theta_dot: jax.Array  # (2,) rad/s
+    swing: jax.Array  # () angle to gravity, rad
+
+
+@struct.dataclass
+class ReferenceTarget:
+    """The active point of the reference path and how it moves (``trajectory``)."""
+
+    point: jax.Array  # (3,) x_ref, m
+    velocity: jax.Array  # (3,) v_ref, m/s
+    direction: jax.Array  # (3,) unit tangent of the active segment
+
+
+@dataclasses.dataclass(frozen=True)
+class NominalController:
+    """The nominal controller's constants for one env: its three configs, the anti-swing gains
+    (``antiswing_gains`` of the pendulum length) and the control period."""
+
+    admittance: AdmittanceConfig
+    antiswing: AntiSwingConfig
+    ik: IKConfig
+    k_theta: float
+    k_omega: float
+    dt: float  # s
+
+
 def nominal_velocity(
-    state: NominalState,
-    *,
-    tcp,
-    tcp_vel,
-    theta,
-    theta_dot,
-    q,
-    jac,
-    x_ref,
-    v_ref,
-    path_dir,
-    gain_scale,
-    k_theta,
-    k_omega,
-    admittance: AdmittanceConfig,
-    antiswing: AntiSwingConfig,
-    ik: IKConfig,
-    dt: float,
+    controller: NominalController, state: NominalState, kin: Kinematics, q, jac, target: ReferenceTarget, gain_scale
 ):
     """The paper's nominal controller for one control step (section 3.2.1): anti-swing acceleration on the
     filtered swing, the admittance's desired TCP velocity towards the reference, and the joint velocities
     u_nor that realise it (DLS IK with a posture pull). Returns (u_nor (7,), the new state).
 
-    tcp, tcp_vel: TCP position and velocity; theta, theta_dot: swing angles and rates (2,); q: crane joints (7,);
-    jac: TCP Jacobian at q (3, 7); x_ref, v_ref: active reference point and velocity; path_dir: unit tangent of
-    the active segment; gain_scale: the episode's scale of the tracking gains; k_theta, k_omega: anti-swing gains
-    (``antiswing_gains``)."""
-    theta_f = low_pass(state.theta_f, theta, antiswing.filter_alpha)
-    theta_dot_f = low_pass(state.theta_dot_f, theta_dot, antiswing.filter_alpha)
-    a_xy = antiswing_accel(theta_f, theta_dot_f, k_theta, k_omega, antiswing.weight if antiswing.enabled else 0.0)
-    adm = admittance_step(state.admittance, tcp, tcp_vel, x_ref, v_ref, a_xy, admittance, dt, gain_scale, path_dir)
-    q_c = jnp.asarray(ik.posture).at[0].set(q[0])  # no posture pull on the slew
-    u_nor = dls_ik(jac, adm.v_d, q, q_c, ik.damping, ik.nullspace_gain, jnp.asarray(ik.posture_weight))
+    q: crane joints (7,); jac: TCP Jacobian at q (3, 7); gain_scale: the episode's scale of the tracking gains."""
+    c = controller
+    theta_f = low_pass(state.theta_f, kin.theta, c.antiswing.filter_alpha)
+    theta_dot_f = low_pass(state.theta_dot_f, kin.theta_dot, c.antiswing.filter_alpha)
+    weight = c.antiswing.weight if c.antiswing.enabled else 0.0
+    a_xy = antiswing_accel(theta_f, theta_dot_f, c.k_theta, c.k_omega, weight)
+    adm = admittance_step(
+        state.admittance,
+        kin.tcp,
+        kin.tcp_vel,
+        target.point,
+        target.velocity,
+        a_xy,
+        c.admittance,
+        c.dt,
+        gain_scale,
+        target.direction,
+    )
+    q_c = jnp.asarray(c.ik.posture).at[0].set(q[0])  # no posture pull on the slew
+    u_nor = dls_ik(jac, adm.v_d, q, q_c, c.ik.damping, c.ik.nullspace_gain, jnp.asarray(c.ik.posture_weight))
     return u_nor, NominalState(admittance=adm, theta_f=theta_f, theta_dot_f=theta_dot_f)
 
 

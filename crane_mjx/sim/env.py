@@ -46,16 +46,7 @@ SUCCESS_HEIGHT = 0.5  # m, z^c > 0.5 as in the paper
 SUCCESS_MAX_TILT = math.radians(10.0)  # and lifted level, i.e. on both rings
 
 
-@struct.dataclass
-class Kinematics:
-    """Quantities derived from the physics state at the end of a control step."""
-
-    tcp: jax.Array
-    tcp_vel: jax.Array
-    hook: jax.Array
-    theta: jax.Array  # (2,) swing tilt in world x and y
-    theta_dot: jax.Array  # (2,)
-    swing: jax.Array  # () angle to gravity
+Kinematics = ctl.Kinematics  # what the controllers read of the crane (defined beside them)
 
 
 @struct.dataclass
@@ -144,6 +135,14 @@ class CraneLiftEnv:
         self.pendulum_length = sw.pendulum_length or self.model.pendulum_length
         self.omega_n = sw.omega_n or pendulum_natural_frequency(self.pendulum_length)
         self.k_theta, self.k_omega = ctl.antiswing_gains(self.pendulum_length, self.omega_n, sw.zeta)
+        self.nominal_controller = ctl.NominalController(
+            admittance=self.cfg.admittance,
+            antiswing=sw,
+            ik=self.cfg.ik,
+            k_theta=self.k_theta,
+            k_omega=self.k_omega,
+            dt=self.cfg.control_dt,
+        )
         self.num_points = self.cfg.num_control_points
         m = self.model
         self._rot_kp = m.rotator_inertia * self.cfg.pid.rotator_omega**2
@@ -239,63 +238,99 @@ class CraneLiftEnv:
 
     # ------------------------------------------------------------------ step
     def step(self, state: State, action) -> State:
+        """One control step: the reference, the nominal controller, the residual, the joint PIDs over the
+        physics substeps, then reward, termination and observation of the new state (the paper, section 3)."""
         cfg, m, task = self.cfg, self.model, state.task
-        params = task.params
-        model_ep = self.physics.episode_model(params)
-        dt = cfg.control_dt
-        kin = task.kin
         q = state.data.qpos[m.crane_qpos]
-        if cfg.perception.enabled:  # 0. the container pose as perceived: the reference is re-planned from it
+        if cfg.perception.enabled:  # the container pose as perceived: the reference is re-planned from it
             task = self._perceive(task, state.data)
-
-        # 1. reference
         reached, active = self._advance_reference(task)
-        x_ref = task.points[active]
-        v_ref = trajectory.reference_velocity(task.points, task.segment_ids, active, reached, cfg.task.segment_speed)
+        target = self._reference_target(task, reached, active)
         segment = task.segment_ids[active]
-
-        # 2. nominal controller
         jac = tcp_jacobian(m, q)
         u_nor, nominal = ctl.nominal_velocity(
-            task.nominal,
-            tcp=kin.tcp,
-            tcp_vel=kin.tcp_vel,
-            theta=kin.theta,
-            theta_dot=kin.theta_dot,
-            q=q,
-            jac=jac,
-            x_ref=x_ref,
-            v_ref=v_ref,
-            path_dir=trajectory.segment_direction(task.points, active),
-            gain_scale=params.gain_scale,
-            k_theta=self.k_theta,
-            k_omega=self.k_omega,
-            admittance=cfg.admittance,
-            antiswing=cfg.antiswing,
-            ik=cfg.ik,
-            dt=dt,
+            self.nominal_controller, task.nominal, task.kin, q, jac, target, task.params.gain_scale
         )
+        gains = self.joint_pid_gains(task.params)
+        u, u_res, a, hyd = self._joint_velocity_command(task, action, u_nor, segment, target.point, jac, gains)
+        rotator_target, latch_target = self._discharge_unit_targets(task, q, segment)
+        data, pid = self._simulate(state.data, task, u, gains, rotator_target, latch_target)
+        unstable = terminations.physics_unstable(data.qpos, data.qvel, data.qacc_warmstart, cfg.termination)
+        data = self.physics.keep_state(unstable, state.data, data)  # a failed step keeps the previous state
+        kin = self._kinematics(data)
+        ctx, tilt = self._step_context(task, data, kin, reached, active, a, unstable)
+        reward, terms = rewards.compute(ctx, cfg.reward, cfg.termination)
+        flags, done = terminations.compute(ctx, cfg.termination)
+        reward = jnp.where(jnp.isfinite(reward), reward, 0.0)
+        lifted = jnp.logical_and(ctx.container_height > SUCCESS_HEIGHT, tilt < SUCCESS_MAX_TILT)
+        success = jnp.logical_or(task.success, lifted)
+        lift_step = jnp.where((task.lift_step < 0) & (segment == trajectory.SEGMENT_C), task.step, task.lift_step)
+        history = self._push_history(task.history, data, target.point - kin.tcp)
+        obs = observations.build(history, ctx.tube_delta, u_nor, a)
+        obs = jnp.where(jnp.isfinite(obs), obs, 0.0)
+        metrics = self._step_metrics(ctx, terms, flags, tilt, segment, success, done, u_res, jac)
+        new_task = task.replace(
+            reached=reached,
+            step=ctx.step,
+            nominal=nominal,
+            pid=pid,
+            rotator_target=rotator_target,
+            latch_target=latch_target,
+            tube_violations=ctx.tube_violations,
+            history=history,
+            prev_u_nor=u_nor,
+            prev_action=a,
+            kin=kin,
+            success=success,
+            lift_step=lift_step,
+            hydraulics=hyd,
+        )
+        return State(data=data, obs=obs, reward=reward, done=done, metrics=metrics, task=new_task, info=state.info)
 
-        # 3. residual (with residual.hold_steps = k > 1 a new action only every k control steps)
+    # ------------------------------------------------------------------ the pieces of a step
+    def _reference_target(self, task, reached, active) -> ctl.ReferenceTarget:
+        """The active reference point, its velocity and the active segment's direction."""
+        velocity = trajectory.reference_velocity(
+            task.points, task.segment_ids, active, reached, self.cfg.task.segment_speed
+        )
+        direction = trajectory.segment_direction(task.points, active)
+        return ctl.ReferenceTarget(point=task.points[active], velocity=velocity, direction=direction)
+
+    def _joint_velocity_command(self, task, action, u_nor, segment, x_ref, jac, gains):
+        """(u, u_res, the clipped action in its 7-slot, the hydraulic state): the nominal joint velocities with
+        the residual (a new action only every ``residual.hold_steps`` control steps), limited to the joints'
+        velocity limits, then through the valves and pump when ``actuator.model`` is 'hydraulic'."""
+        cfg = self.cfg
         k = cfg.residual.hold_steps
         if k > 1:
             action = jnp.where(task.step % k == 0, action, task.prev_action[: self.action_size])
-        u, u_res, a = self._apply_residual(u_nor, action, segment, kin, x_ref, jac)
+        u, u_res, a = self._apply_residual(u_nor, action, segment, task.kin, x_ref, jac)
         v_lim = jnp.asarray(cfg.pid.velocity_limit)
         u = jnp.clip(u, -v_lim, v_lim)
-        kp, kd, ki = self.joint_pid_gains(params)
-        torque_limit = jnp.asarray(m.torque_limit)
         hyd = task.hydraulics
-        if cfg.actuator.model == "hydraulic":  # valves and pump between the command and the joint PID
-            hyd, u = hydraulics.step(hyd, u, v_lim, ki * task.pid.integral, torque_limit, cfg.actuator, dt)
+        if cfg.actuator.model == "hydraulic":
+            _, _, ki = gains
+            torque_limit = jnp.asarray(self.model.torque_limit)
+            hyd, u = hydraulics.step(hyd, u, v_lim, ki * task.pid.integral, torque_limit, cfg.actuator, cfg.control_dt)
+        return u, u_res, a, hyd
 
-        # discharge-unit schedule: rotator follows the container yaw, latch closes during the lift
+    def _discharge_unit_targets(self, task, q, segment):
+        """(rotator, latch) position targets: the rotator turns to the container's yaw and the latch closes
+        during the lift (segment C), each rate-limited."""
+        t, dt = self.cfg.task, self.cfg.control_dt
         yaw_err = ctl.wrap_angle(task.container_yaw - q[0])
-        rotator_target = ctl.rate_limit(task.rotator_target, yaw_err, cfg.task.rotator_rate * dt)
-        latch_goal = jnp.where(segment == trajectory.SEGMENT_C, cfg.task.latch_closed, cfg.task.latch_open)
-        latch_target = ctl.rate_limit(task.latch_target, latch_goal, cfg.task.latch_rate * dt)
+        rotator_target = ctl.rate_limit(task.rotator_target, yaw_err, t.rotator_rate * dt)
+        latch_goal = jnp.where(segment == trajectory.SEGMENT_C, t.latch_closed, t.latch_open)
+        latch_target = ctl.rate_limit(task.latch_target, latch_goal, t.latch_rate * dt)
+        return rotator_target, latch_target
 
-        # 4. physics with the joint PIDs at the physics rate
+    def _simulate(self, data, task, u, gains, rotator_target, latch_target):
+        """The physics substeps of one control step with the joint PIDs (crane) and PD loops (rotator, latch)
+        at the physics rate; returns (data, the joint PIDs' state)."""
+        cfg, m = self.cfg, self.model
+        model_ep = self.physics.episode_model(task.params)
+        kp, kd, ki = gains
+        torque_limit = jnp.asarray(m.torque_limit)
         joint_range = jnp.asarray(m.joint_range)
 
         def substep(carry, _):
@@ -327,60 +362,55 @@ class CraneLiftEnv:
             data = self.physics.step(model_ep, data, ctrl)
             return (data, pid), None
 
-        (data, pid), _ = jax.lax.scan(substep, (state.data, task.pid), None, length=cfg.physics_substeps)
+        (data, pid), _ = jax.lax.scan(substep, (data, task.pid), None, length=cfg.physics_substeps)
+        return data, pid
 
-        # 5. evaluation of the new state
-        unstable = terminations.physics_unstable(data.qpos, data.qvel, data.qacc_warmstart, cfg.termination)
-        data = self.physics.keep_state(unstable, state.data, data)  # a failed step keeps the previous state
-        kin_new = self._kinematics(data)
-        p_prev = task.points[active - 1]
-        radius = cfg.termination.tube_radius
-        delta = trajectory.tube_delta(kin_new.tcp, p_prev, x_ref, radius)
-        tracking_error = trajectory.distance_to_line(kin_new.tcp, p_prev, x_ref)
+    def _step_context(self, task, data, kin, reached, active, residual, unstable):
+        """What the reward and termination terms read of the new state (``StepContext``), and the container's
+        tilt."""
+        x_ref, p_prev = task.points[active], task.points[active - 1]
+        delta = trajectory.tube_delta(kin.tcp, p_prev, x_ref, self.cfg.termination.tube_radius)
         height, tilt = self.container_height_tilt(data)
-        tube_violations = task.tube_violations + (delta < 0).astype(jnp.int32)
-        step_count = task.step + 1
         ctx = StepContext(
-            tcp=kin_new.tcp,
-            hook=kin_new.hook,
+            tcp=kin.tcp,
+            hook=kin.hook,
             ref=x_ref,
             ref_prev=p_prev,
             reached=reached,
             num_points=self.num_points,
             tube_delta=delta,
-            tracking_error=tracking_error,
-            swing=kin_new.swing,
+            tracking_error=trajectory.distance_to_line(kin.tcp, p_prev, x_ref),
+            swing=kin.swing,
             container_height=height,
-            residual=a,
-            tube_violations=tube_violations,
-            step=step_count,
+            residual=residual,
+            tube_violations=task.tube_violations + (delta < 0).astype(jnp.int32),
+            step=task.step + 1,
             unstable=unstable,
         )
-        reward, terms = rewards.compute(ctx, cfg.reward, cfg.termination)
-        flags, done = terminations.compute(ctx, cfg.termination)
-        reward = jnp.where(jnp.isfinite(reward), reward, 0.0)
-        success = jnp.logical_or(task.success, jnp.logical_and(height > SUCCESS_HEIGHT, tilt < SUCCESS_MAX_TILT))
-        lift_step = jnp.where((task.lift_step < 0) & (segment == trajectory.SEGMENT_C), task.step, task.lift_step)
+        return ctx, tilt
 
-        hist = observations.push(
-            task.history,
+    def _push_history(self, history, data, ref_minus_tcp):
+        """The observation's history with the new joint and swing state (the paper's Table 1)."""
+        m = self.model
+        return observations.push(
+            history,
             data.qpos[m.crane_qpos],
             data.qvel[m.crane_dof],
             data.qpos[m.swing_qpos],
             data.qvel[m.swing_dof],
-            x_ref - kin_new.tcp,
+            ref_minus_tcp,
         )
-        obs = observations.build(hist, delta, u_nor, a)
-        obs = jnp.where(jnp.isfinite(obs), obs, 0.0)
 
+    def _step_metrics(self, ctx, terms, flags, tilt, segment, success, done, u_res, jac) -> dict:
+        """One step's metrics (METRIC_KEYS): reward terms, termination flags, tracking and task quantities."""
         metrics = {f"reward/{k}": v for k, v in terms.items()}
         metrics.update({f"termination/{k}": v.astype(jnp.float32) for k, v in flags.items()})
         metrics.update(
             {
-                "tracking_error": tracking_error,
-                "tube_delta": delta,
-                "swing_angle": kin_new.swing,
-                "container_height": height,
+                "tracking_error": ctx.tracking_error,
+                "tube_delta": ctx.tube_delta,
+                "swing_angle": ctx.swing,
+                "container_height": ctx.container_height,
                 "container_tilt": tilt,
                 "segment": segment.astype(jnp.float32),
                 "progress": terms["progress"],
@@ -394,23 +424,7 @@ class CraneLiftEnv:
                 "residual_tcp_vz": (jac @ u_res)[2],
             }
         )
-        new_task = task.replace(
-            reached=reached,
-            step=step_count,
-            nominal=nominal,
-            pid=pid,
-            rotator_target=rotator_target,
-            latch_target=latch_target,
-            tube_violations=tube_violations,
-            history=hist,
-            prev_u_nor=u_nor,
-            prev_action=a,
-            kin=kin_new,
-            success=success,
-            lift_step=lift_step,
-            hydraulics=hyd,
-        )
-        return State(data=data, obs=obs, reward=reward, done=done, metrics=metrics, task=new_task, info=state.info)
+        return metrics
 
     # ------------------------------------------------------------------ helpers
     def _endpoints(self, pose):

@@ -11,14 +11,16 @@
 #    without carry) for at most <train-minutes> (it stops at the first evaluation after that); if that run
 #    directory exists, it continues it (--resume);
 # 4) packs the run directory into $OUT/run_<variant>.tgz and JAX's compilation cache into
-#    $OUT/jax_cache_gpu.tgz.  Back here:
-#      tar xzf <files_at>/run_<variant>.tgz -C experiments/training_gpu && tar xzf <files_at>/jax_cache_gpu.tgz
+#    $OUT/jax_cache_gpu.tar.xz.part* (pack_cache.sh).  Back here:
+#      tar xzf <files_at>/run_<variant>.tgz -C experiments/training_gpu
+#      cat <files_at>/jax_cache_gpu.tar.xz.part* | tar xJf -
 #    then commit the run directory; the next call resumes it and skips most of the compilation.
 set -uo pipefail
 variant=${1:-tracking_antiswing_rrl}
 minutes=${2:-6}
 shift 2 || true
 source experiments/gpu/site_packages.sh
+source experiments/gpu/pack_cache.sh
 export CRANE_MJX_CACHE=$PWD/.jax_cache_gpu
 noise="Failed to import warp\|Failed to import mujoco_warp\|cuda_timer.cc"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/device.txt"
@@ -34,5 +36,5 @@ timeout $(( 60 * minutes + 120 )) python3 -m crane_mjx.train --preset paper --va
   --logdir "$logdir" "${resume[@]}" --time-budget-min "$minutes" --no-progress "$@" 2>&1 \
   | grep -v "$noise" | tee "$OUT/train_$variant.log"
 tar czf "$OUT/run_$variant.tgz" -C "$(dirname "$logdir")" "$(basename "$logdir")"
-tar czf "$OUT/jax_cache_gpu.tgz" .jax_cache_gpu
+pack_cache
 ls -la "$OUT"

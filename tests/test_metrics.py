@@ -257,6 +257,7 @@ def test_tables_list_every_policy_of_a_configuration_apart_from_the_main_tables(
     def run(configuration, success, tag=""):
         n, k = len(success), sum(success)
         m = {"success_rate": k / n, "success_ci95": list(metrics.wilson_interval(k, n))}
+        m["success_left"], m["success_right"] = sum(success[:2]) / 2, sum(success[2:]) / 2
         policy = {"path": f"p/{configuration}{'__' + tag if tag else ''}", "step": 10, "variant": configuration}
         return {
             "configuration": configuration,
@@ -278,6 +279,7 @@ def test_tables_list_every_policy_of_a_configuration_apart_from_the_main_tables(
     body = "\n".join(lines)
     assert "| tracking_antiswing_rrl | scale_0.5_1.5 | seed1 | p/tracking_antiswing_rrl__seed1 step 10 |" in body
     assert "+75.0 (3 / 0, p 0.25)" in body  # seed1 against the nominal: 4 of 4 vs 1 of 4
+    assert "| 100.0 / 50.0 | +50.0 (2 / 0, p 0.5) | 90.0 (T3) / 91.7 (T4) |" in body  # seed2: sides, the paper
     assert "mean 75.0 %, s.d. 25.0, 50.0–100.0" in body
     assert tables.policy_spread_lines(results[:2]) == []  # one policy: nothing to spread
     # the main tables ignore the tagged runs

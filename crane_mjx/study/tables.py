@@ -16,6 +16,16 @@ ABLATION_ROWS = (
     ("tracking_antiswing", True, False),
     ("tracking_antiswing_rrl", True, True),
 )
+# The paper's lifting success rates (%), Tables 3 and 4, for the configurations and groups the study runs.
+# Its full system in the training group reads 90.0 % in Table 3 and 91.7 % in Table 4: both are given.
+PAPER_SUCCESS = {
+    ("tracking_antiswing_rrl", "scale_0.1_0.49"): "47.3",
+    ("tracking_antiswing_rrl", "scale_0.5_1.5"): "90.0 (T3) / 91.7 (T4)",
+    ("tracking_antiswing_rrl", "scale_1.51_2.0"): "92.3",
+    ("tracking", "scale_0.5_1.5"): "57.3",
+    ("tracking_rrl", "scale_0.5_1.5"): "88.3",
+    ("tracking_antiswing", "scale_0.5_1.5"): "71.3",
+}
 CSV_COLUMNS = (
     "configuration",
     "group",
@@ -97,6 +107,11 @@ def _f(x, nd=3) -> str:
 def _success(m: dict) -> str:
     lo, hi = m["success_ci95"]
     return f"{100 * m['success_rate']:.1f} % ({100 * lo:.1f}–{100 * hi:.1f})"
+
+
+def _sides(m: dict) -> str:
+    left, right = m.get("success_left"), m.get("success_right")
+    return "–" if left is None or right is None else f"{100 * left:.1f} / {100 * right:.1f}"
 
 
 def _error_swing(m: dict) -> list[str]:
@@ -223,7 +238,9 @@ def policy_spread_lines(results: list[dict]) -> list[str]:
                     )
                 else:
                     vs = "–"
-                lines.append(_row([configuration, g, label, where, _success(m), vs]))
+                sides = _sides(m)
+                paper = PAPER_SUCCESS.get((configuration, g), "–")
+                lines.append(_row([configuration, g, label, where, _success(m), sides, vs, paper]))
             rates = np.array([100 * r["metrics"]["success_rate"] for r in runs])
             lines.append(
                 _row(
@@ -234,6 +251,8 @@ def policy_spread_lines(results: list[dict]) -> list[str]:
                         "",
                         f"mean {rates.mean():.1f} %, s.d. {rates.std(ddof=1):.1f}, {rates.min():.1f}–{rates.max():.1f}",
                         "",
+                        "",
+                        PAPER_SUCCESS.get((configuration, g), "–"),
                     ]
                 )
             )
@@ -247,10 +266,12 @@ def policy_spread_lines(results: list[dict]) -> list[str]:
                 "policy",
                 "run",
                 "success (Wilson 95 % CI)",
+                "left / right (%)",
                 "vs nominal: points (gained / lost, McNemar p)",
+                "paper (%)",
             ]
         ),
-        _row(["---"] * 6),
+        _row(["---"] * 8),
     ] + lines
 
 

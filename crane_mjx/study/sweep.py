@@ -1,9 +1,9 @@
 """The paper's whole evaluation study (sections 4-5) in one command: robustness, ablations, figures, tables.
 
-    python -m crane_mjx.sweep                                  # the full study into runs/study (2 CPU cores: ~46 min)
+    python -m crane_mjx.sweep          # the paper preset's policies, three seeds each (2 CPU cores: ~6 min)
     python -m crane_mjx.sweep --episodes 20 --curve-episodes 10 --out runs/quick   # a quick look
-    python -m crane_mjx.sweep --out experiments/results        # renew the committed study
-    python -m crane_mjx.sweep --backend native                 # under MuJoCo C physics, into runs/study_native
+    python -m crane_mjx.sweep --backend native --out experiments/results_paper_native   # renew the committed study
+    python -m crane_mjx.sweep --policies experiments/policies --backend mjx   # the older cpu_tcp_1s recipe's
 
 Runs (each ``--episodes`` episodes, first half left, second half right, all from the same ``--seed``, so
 every configuration sees the same episodes and RRL-vs-nominal differences are paired):
@@ -50,8 +50,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument(
         "--policies",
         type=pathlib.Path,
-        default=pathlib.Path("experiments/policies"),
-        help="folder with one trained run per RRL variant (default experiments/policies)",
+        default=pathlib.Path("experiments/policies_paper"),
+        help="folder with one trained run per RRL variant, and further seeds as <variant>__seedK (default "
+        "experiments/policies_paper, the paper preset's; experiments/policies holds the older cpu_tcp_1s recipe's)",
     )
     p.add_argument(
         "--out",

@@ -53,14 +53,23 @@ def test_cli_table_json_and_errors(tmp_path, capsys):
     run = tmp_path / "run"
     run.mkdir()
     (run / "train_summary.json").write_text(
-        json.dumps({"device": "cpu:cpu", "history": _history([0.5, 0.6, 0.7, 0.8, 0.9, 0.8, 0.9, 1.0, 0.9, 0.8])})
+        json.dumps(
+            {
+                "device": "cpu:cpu",
+                "environment": {"cpu": "AMD EPYC", "cpu_count": 2},
+                "history": _history([0.5, 0.6, 0.7, 0.8, 0.9, 0.8, 0.9, 1.0, 0.9, 0.8]),
+            }
+        )
     )
     out = tmp_path / "t.json"
     assert curves.main([str(run), "--json", str(out)]) == 0
     table = capsys.readouterr().out
     assert "| 90.0 % (" in table and "| 5.0 (4,000) |" in table  # plateau, minutes to 90 % of it (300 s)
+    assert "| AMD EPYC, 2 cores |" in table and "| 8.0 (7,000) |" in table  # the CPU; first eval >= 95 % (1.0)
     written = json.loads(out.read_text())
     assert written["runs"][str(run)]["of_gain"]["step"] == 4000
+    assert written["runs"][str(run)]["device"] == "AMD EPYC, 2 cores"
+    assert curves.device_name({"device": "gpu:NVIDIA H100 80GB HBM3"}) == "NVIDIA H100 80GB HBM3"
     assert written["command"].startswith("python -m crane_mjx.curves")
     assert curves.main([str(tmp_path / "missing")]) == 2
     assert "no train_summary.json" in capsys.readouterr().err

@@ -101,20 +101,30 @@ def _minutes(seconds: float | None) -> str:
     return "never" if seconds is None else f"{seconds / 60:.1f}"
 
 
+def device_name(summary: dict) -> str:
+    """The machine a run's (last) process trained on: the GPU's name, or the CPU's model and core count."""
+    env = summary.get("environment") or {}
+    device = str(summary.get("device") or env.get("device") or "?")
+    if device.startswith("cpu") and env.get("cpu"):
+        return f"{env['cpu']}, {env.get('cpu_count', '?')} cores"
+    return device.removeprefix("gpu:")
+
+
 def format_table(rows: list[tuple[str, dict, dict]]) -> str:
     lines = [
         "| run | device | evals | initial | plateau (s.d.) | min to 90 % of plateau (step) | "
-        "min to 90 % of gain (step) | min in all |",
-        "|---|---|---|---|---|---|---|---|",
+        f"min to 90 % of gain (step) | min to {100 * SUCCESS_GOAL:.0f} % (step) | min in all |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, summary, t in rows:
-        p, g = t["of_plateau"], t["of_gain"]
+        p, g, goal = t["of_plateau"], t["of_gain"], t["to_goal"]
         lines.append(
-            f"| {name} | {summary.get('device', '?')} | {t['evaluations']} | {100 * t['initial_success']:.1f} % | "
+            f"| {name} | {device_name(summary)} | {t['evaluations']} | {100 * t['initial_success']:.1f} % | "
             f"{100 * t['plateau']:.1f} % ({100 * t['plateau_sd']:.1f}, last {t['plateau_evaluations']})"
             f"{'' if t['enough_evaluations'] else ' (too few evaluations)'} | "
             f"{_minutes(p['wall_time_s'])} ({p['step'] or 0:,d}) | "
             f"{_minutes(g['wall_time_s'])} ({g['step'] or 0:,d}) | "
+            f"{_minutes(goal['wall_time_s'])} ({goal['step'] or 0:,d}) | "
             f"{_minutes(t['final_wall_time_s'])} |"
         )
     if rows and any(t["fraction"] != 0.9 for _, _, t in rows):
@@ -149,7 +159,7 @@ def main(argv=None) -> int:
         from crane_mjx.provenance import command_line, git_commit
 
         # the hardware is each run's (its JAX device here; the run's POLICY.md or README says more)
-        runs = {name: {"device": s.get("device"), "jax": s.get("jax"), **t} for name, s, t in rows}
+        runs = {name: {"device": device_name(s), "jax": s.get("jax"), **t} for name, s, t in rows}
         files.write_json(
             args.json, {"command": command_line("crane_mjx.curves", argv), "git_commit": git_commit(), "runs": runs}
         )

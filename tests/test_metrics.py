@@ -305,3 +305,31 @@ def test_sweep_plans_the_rrl_runs_of_further_policies(tmp_path):
         [f"tracking_antiswing_rrl__{g}__seed{k}" for k in (1, 2) for g in tables.GROUPS]
         + ["tracking_rrl__scale_0.5_1.5__seed7"]
     )
+    # with a robustness curve, every further full-system policy gets the curve's bins too
+    base = {r.name for r in plan.plan(300, 2, 40, False)}
+    extra = [r for r in plan.plan(300, 2, 40, False, tags) if r.name not in base and r.group.startswith("curve")]
+    assert sorted(r.name for r in extra) == [
+        f"tracking_antiswing_rrl__curve0{i}__seed{k}" for i in (0, 1) for k in (1, 2)
+    ]
+    assert {r.episodes for r in extra} == {40}
+
+
+def test_robustness_figure_draws_the_seeds_mean_and_range_or_one_policys_wilson_band():
+    from crane_mjx.study import figures
+
+    def row(configuration, lo, rate, tag=""):
+        m = {"success_rate": rate, "success_ci95": [rate - 0.1, rate + 0.05], "tracking_error_m": {"mean": 0.05}}
+        return {"configuration": configuration, "policy_tag": tag, "scale_range": [lo, lo + 0.5], "metrics": m}
+
+    curve = [row("tracking_antiswing", lo, 0.5) for lo in (0.5, 1.0)]
+    curve += [row("tracking_antiswing_rrl", lo, r, tag) for lo in (0.5, 1.0) for r, tag in ((0.8, ""), (1.0, "seed1"))]
+    fig = figures.robustness_figure(curve)
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any("mean of 2 seeds" in t for t in labels) and any("Wilson 95 %" in t for t in labels)
+    lines = {line.get_label(): line.get_ydata() for line in ax.get_lines()}
+    (full,) = [y for label, y in lines.items() if "mean of 2 seeds" in label]
+    np.testing.assert_allclose(full, [90.0, 90.0])  # the mean of 80 and 100 in each bin
+    bands = [c.get_paths()[0].vertices[:, 1] for c in ax.collections if c.get_paths()]
+    assert any(np.isclose(v.min(), 80.0) and np.isclose(v.max(), 100.0) for v in bands)  # the seeds' range
+    figures._plt().close(fig)

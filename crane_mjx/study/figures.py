@@ -133,25 +133,42 @@ def swing_figure(tr: dict, path=None, controller: str | None = None):
 
 
 def robustness_figure(curve: list[dict], path=None):
-    """Success rate (Wilson 95 % band) and tracking error over the DR scale, one line per configuration."""
+    """Success rate and tracking error over the DR scale, one line per configuration. A configuration with one
+    policy gets its Wilson 95 % band; one with several (training seeds: rows with a ``policy_tag``) its mean
+    over them, with the band from the lowest to the highest."""
     plt = _plt()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4))
     for k, name in enumerate(sorted({row["configuration"] for row in curve})):
-        rows = sorted((r for r in curve if r["configuration"] == name), key=lambda r: r["scale_range"][0])
-        x = np.array([np.mean(r["scale_range"]) for r in rows])
-        m = [r["metrics"] for r in rows]
-        rate = np.array([r["success_rate"] for r in m])
-        lo = np.array([r["success_ci95"][0] for r in m])
-        hi = np.array([r["success_ci95"][1] for r in m])
-        ax1.plot(x, 100 * rate, "o-", color=f"C{k}", label=controller_name(name))
+        rows = [r for r in curve if r["configuration"] == name]
+        bins = sorted({tuple(r["scale_range"]) for r in rows})
+        per_bin = [[r["metrics"] for r in rows if tuple(r["scale_range"]) == b] for b in bins]
+        x = np.array([np.mean(b) for b in bins])
+        rates = [np.array([m["success_rate"] for m in ms]) for ms in per_bin]
+        policies = min(len(r) for r in rates)
+        rate = np.array([r.mean() for r in rates])
+        if policies > 1:
+            lo, hi = np.array([r.min() for r in rates]), np.array([r.max() for r in rates])
+            label = f"{controller_name(name)} (mean of {policies} seeds, band: their range)"
+        else:
+            lo = np.array([ms[0]["success_ci95"][0] for ms in per_bin])
+            hi = np.array([ms[0]["success_ci95"][1] for ms in per_bin])
+            label = f"{controller_name(name)} (band: Wilson 95 %)"
+        ax1.plot(x, 100 * rate, "o-", color=f"C{k}", label=label)
         ax1.fill_between(x, 100 * lo, 100 * hi, color=f"C{k}", alpha=0.15, lw=0)
-        te = np.array([np.nan if r["tracking_error_m"]["mean"] is None else r["tracking_error_m"]["mean"] for r in m])
+        te = np.array(
+            [
+                np.nanmean(
+                    [np.nan if m["tracking_error_m"]["mean"] is None else m["tracking_error_m"]["mean"] for m in ms]
+                )
+                for ms in per_bin
+            ]
+        )
         ax2.plot(x, te, "o-", color=f"C{k}", label=controller_name(name))
     for ax in (ax1, ax2):
         ax.axvspan(0.5, 1.5, color="grey", alpha=0.1, lw=0, label="training range")
         ax.set_xlabel("randomisation scale (bin centre)")
         ax.legend(fontsize=8)
-    ax1.set_ylabel("success rate (%), band: Wilson 95 %")
+    ax1.set_ylabel("success rate (%)")
     ax2.set_ylabel("tracking error, mean of episode means (m)")
     return _finish(fig, path)
 

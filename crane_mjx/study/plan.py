@@ -43,7 +43,8 @@ def plan(
     paper_only: bool,
     extra_policies: dict[str, list[str]] | None = None,
 ) -> list[Run]:
-    """The study's runs; ``extra_policies`` (variant -> tags of its further policies) adds their RRL runs."""
+    """The study's runs; ``extra_policies`` (variant -> tags of its further policies) adds their RRL runs, and
+    for further full-system policies their robustness-curve runs too."""
     runs = [Run(FULL, SCALE_GROUPS[g], g, episodes) for g in SCALE_GROUPS]
     if not paper_only:
         runs += [Run(NOMINAL, SCALE_GROUPS[g], g, episodes) for g in SCALE_GROUPS]
@@ -58,6 +59,13 @@ def plan(
     for variant, tags in sorted((extra_policies or {}).items()):
         groups = list(SCALE_GROUPS) if variant == FULL else [TRAINING_GROUP]
         runs += [Run(variant, SCALE_GROUPS[g], g, episodes, tag) for tag in tags for g in groups]
+        if variant == FULL and curve_bins:  # the curve of every full-system policy: a band over the seeds
+            runs += [
+                Run(FULL, r.scale_range, r.group, r.episodes, tag)
+                for tag in tags
+                for r in runs
+                if r.configuration == FULL and r.group.startswith("curve") and not r.policy_tag
+            ]
     unique, seen = [], set()
     for r in runs:
         if r.name not in seen:

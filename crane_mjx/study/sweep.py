@@ -252,7 +252,10 @@ def write_outputs(args, runs: list[Run], results: dict, command: str, wall: floa
     if curve:
         files.write_json(
             args.out / "robustness_curve.json",
-            [{k: r[k] for k in ("configuration", "scale_range", "episodes", "seed", "metrics")} for r in curve],
+            [
+                {k: r.get(k, "") for k in ("configuration", "policy_tag", "scale_range", "episodes", "seed", "metrics")}
+                for r in curve
+            ],
         )
     figures.draw_study_figures(args.out, curve)
     files.write_json(args.out / "sweep.json", dict(header, runs=[r.name for r in runs]))

@@ -13,6 +13,7 @@ and loss against the nominal controller on the same episodes come with the exact
 from __future__ import annotations
 
 import argparse
+import os
 import pathlib
 import sys
 
@@ -177,14 +178,16 @@ def robustness_table(runs: dict) -> list[str]:
     return lines
 
 
-def block(study: pathlib.Path) -> str:
-    """The generated README block (markers included) for the sweep output folder ``study``."""
+def block(study: pathlib.Path, shown: str | None = None) -> str:
+    """The generated README block (markers included) for the sweep output folder ``study``, named ``shown``
+    (default: ``study`` as given) in its text."""
     header, runs = load_study(study)
+    shown = shown or study.as_posix()
     env = header.get("environment", {})
     commit = str(header.get("git_commit", "?"))[:7]
     dirty = "-dirty" if str(header.get("git_commit", "")).endswith("-dirty") else ""
     intro = (
-        f"From `{study.as_posix()}/` (`{header['command']}` at commit `{commit}`{dirty}, {env.get('cpu', '?')}, "
+        f"From `{shown}/` (`{header['command']}` at commit `{commit}`{dirty}, {env.get('cpu', '?')}, "
         f"{env.get('cpu_count', '?')} cores, {header.get('backend', '?')} physics, "
         f"{header['sweep_wall_time_s'] / 60:.1f} min): {header['episodes']} episodes per run, the first half with "
         "the container left of the truck and the second half right, the same episodes in every configuration "
@@ -227,7 +230,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         text = args.readme.read_text()
-        new = rewrite(text, block(args.study))
+        # the study as the README's reader finds it: relative to the README's folder, wherever this runs
+        shown = pathlib.Path(os.path.relpath(args.study.resolve(), args.readme.resolve().parent)).as_posix()
+        new = rewrite(text, block(args.study, shown))
     except (OSError, OutputError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

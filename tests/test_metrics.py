@@ -1,5 +1,7 @@
 """The paper-table metrics on synthetic trajectories with answers worked out by hand."""
 
+import pathlib
+
 import numpy as np
 import pytest
 
@@ -333,3 +335,21 @@ def test_robustness_figure_draws_the_seeds_mean_and_range_or_one_policys_wilson_
     bands = [c.get_paths()[0].vertices[:, 1] for c in ax.collections if c.get_paths()]
     assert any(np.isclose(v.min(), 80.0) and np.isclose(v.max(), 100.0) for v in bands)  # the seeds' range
     figures._plt().close(fig)
+
+
+def test_tables_are_rewritten_from_a_studys_jsons_with_the_same_numbers(tmp_path, capsys):
+    import re
+    import shutil
+
+    study = pathlib.Path(__file__).resolve().parents[1] / "experiments" / "results_paper_native"
+    copy = tmp_path / "study"
+    copy.mkdir()
+    for path in study.glob("*.json"):
+        shutil.copy(path, copy / path.name)
+    assert tables.main([str(copy)]) == 0
+    text = (copy / "tables.md").read_text()
+    assert "Rewritten from the run JSONs by `python -m crane_mjx.study.tables" in text
+    rates = sorted(re.findall(r"\d+\.\d % \(\d+\.\d–\d+\.\d\)", text))
+    assert rates == sorted(re.findall(r"\d+\.\d % \(\d+\.\d–\d+\.\d\)", (study / "tables.md").read_text()))
+    assert tables.main([str(tmp_path / "missing")]) == 2
+    assert "holds no sweep.json" in capsys.readouterr().err

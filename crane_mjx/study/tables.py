@@ -330,3 +330,42 @@ def markdown(results: list[dict], header: dict) -> str:
             + [""]
         )
     return "\n".join(out)
+
+
+def retabulate(folder: pathlib.Path) -> pathlib.Path:
+    """Rewrite ``tables.md`` of a sweep's output folder from its run JSONs and ``sweep.json`` (no simulation):
+    the numbers stay the sweep's, the text is today's. Returns the file written."""
+    from crane_mjx.provenance import git_commit
+    from crane_mjx.study.compare import load_study
+
+    header, runs = load_study(folder)
+    results = [r for name, r in runs.items() if not str(r.get("group", "")).startswith("curve")]
+    text = markdown(results, header)
+    title, _, rest = text.partition("\n")
+    note = (
+        f"(Rewritten from the run JSONs by `python -m crane_mjx.study.tables {folder.as_posix()}` at commit "
+        f"`{git_commit()[:7]}`; every number is the sweep's.)"
+    )
+    path = folder / "tables.md"
+    files.write_text(path, f"{title}\n\n{note}\n{rest}")
+    return path
+
+
+def main(argv=None) -> int:
+    import argparse
+    import sys
+
+    parser = argparse.ArgumentParser(prog="python -m crane_mjx.study.tables", description=retabulate.__doc__)
+    parser.add_argument("folders", type=pathlib.Path, nargs="+", help="sweep output folders (with sweep.json)")
+    args = parser.parse_args(argv)
+    for folder in args.folders:
+        try:
+            print(f"wrote {retabulate(folder)}")
+        except (OSError, ValueError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

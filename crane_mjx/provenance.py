@@ -63,6 +63,14 @@ def environment_info() -> dict:
     }
 
 
+def machine_name(environment: dict) -> str:
+    """The machine of an ``environment_info`` record in words: the GPU's name, or the CPU's model and cores."""
+    device = str(environment.get("device") or "?")
+    if device.startswith("cpu") and environment.get("cpu"):
+        return f"{environment['cpu']}, {environment.get('cpu_count', '?')} cores"
+    return device.removeprefix("gpu:")
+
+
 def cpu_model() -> str:
     try:
         for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():

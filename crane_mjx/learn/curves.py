@@ -27,6 +27,7 @@ import pathlib
 import sys
 
 from crane_mjx import cli, files
+from crane_mjx.provenance import machine_name
 
 MIN_WINDOW = 3
 
@@ -104,10 +105,7 @@ def _minutes(seconds: float | None) -> str:
 def device_name(summary: dict) -> str:
     """The machine a run's (last) process trained on: the GPU's name, or the CPU's model and core count."""
     env = summary.get("environment") or {}
-    device = str(summary.get("device") or env.get("device") or "?")
-    if device.startswith("cpu") and env.get("cpu"):
-        return f"{env['cpu']}, {env.get('cpu_count', '?')} cores"
-    return device.removeprefix("gpu:")
+    return machine_name({**env, "device": summary.get("device") or env.get("device")})
 
 
 def format_table(rows: list[tuple[str, dict, dict]]) -> str:

@@ -104,12 +104,14 @@ def _f(x, nd=3) -> str:
     return "–" if x is None else f"{x:.{nd}f}"
 
 
-def _success(m: dict) -> str:
+def success_cell(m: dict) -> str:
+    """A success rate with its Wilson 95 % interval, in %: ``93.7 % (90.3–95.9)``."""
     lo, hi = m["success_ci95"]
     return f"{100 * m['success_rate']:.1f} % ({100 * lo:.1f}–{100 * hi:.1f})"
 
 
-def _sides(m: dict) -> str:
+def sides_cell(m: dict) -> str:
+    """Success left / right of the truck, in %."""
     left, right = m.get("success_left"), m.get("success_right")
     return "–" if left is None or right is None else f"{100 * left:.1f} / {100 * right:.1f}"
 
@@ -130,10 +132,10 @@ def _error_swing(m: dict) -> list[str]:
 
 def _delta_success(m: dict) -> list[str]:
     td = m["tube_delta_m"]
-    return [_f(td["mean"]), _f(td["std"]), _f(td["mean_window"]), _f(td["std_window"]), _success(m)]
+    return [_f(td["mean"]), _f(td["std"]), _f(td["mean_window"]), _f(td["std_window"]), success_cell(m)]
 
 
-def _row(cells: list[str]) -> str:
+def markdown_row(cells: list[str]) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
@@ -165,24 +167,24 @@ def robustness_table(results: list[dict], configuration: str) -> str:
     rows = {r["group"]: r for r in _main(results) if r["configuration"] == configuration and r.get("group") in GROUPS}
     if not rows:
         return f"_no {configuration} runs_\n"
-    lines = [_row(["Randomization"] + ERR_SWING_HEAD), _row(["---"] * 9)]
-    lines += [_row([g] + _error_swing(rows[g]["metrics"])) for g in GROUPS if g in rows]
-    lines += ["", _row(["Randomization"] + DELTA_SUCC_HEAD), _row(["---"] * 6)]
-    lines += [_row([g] + _delta_success(rows[g]["metrics"])) for g in GROUPS if g in rows]
+    lines = [markdown_row(["Randomization"] + ERR_SWING_HEAD), markdown_row(["---"] * 9)]
+    lines += [markdown_row([g] + _error_swing(rows[g]["metrics"])) for g in GROUPS if g in rows]
+    lines += ["", markdown_row(["Randomization"] + DELTA_SUCC_HEAD), markdown_row(["---"] * 6)]
+    lines += [markdown_row([g] + _delta_success(rows[g]["metrics"])) for g in GROUPS if g in rows]
     return "\n".join(lines) + "\n"
 
 
 def ablation_table(results: list[dict]) -> str:
     rows = {r["configuration"]: r for r in _main(results) if r.get("group") == "scale_0.5_1.5"}
     marks = {True: "•", False: "–"}
-    lines = [_row(["Traj. tracking", "Anti-swing", "RRL"] + ERR_SWING_HEAD), _row(["---"] * 11)]
+    lines = [markdown_row(["Traj. tracking", "Anti-swing", "RRL"] + ERR_SWING_HEAD), markdown_row(["---"] * 11)]
     for name, antiswing, rrl in ABLATION_ROWS:
         if name in rows:
-            lines.append(_row(["•", marks[antiswing], marks[rrl]] + _error_swing(rows[name]["metrics"])))
-    lines += ["", _row(["Traj. tracking", "Anti-swing", "RRL"] + DELTA_SUCC_HEAD), _row(["---"] * 8)]
+            lines.append(markdown_row(["•", marks[antiswing], marks[rrl]] + _error_swing(rows[name]["metrics"])))
+    lines += ["", markdown_row(["Traj. tracking", "Anti-swing", "RRL"] + DELTA_SUCC_HEAD), markdown_row(["---"] * 8)]
     for name, antiswing, rrl in ABLATION_ROWS:
         if name in rows:
-            lines.append(_row(["•", marks[antiswing], marks[rrl]] + _delta_success(rows[name]["metrics"])))
+            lines.append(markdown_row(["•", marks[antiswing], marks[rrl]] + _delta_success(rows[name]["metrics"])))
     return "\n".join(lines) + "\n"
 
 
@@ -238,12 +240,12 @@ def policy_spread_lines(results: list[dict]) -> list[str]:
                     )
                 else:
                     vs = "–"
-                sides = _sides(m)
+                sides = sides_cell(m)
                 paper = PAPER_SUCCESS.get((configuration, g), "–")
-                lines.append(_row([configuration, g, label, where, _success(m), sides, vs, paper]))
+                lines.append(markdown_row([configuration, g, label, where, success_cell(m), sides, vs, paper]))
             rates = np.array([100 * r["metrics"]["success_rate"] for r in runs])
             lines.append(
-                _row(
+                markdown_row(
                     [
                         configuration,
                         g,
@@ -259,7 +261,7 @@ def policy_spread_lines(results: list[dict]) -> list[str]:
     if not lines:
         return []
     return [
-        _row(
+        markdown_row(
             [
                 "configuration",
                 "group",
@@ -271,7 +273,7 @@ def policy_spread_lines(results: list[dict]) -> list[str]:
                 "paper (%)",
             ]
         ),
-        _row(["---"] * 8),
+        markdown_row(["---"] * 8),
     ] + lines
 
 

@@ -26,10 +26,11 @@ def untrained_policy_run(logdir, variant="tracking_antiswing_rrl", cfg: TrainCon
     return logdir
 
 
-@pytest.mark.slow(seconds=45)
+@pytest.mark.slow(seconds=40)
 def test_sweep_end_to_end(tmp_path, capsys):
     policies = tmp_path / "policies"
     untrained_policy_run(policies / "tracking_antiswing_rrl")
+    untrained_policy_run(policies / "tracking_antiswing_rrl__seed1")  # a further training seed
     out = tmp_path / "results"
     args = [
         "--policies",
@@ -60,6 +61,7 @@ def test_sweep_end_to_end(tmp_path, capsys):
         "fig5_error_delta.png",
         "fig6_swing.png",
         "tracking_antiswing_rrl__scale_0.5_1.5_traces.npz",
+        "tracking_antiswing_rrl__scale_0.5_1.5__seed1_traces.npz",  # Figs. 4-6 draw a band over the seeds
     ):
         assert (out / name).is_file(), name
     full = json.loads((out / "tracking_antiswing_rrl__scale_0.5_1.5.json").read_text())
@@ -73,13 +75,16 @@ def test_sweep_end_to_end(tmp_path, capsys):
     assert soft["metrics"]["tracking_error_m"]["mean"] != nominal["metrics"]["tracking_error_m"]["mean"]
     md = (out / "tables.md").read_text()
     assert "## Table 3" in md and "scale_1.51_2.0" in md and "| • | • | – |" in md
-    assert len(json.loads((out / "robustness_curve.json").read_text())) == 4  # 2 bins x (full, nominal)
+    assert len(json.loads((out / "robustness_curve.json").read_text())) == 6  # 2 bins x (full x 2 seeds, nominal)
     assert "tracking_rrl" not in json.loads((out / "sweep.json").read_text())["runs"]
 
-    # a second call reuses every finished run instead of simulating again
+    # a second call reuses every finished run instead of simulating again (16: 3 + 3 full for two seeds,
+    # 3 nominal, tracking, 6 curve), but not a training-group run whose traces are missing
+    (out / "tracking_antiswing_rrl__scale_0.5_1.5__seed1_traces.npz").unlink()
     capsys.readouterr()
     assert sweep.main(args) == 0
-    assert capsys.readouterr().out.count("reusing") == 11  # 3 full + 3 nominal + tracking + 4 curve
+    assert capsys.readouterr().out.count("reusing") == 15
+    assert (out / "tracking_antiswing_rrl__scale_0.5_1.5__seed1_traces.npz").is_file()
 
 
 @pytest.mark.slow(seconds=10)
@@ -234,6 +239,56 @@ def test_figures_cli_redraws_a_study_from_its_files(tmp_path, capsys):
     capsys.readouterr()
     assert figures.main([str(tmp_path / "empty")]) == 2
     assert "holds no traces or robustness curve" in capsys.readouterr().err
+
+
+def _synthetic_traces(lengths: list[int], value: float, steps: int = 10) -> dict:
+    """Traces of two episodes (left, right) that run ``lengths`` steps, every trace equal to ``value``."""
+    alive = np.arange(steps)[:, None] < np.asarray(lengths)[None, :]
+    full = np.full((steps, 2), value, np.float32)
+    return {
+        "tcp": np.repeat(full[..., None], 3, axis=2),
+        "ref": np.zeros((steps, 2, 3), np.float32),
+        "tracking_error": full,
+        "tube_delta": full,
+        "swing_angle": full,
+        "alive": alive,
+        "success": np.array([True, False]),
+        "side": np.array([1.0, -1.0], np.float32),
+        "lift_step": np.array([3, -1], np.int32),
+        "episode": np.array([0, 1]),
+    }
+
+
+def test_a_band_over_seeds_covers_the_seeds_still_running_at_each_step():
+    from crane_mjx.study import figures
+
+    seeds = [_synthetic_traces([4, 6], 1.0), _synthetic_traces([6, 2], 3.0)]
+    t, mean, lo, hi = figures.band_over_seeds(seeds, "tracking_error", 0)
+    np.testing.assert_allclose(t, np.arange(6) * figures.CONTROL_DT)
+    np.testing.assert_allclose(mean, [2, 2, 2, 2, 3, 3])  # seed 0 ended after 4 steps
+    np.testing.assert_allclose(lo, [1, 1, 1, 1, 3, 3])
+    np.testing.assert_allclose(hi, [3, 3, 3, 3, 3, 3])
+    assert len(figures.band_over_seeds(seeds, "tracking_error", 1)[0]) == 6  # the longest of 6 and 2
+    assert figures._label(seeds, 0) == "ep 0 (left, lifted by 2/2 seeds)"
+    assert figures._label(seeds[:1], 1) == "ep 1 (right, failed)"
+    with pytest.raises(ValueError, match="different episodes"):
+        figures._as_seeds([seeds[0], {**seeds[1], "episode": np.array([5, 6])}])
+
+
+def test_study_figures_draw_a_band_over_the_seeds_of_the_same_episodes(tmp_path):
+    from crane_mjx.study import figures
+
+    group = "tracking_antiswing_rrl__scale_0.5_1.5"
+    for name, value, episodes in (("", 1.0, [0, 1]), ("__seed1", 2.0, [0, 1]), ("__seed2", 3.0, [7, 8])):
+        np.savez(tmp_path / f"{group}{name}_traces.npz", **{**_synthetic_traces([4, 6], value), "episode": episodes})
+    paths = figures.seed_traces(tmp_path, "tracking_antiswing_rrl")
+    assert [p.name for p in paths] == [f"{group}{n}_traces.npz" for n in ("", "__seed1", "__seed2")]
+    written = figures.draw_study_figures(tmp_path)
+    assert {p.name for p in written} == {"fig4_trajectory.png", "fig5_error_delta.png", "fig6_swing.png"}
+    # seed2's traces are of other episodes: left out, so the band is over two seeds
+    title = figures.error_delta_figure([figures.load_traces(p) for p in paths[:2]])._suptitle.get_text()
+    assert "mean of 2 training seeds" in title
+    assert figures.seed_traces(tmp_path, "tracking_rrl") == []
 
 
 @pytest.mark.slow(seconds=25)

@@ -16,6 +16,7 @@ agree with it. Metrics and their aggregation: ``crane_mjx.study.metrics``.
 from __future__ import annotations
 
 import argparse
+import io
 import pathlib
 import sys
 import time
@@ -200,7 +201,9 @@ def save_traces(batch, path: pathlib.Path, indices: list[int] | None = None) -> 
         lift_step=np.asarray(batch.lift_step)[idx],
         episode=idx,
     )
-    np.savez_compressed(path, **arrays)
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    files.write_bytes(path, buffer.getvalue())  # atomic: the sweep takes an existing file as finished
 
 
 def main(argv=None) -> int:

@@ -1,7 +1,9 @@
 """The paper's Figs. 4-6 and a robustness curve, drawn from saved results (no simulation here).
 
 Inputs are what ``crane_mjx.evaluate --traces`` / ``crane_mjx.sweep`` write: a traces ``.npz`` (per-step
-traces of 3 left + 3 right episodes) and the sweep's ``robustness_curve.json``. The sweep and the notebooks
+traces of 3 left + 3 right episodes; the sweep writes one per policy of a configuration, training seeds
+included, and the figures then show the seeds' mean with their range as a band) and the sweep's
+``robustness_curve.json``. The sweep and the notebooks
 call the same functions; to redraw a finished study's figures from its files:
 
     python -m crane_mjx.study.figures experiments/results
@@ -55,9 +57,44 @@ def load_traces(path: str | pathlib.Path) -> dict:
         return {k: data[k] for k in data.files}
 
 
-def _label(tr: dict, j: int) -> str:
-    side = "left" if tr["side"][j] > 0 else "right"
-    return f"ep {int(tr['episode'][j])} ({side}{', lifted' if tr['success'][j] else ', failed'})"
+def _as_seeds(traces: dict | list[dict]) -> list[dict]:
+    """One policy's traces, or several policies' (training seeds) of the same episodes, as a list."""
+    seeds = [traces] if isinstance(traces, dict) else list(traces)
+    if not seeds:
+        raise ValueError("no traces given")
+    for other in seeds[1:]:
+        if not np.array_equal(other["episode"], seeds[0]["episode"]):
+            raise ValueError("the traces are of different episodes; a band over seeds needs the same ones")
+    return seeds
+
+
+def band_over_seeds(seeds: list[dict], key: str, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Time (s), mean, lowest and highest of ``traces[key][:, j]`` over the seeds whose episode ``j`` is still
+    running at that step; until the last of them ends."""
+    values = np.stack([tr[key][:, j] for tr in seeds]).astype(float)  # (seeds, T)
+    alive = np.stack([tr["alive"][:, j] for tr in seeds]).astype(bool)
+    n = int(alive.any(axis=0).nonzero()[0].max()) + 1 if alive.any() else 0
+    values, alive = values[:, :n], alive[:, :n]
+    masked = np.where(alive, values, np.nan)
+    with np.errstate(invalid="ignore"):
+        mean = np.nanmean(masked, axis=0) if n else np.zeros(0)
+    return np.arange(n) * CONTROL_DT, mean, np.nanmin(masked, axis=0), np.nanmax(masked, axis=0)
+
+
+def _label(seeds: list[dict], j: int) -> str:
+    side = "left" if seeds[0]["side"][j] > 0 else "right"
+    lifted = sum(bool(tr["success"][j]) for tr in seeds)
+    if len(seeds) == 1:
+        return f"ep {int(seeds[0]['episode'][j])} ({side}{', lifted' if lifted else ', failed'})"
+    return f"ep {int(seeds[0]['episode'][j])} ({side}, lifted by {lifted}/{len(seeds)} seeds)"
+
+
+def _band(ax, seeds: list[dict], key: str, j: int, color: str, label: str, scale=lambda v: v, **line):
+    """The seeds' mean of one episode's trace as a line, their range as a band (none for one seed)."""
+    t, mean, lo, hi = band_over_seeds(seeds, key, j)
+    ax.plot(t, scale(mean), color=color, label=label, **line)
+    if len(seeds) > 1:
+        ax.fill_between(t, scale(lo), scale(hi), color=color, alpha=0.2, lw=0)
 
 
 def _finish(fig, path):
@@ -68,67 +105,76 @@ def _finish(fig, path):
     return fig
 
 
-def _controller_title(fig, text: str, controller: str | None):
+def _controller_title(fig, text: str, controller: str | None, seeds: int = 1):
+    if seeds > 1:
+        text += f" (mean of {seeds} training seeds, band: their range)"
     fig.suptitle(text if controller is None else f"{text} — {controller}")
 
 
-def trajectory_figure(tr: dict, j: int = 0, path=None, controller: str | None = None):
-    """Fig. 4(a): reference vs executed TCP trajectory of one episode (3-D and top view)."""
+def trajectory_figure(traces: dict | list[dict], j: int = 0, path=None, controller: str | None = None):
+    """Fig. 4(a): reference vs executed TCP trajectory of one episode (3-D and top view); with several seeds'
+    traces, each seed's path in 3-D and their mean and range over time."""
     plt = _plt()
-    n = int(tr["alive"][:, j].sum())
-    tcp, ref = tr["tcp"][:n, j], tr["ref"][:n, j]
+    seeds = _as_seeds(traces)
     fig = plt.figure(figsize=(11, 4.8))
-    draw_tcp_path(fig.add_subplot(1, 2, 1, projection="3d"), tcp, ref)
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    for k, tr in enumerate(seeds):
+        n = int(tr["alive"][:, j].sum())
+        if k == 0:
+            draw_tcp_path(ax3, tr["tcp"][:n, j], tr["ref"][:n, j])
+        else:
+            ax3.plot(*tr["ref"][:n, j].T, "k--", lw=0.6, alpha=0.5)
+            ax3.plot(*tr["tcp"][:n, j].T, "C0", lw=0.9, alpha=0.6)
     ax2 = fig.add_subplot(1, 2, 2)
-    t = np.arange(n) * CONTROL_DT
     for k, name in enumerate("xyz"):
-        ax2.plot(t, ref[:, k], "--", color=f"C{k}", lw=1)
-        ax2.plot(t, tcp[:, k], color=f"C{k}", lw=1.3, label=f"{name} (solid: TCP, dashed: reference)")
+        coordinate = [{**tr, "tcp_k": tr["tcp"][..., k], "ref_k": tr["ref"][..., k]} for tr in seeds]
+        _band(ax2, coordinate, "ref_k", j, f"C{k}", None, ls="--", lw=1)
+        _band(ax2, coordinate, "tcp_k", j, f"C{k}", f"{name} (solid: TCP, dashed: reference)", lw=1.3)
     ax2.set_xlabel("time (s)"), ax2.set_ylabel("position (m)"), ax2.legend(fontsize=7)
-    _controller_title(fig, f"Reference vs executed TCP trajectory, {_label(tr, j)}", controller)
+    _controller_title(fig, f"Reference vs executed TCP trajectory, {_label(seeds, j)}", controller, len(seeds))
     return _finish(fig, path)
 
 
-def error_delta_figure(tr: dict, path=None, controller: str | None = None):
-    """Fig. 5: TCP tracking error and tube delta over time, 3 episodes per side."""
+def error_delta_figure(traces: dict | list[dict], path=None, controller: str | None = None):
+    """Fig. 5: TCP tracking error and tube delta over time, 3 episodes per side (a band over seeds if given)."""
     plt = _plt()
-    sides = [("left", tr["side"] > 0), ("right", tr["side"] < 0)]
+    seeds = _as_seeds(traces)
+    side = seeds[0]["side"]
     fig, axes = plt.subplots(2, 2, figsize=(12, 6.5), sharex=True)
-    for col, (side, mask) in enumerate(sides):
-        for j in np.nonzero(mask)[0]:
-            n = int(tr["alive"][:, j].sum())
-            t = np.arange(n) * CONTROL_DT
-            axes[0, col].plot(t, tr["tracking_error"][:n, j], lw=1.1, label=_label(tr, j))
-            axes[1, col].plot(t, tr["tube_delta"][:n, j], lw=1.1, label=_label(tr, j))
-        axes[0, col].set_title(f"container {side} of the truck")
+    for col, (name, mask) in enumerate([("left", side > 0), ("right", side < 0)]):
+        for c, j in enumerate(np.nonzero(mask)[0]):
+            _band(axes[0, col], seeds, "tracking_error", j, f"C{c}", _label(seeds, j), lw=1.1)
+            _band(axes[1, col], seeds, "tube_delta", j, f"C{c}", _label(seeds, j), lw=1.1)
+        axes[0, col].set_title(f"container {name} of the truck")
         axes[0, col].axhline(0.04, color="k", ls=":", lw=0.8)
         axes[1, col].axhline(0.0, color="k", lw=0.6)
         axes[1, col].set_xlabel("time (s)")
         axes[0, col].legend(fontsize=7)
     axes[0, 0].set_ylabel("TCP tracking error (m)")
     axes[1, 0].set_ylabel("tube delta (m)")
-    _controller_title(fig, "TCP tracking error and tube delta", controller)
+    _controller_title(fig, "TCP tracking error and tube delta", controller, len(seeds))
     return _finish(fig, path)
 
 
-def swing_figure(tr: dict, path=None, controller: str | None = None):
-    """Fig. 6: swing angle of the discharge unit relative to gravity, same episodes; dots mark the lift."""
+def swing_figure(traces: dict | list[dict], path=None, controller: str | None = None):
+    """Fig. 6: swing angle of the discharge unit relative to gravity, same episodes; dots mark the lift (one
+    per seed that lifted)."""
     plt = _plt()
+    seeds = _as_seeds(traces)
+    side = seeds[0]["side"]
     fig, axes = plt.subplots(1, 2, figsize=(12, 3.8), sharey=True)
-    for col, (side, mask) in enumerate([("left", tr["side"] > 0), ("right", tr["side"] < 0)]):
-        for j in np.nonzero(mask)[0]:
-            n = int(tr["alive"][:, j].sum())
-            t = np.arange(n) * CONTROL_DT
-            deg = np.degrees(tr["swing_angle"][:n, j])
-            (line,) = axes[col].plot(t, deg, lw=1.1, label=_label(tr, j))
-            k = int(tr["lift_step"][j])
-            if 0 <= k < n:
-                axes[col].plot(t[k], deg[k], "o", color=line.get_color(), ms=5)
-        axes[col].set_title(f"container {side} (dot: lifting instant)")
+    for col, (name, mask) in enumerate([("left", side > 0), ("right", side < 0)]):
+        for c, j in enumerate(np.nonzero(mask)[0]):
+            _band(axes[col], seeds, "swing_angle", j, f"C{c}", _label(seeds, j), scale=np.degrees, lw=1.1)
+            for tr in seeds:
+                k = int(tr["lift_step"][j])
+                if 0 <= k < int(tr["alive"][:, j].sum()):
+                    axes[col].plot(k * CONTROL_DT, np.degrees(tr["swing_angle"][k, j]), "o", color=f"C{c}", ms=4)
+        axes[col].set_title(f"container {name} (dot: lifting instant)")
         axes[col].set_xlabel("time (s)")
         axes[col].legend(fontsize=7)
     axes[0].set_ylabel("swing angle (deg)")
-    _controller_title(fig, "Swing angle of the discharge unit", controller)
+    _controller_title(fig, "Swing angle of the discharge unit", controller, len(seeds))
     return _finish(fig, path)
 
 
@@ -173,26 +219,36 @@ def robustness_figure(curve: list[dict], path=None):
     return _finish(fig, path)
 
 
-def draw_study_figures(out: pathlib.Path, curve: list[dict] | None = None) -> list[pathlib.Path]:
-    """Figs. 4-6 from the study's traces (the full system's in the training group, else the nominal
-    controller's, named as the sweep names its runs) and the robustness curve (``curve``, or
-    ``robustness_curve.json`` in ``out``) into ``out``; returns the files written."""
+def seed_traces(out: pathlib.Path, configuration: str) -> list[pathlib.Path]:
+    """The training-group traces of a configuration's policies in a study folder: the main policy's
+    (``<configuration>__<group>_traces.npz``) first, then further seeds' (``..__<tag>_traces.npz``) by tag."""
+    main = out / f"{configuration}__{TRAINING_GROUP}_traces.npz"
+    if not main.is_file():
+        return []
+    return [main, *sorted(out.glob(f"{configuration}__{TRAINING_GROUP}__*_traces.npz"))]
 
-    study_traces = [f"{configuration}__{TRAINING_GROUP}_traces.npz" for configuration in (FULL, NOMINAL)]
+
+def draw_study_figures(out: pathlib.Path, curve: list[dict] | None = None) -> list[pathlib.Path]:
+    """Figs. 4-6 from the study's traces (the full system's in the training group, a band over its seeds where
+    the study has several, else the nominal controller's, named as the sweep names its runs) and the
+    robustness curve (``curve``, or ``robustness_curve.json`` in ``out``) into ``out``; returns the files
+    written."""
+
     written = []
     if curve is None and (out / "robustness_curve.json").is_file():
         curve = files.read_json(out / "robustness_curve.json", "robustness curve")
     if curve:
         robustness_figure(curve, out / "robustness_curve.png")
         written.append(out / "robustness_curve.png")
-    traces = next((out / name for name in study_traces if (out / name).is_file()), None)
-    if traces is not None:
-        tr = load_traces(traces)
-        shown = controller_name(configuration_of(traces))
+    paths = seed_traces(out, FULL) or seed_traces(out, NOMINAL)
+    if paths:
+        seeds = [load_traces(path) for path in paths]
+        seeds = [tr for tr in seeds if np.array_equal(tr["episode"], seeds[0]["episode"])]  # same episodes only
+        shown = controller_name(configuration_of(paths[0]))
         for name, draw in (
-            ("fig4_trajectory.png", lambda p: trajectory_figure(tr, 0, p, controller=shown)),
-            ("fig5_error_delta.png", lambda p: error_delta_figure(tr, p, controller=shown)),
-            ("fig6_swing.png", lambda p: swing_figure(tr, p, controller=shown)),
+            ("fig4_trajectory.png", lambda p: trajectory_figure(seeds, 0, p, controller=shown)),
+            ("fig5_error_delta.png", lambda p: error_delta_figure(seeds, p, controller=shown)),
+            ("fig6_swing.png", lambda p: swing_figure(seeds, p, controller=shown)),
         ):
             draw(out / name)
             written.append(out / name)

@@ -20,9 +20,10 @@ RRL runs use ``<policies>/<variant>`` (``tracking_rrl``, ``tracking_antiswing_rr
 checkpoint of its own training. Further trained runs of a variant beside it, ``<policies>/<variant>__<tag>``
 (other training seeds, say ``tracking_antiswing_rrl__seed1``), each get that variant's RRL runs in the three
 scale groups (``tracking_rrl``: the training group), named ``<variant>__<group>__<tag>``; ``tables.md`` then
-lists every policy of a configuration and the mean and spread of their success. The main tables and
-figures stay those of ``<policies>/<variant>``. Writes into ``--out``: one JSON per run (+ a traces ``.npz`` for the
-scale_0.5_1.5 runs), ``results.csv``, ``tables.md`` (the paper's Tables 3 and 4), ``fig4_trajectory.png``,
+lists every policy of a configuration and the mean and spread of their success. The main tables stay those
+of ``<policies>/<variant>``; Figs. 4-6 show its seeds' mean with their range as a band. Writes into ``--out``:
+one JSON per run (+ a traces ``.npz`` for each scale_0.5_1.5 run, the further seeds' included),
+``results.csv``, ``tables.md`` (the paper's Tables 3 and 4), ``fig4_trajectory.png``,
 ``fig5_error_delta.png``, ``fig6_swing.png``, ``robustness_curve.{json,png}`` and ``sweep.json`` (command,
 commit, hardware, time). A run whose JSON already exists with the same settings is reused (``--force``
 reruns), so a stopped sweep continues where it was.
@@ -189,6 +190,8 @@ def main(argv=None) -> int:
     for k, run in enumerate(runs, 1):
         policy = policies.get((run.configuration, run.policy_tag))
         path = args.out / f"{run.name}.json"
+        # every policy's training-group run keeps its representative episodes (Figs. 4-6, a band over seeds)
+        traces = args.out / f"{run.name}_traces.npz" if run.group == TRAINING_GROUP else None
         cfg = eval_env_config(
             policy,
             antiswing=None if policy else run.configuration == NOMINAL,
@@ -199,6 +202,7 @@ def main(argv=None) -> int:
         if (
             not args.force
             and path.is_file()
+            and (traces is None or traces.is_file())
             and _matches(path, run, args.seed, policy, cfg.termination.episode_steps, args.backend)
         ):
             results[run.name] = files.read_json_dict(path, "evaluation result")
@@ -222,9 +226,9 @@ def main(argv=None) -> int:
         )
         result["group"] = run.group
         result["policy_tag"] = run.policy_tag
+        if traces is not None:
+            save_traces(batch, traces)  # before the JSON: a run counts as finished once its JSON exists
         files.write_json(path, result)
-        if run.group == TRAINING_GROUP and not run.policy_tag:
-            save_traces(batch, args.out / f"{run.name}_traces.npz")
         results[run.name] = result
         print(f"[{k}/{len(runs)}] " + format_result(result), flush=True)
     wall = time.perf_counter() - t0

@@ -106,9 +106,8 @@ def _finish(fig, path):
 
 
 def _controller_title(fig, text: str, controller: str | None, seeds: int = 1):
-    if seeds > 1:
-        text += f" (mean of {seeds} training seeds, band: their range)"
-    fig.suptitle(text if controller is None else f"{text} — {controller}")
+    text = text if controller is None else f"{text} — {controller}"
+    fig.suptitle(text + (f"\nmean of {seeds} training seeds, band: their range" if seeds > 1 else ""))
 
 
 def trajectory_figure(traces: dict | list[dict], j: int = 0, path=None, controller: str | None = None):

@@ -1,6 +1,6 @@
 """The paper's whole evaluation study (sections 4-5) in one command: robustness, ablations, figures, tables.
 
-    python -m crane_mjx.sweep          # the paper preset's policies, three seeds each (2 CPU cores: ~6 min)
+    python -m crane_mjx.sweep          # the paper preset's policies, three seeds each (2 CPU cores: 7-10 min)
     python -m crane_mjx.sweep --episodes 20 --curve-episodes 10 --out runs/quick   # a quick look
     python -m crane_mjx.sweep --backend native --out experiments/results_paper_native   # renew the committed study
     python -m crane_mjx.sweep --policies experiments/policies --backend mjx   # the older cpu_tcp_1s recipe's

@@ -1,0 +1,183 @@
+"""What one PPO minibatch step of a preset costs, per value-network size: Brax's loss, its gradient, the optimiser.
+
+    python scripts/update_step_cost.py [--preset paper] [--value-hidden 256,256,128 128,64,32] [--steps 20]
+        [--repeats 6] [--json out.json]
+
+One process: for each value-network size the same jitted step (``brax.training.agents.ppo.losses.compute_ppo_loss``
+with the preset's networks, observation layout and PPO constants; gradient clipping and Adam as Brax's train
+makes them) on one minibatch of the preset's shape (``batch_size`` envs x ``unroll_length`` steps) of random
+observations, compiled first, then timed ``--steps`` steps at a time, the sizes taking turns ``--repeats`` times so
+that a machine whose speed drifts slows every size alike. The median of the turns is reported, with the cost of
+one PPO update (``num_minibatches`` x ``num_updates_per_batch`` of these steps) and its ratio to the first size.
+
+What it leaves out: the rollout, the data shuffling between passes and the normaliser update (the update's
+other parts, ``scripts/train_loop_parts.py`` measures the whole); a loss's cost does not depend on the values of
+the data or the parameters, so random ones stand for a run's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import pathlib
+import sys
+import time
+
+import crane_mjx  # noqa: F401  (XLA flags before JAX)
+
+
+def _sizes(text: str) -> tuple[int, ...]:
+    try:
+        sizes = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"layer widths separated by commas, e.g. 256,256,128, got {text!r}") from None
+    if not sizes or min(sizes) < 1:
+        raise argparse.ArgumentTypeError(f"layer widths must be >= 1, got {text!r}")
+    return sizes
+
+
+def build_step(cfg, value_hidden: tuple[int, ...]):
+    """(jitted step(params, opt_state, key) -> (params, opt_state), params, opt_state) for one value size."""
+    import jax
+    import jax.numpy as jnp
+    import optax
+    from brax.training import types
+
+    from crane_mjx.learn import networks, wrappers
+    from crane_mjx.learn._brax import ppo_losses, running_statistics, specs
+
+    p = cfg.ppo
+    net = dataclasses.replace(p.network, value_hidden=value_hidden)
+    size = wrappers.observation_size(net)
+    action_size = 3 if cfg.env.residual.space == "tcp" else 7
+    ppo_net = networks.network_factory(net)(size, action_size, preprocess_observations_fn=running_statistics.normalize)
+    key = jax.random.PRNGKey(0)
+    shapes = size if isinstance(size, dict) else {"state": (size,)}
+    b, t = p.batch_size, p.unroll_length
+    obs = {k: jax.random.normal(jax.random.fold_in(key, i), (b, t, *v)) for i, (k, v) in enumerate(shapes.items())}
+    if "residual_active" in obs:
+        obs["residual_active"] = jnp.ones((b, t, 1))
+    if not isinstance(size, dict):
+        obs = obs["state"]
+        norm = running_statistics.init_state(specs.Array((size,), jnp.float32))
+    else:
+        norm = running_statistics.init_state({k: specs.Array(v, jnp.float32) for k, v in size.items()})
+    params = ppo_losses.PPONetworkParams(policy=ppo_net.policy_network.init(key), value=ppo_net.value_network.init(key))
+    zeros = jnp.zeros((b, t, action_size))
+    data = types.Transition(
+        observation=obs,
+        action=zeros,
+        reward=jnp.ones((b, t)),
+        discount=jnp.ones((b, t)),
+        next_observation=obs,
+        extras={
+            "state_extras": {"truncation": jnp.zeros((b, t))},
+            "policy_extras": {
+                "raw_action": zeros,
+                "log_prob": jnp.zeros((b, t)),
+                "distribution_params": (zeros, zeros + 1),
+            },
+        },
+    )
+    loss = functools.partial(
+        ppo_losses.compute_ppo_loss,
+        ppo_network=ppo_net,
+        entropy_cost=p.entropy_cost,
+        discounting=p.discounting,
+        reward_scaling=p.reward_scaling,
+        gae_lambda=p.gae_lambda,
+        clipping_epsilon=p.clipping_epsilon,
+        normalize_advantage=True,
+        vf_coefficient=p.vf_loss_coefficient,
+    )
+    optimizer = optax.chain(optax.clip_by_global_norm(p.max_grad_norm), optax.adam(p.learning_rate))
+
+    @jax.jit
+    def step(params, opt_state, key):
+        grads, _ = jax.grad(loss, has_aux=True)(params, norm, data, key)
+        updates, opt_state = optimizer.update(grads, opt_state, params)
+        return optax.apply_updates(params, updates), opt_state
+
+    return step, params, optimizer.init(params)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--preset", default="paper")
+    p.add_argument("--variant", default="tracking_antiswing_rrl")
+    p.add_argument("--value-hidden", type=_sizes, nargs="+", default=[(256, 256, 128), (128, 64, 32)])
+    p.add_argument("--steps", type=int, default=20, help="minibatch steps per timed turn")
+    p.add_argument("--repeats", type=int, default=6, help="turns per size")
+    p.add_argument("--json", type=pathlib.Path, default=None)
+    args = p.parse_args(argv)
+    if args.steps < 1 or args.repeats < 1:
+        print("error: --steps and --repeats must be >= 1", file=sys.stderr)
+        return 2
+    from crane_mjx.learn.ppo_config import TRAIN_PRESETS
+
+    if args.preset not in TRAIN_PRESETS:
+        print(f"error: --preset must be one of {sorted(TRAIN_PRESETS)}, got {args.preset!r}", file=sys.stderr)
+        return 2
+    import jax
+    import numpy as np
+
+    from crane_mjx import files
+    from crane_mjx.provenance import environment_info, git_commit
+
+    cfg = TRAIN_PRESETS[args.preset](args.variant)
+    steps = {sizes: build_step(cfg, sizes) for sizes in args.value_hidden}
+    key = jax.random.PRNGKey(1)
+    compile_s = {}
+    for sizes, (step, params, opt_state) in steps.items():
+        t = time.perf_counter()
+        jax.block_until_ready(step(params, opt_state, key))
+        compile_s[sizes] = time.perf_counter() - t
+    turns = {sizes: [] for sizes in steps}
+    for _ in range(args.repeats):
+        for sizes, (step, params, opt_state) in steps.items():
+            t = time.perf_counter()
+            for _ in range(args.steps):
+                params, opt_state = step(params, opt_state, key)
+            jax.block_until_ready(params)
+            turns[sizes].append((time.perf_counter() - t) / args.steps)
+    per_update = cfg.ppo.num_minibatches * cfg.ppo.num_updates_per_batch
+    first = float(np.median(turns[args.value_hidden[0]]))
+    rows = []
+    for sizes, times in turns.items():
+        median = float(np.median(times))
+        rows.append(
+            {
+                "value_hidden": list(sizes),
+                "minibatch_step_ms_median": 1e3 * median,
+                "minibatch_step_ms_turns": [1e3 * x for x in times],
+                "update_s": median * per_update,
+                "ratio_to_first": median / first,
+                "first_step_incl_compile_s": compile_s[sizes],
+            }
+        )
+        print(
+            f"value {'-'.join(map(str, sizes))}: {1e3 * median:.1f} ms per minibatch step (turns "
+            f"{1e3 * min(times):.1f}-{1e3 * max(times):.1f}), {median * per_update:.2f} s per update of "
+            f"{per_update} steps, {median / first:.2f}x the first"
+        )
+    out = {
+        "command": "python scripts/update_step_cost.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "preset": args.preset,
+        "variant": args.variant,
+        "minibatch": {"envs": cfg.ppo.batch_size, "steps": cfg.ppo.unroll_length},
+        "minibatch_steps_per_update": per_update,
+        "steps_per_turn": args.steps,
+        "repeats": args.repeats,
+        "results": rows,
+        "git_commit": git_commit(),
+        "environment": environment_info(),
+        "date": time.strftime("%Y-%m-%d"),
+    }
+    if args.json is not None:
+        files.write_json(args.json, out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

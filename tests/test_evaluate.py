@@ -269,6 +269,8 @@ def test_a_band_over_seeds_covers_the_seeds_still_running_at_each_step():
     np.testing.assert_allclose(lo, [1, 1, 1, 1, 3, 3])
     np.testing.assert_allclose(hi, [3, 3, 3, 3, 3, 3])
     assert len(figures.band_over_seeds(seeds, "tracking_error", 1)[0]) == 6  # the longest of 6 and 2
+    never = [{**tr, "alive": np.zeros_like(tr["alive"])} for tr in seeds]
+    assert all(len(a) == 0 for a in figures.band_over_seeds(never, "tracking_error", 0))
     assert figures._label(seeds, 0) == "ep 0 (left, lifted by 2/2 seeds)"
     assert figures._label(seeds[:1], 1) == "ep 1 (right, failed)"
     with pytest.raises(ValueError, match="different episodes"):

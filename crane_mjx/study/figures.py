@@ -73,12 +73,12 @@ def band_over_seeds(seeds: list[dict], key: str, j: int) -> tuple[np.ndarray, np
     running at that step; until the last of them ends."""
     values = np.stack([tr[key][:, j] for tr in seeds]).astype(float)  # (seeds, T)
     alive = np.stack([tr["alive"][:, j] for tr in seeds]).astype(bool)
-    n = int(alive.any(axis=0).nonzero()[0].max()) + 1 if alive.any() else 0
-    values, alive = values[:, :n], alive[:, :n]
-    masked = np.where(alive, values, np.nan)
-    with np.errstate(invalid="ignore"):
-        mean = np.nanmean(masked, axis=0) if n else np.zeros(0)
-    return np.arange(n) * CONTROL_DT, mean, np.nanmin(masked, axis=0), np.nanmax(masked, axis=0)
+    if not alive.any():
+        return (np.zeros(0),) * 4
+    n = int(alive.any(axis=0).nonzero()[0].max()) + 1
+    # episodes end at their first done and stay ended, so every step up to n has a seed still running
+    masked = np.where(alive[:, :n], values[:, :n], np.nan)
+    return np.arange(n) * CONTROL_DT, np.nanmean(masked, axis=0), np.nanmin(masked, axis=0), np.nanmax(masked, axis=0)
 
 
 def _label(seeds: list[dict], j: int) -> str:

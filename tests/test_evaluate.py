@@ -277,7 +277,7 @@ def test_a_band_over_seeds_covers_the_seeds_still_running_at_each_step():
         figures._as_seeds([seeds[0], {**seeds[1], "episode": np.array([5, 6])}])
 
 
-def test_study_figures_draw_a_band_over_the_seeds_of_the_same_episodes(tmp_path):
+def test_study_figures_draw_a_band_over_the_seeds_of_the_same_episodes(tmp_path, monkeypatch):
     from crane_mjx.study import figures
 
     group = "tracking_antiswing_rrl__scale_0.5_1.5"
@@ -285,11 +285,13 @@ def test_study_figures_draw_a_band_over_the_seeds_of_the_same_episodes(tmp_path)
         np.savez(tmp_path / f"{group}{name}_traces.npz", **{**_synthetic_traces([4, 6], value), "episode": episodes})
     paths = figures.seed_traces(tmp_path, "tracking_antiswing_rrl")
     assert [p.name for p in paths] == [f"{group}{n}_traces.npz" for n in ("", "__seed1", "__seed2")]
+    titles = []
+    draw = figures.error_delta_figure
+    monkeypatch.setattr(figures, "error_delta_figure", lambda *a, **k: titles.append(draw(*a, **k).get_suptitle()))
     written = figures.draw_study_figures(tmp_path)
     assert {p.name for p in written} == {"fig4_trajectory.png", "fig5_error_delta.png", "fig6_swing.png"}
     # seed2's traces are of other episodes: left out, so the band is over two seeds
-    title = figures.error_delta_figure([figures.load_traces(p) for p in paths[:2]])._suptitle.get_text()
-    assert "mean of 2 training seeds" in title
+    assert len(titles) == 1 and "mean of 2 training seeds" in titles[0]
     assert figures.seed_traces(tmp_path, "tracking_rrl") == []
 
 

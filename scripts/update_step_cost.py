@@ -46,11 +46,13 @@ def build_step(cfg, value_hidden: tuple[int, ...]):
 
     from crane_mjx.learn import networks, wrappers
     from crane_mjx.learn._brax import ppo_losses, running_statistics, specs
+    from crane_mjx.learn.ppo_config import ppo_kwargs
+    from crane_mjx.sim.config import action_size as residual_action_size
 
     p = cfg.ppo
     net = dataclasses.replace(p.network, value_hidden=value_hidden)
     size = wrappers.observation_size(net)
-    action_size = 3 if cfg.env.residual.space == "tcp" else 7
+    action_size = residual_action_size(cfg.env.residual)
     ppo_net = networks.network_factory(net)(size, action_size, preprocess_observations_fn=running_statistics.normalize)
     key = jax.random.PRNGKey(0)
     shapes = size if isinstance(size, dict) else {"state": (size,)}
@@ -80,18 +82,17 @@ def build_step(cfg, value_hidden: tuple[int, ...]):
             },
         },
     )
+    # the constants training hands Brax's train, which passes them on to its loss and optimiser like this
+    kw = ppo_kwargs(cfg)
     loss = functools.partial(
         ppo_losses.compute_ppo_loss,
         ppo_network=ppo_net,
-        entropy_cost=p.entropy_cost,
-        discounting=p.discounting,
-        reward_scaling=p.reward_scaling,
-        gae_lambda=p.gae_lambda,
-        clipping_epsilon=p.clipping_epsilon,
-        normalize_advantage=True,
-        vf_coefficient=p.vf_loss_coefficient,
+        normalize_advantage=True,  # Brax's default
+        vf_coefficient=kw["vf_loss_coefficient"],
+        **{k: kw[k] for k in ("entropy_cost", "discounting", "reward_scaling", "gae_lambda", "clipping_epsilon")},
+        clipping_epsilon_value=kw["clipping_epsilon_value"],
     )
-    optimizer = optax.chain(optax.clip_by_global_norm(p.max_grad_norm), optax.adam(p.learning_rate))
+    optimizer = optax.chain(optax.clip_by_global_norm(kw["max_grad_norm"]), optax.adam(kw["learning_rate"]))
 
     @jax.jit
     def step(params, opt_state, key):

@@ -22,6 +22,7 @@ import pathlib
 import warnings
 
 from crane_mjx.errors import ConfigError, UserError
+from crane_mjx.sim.config import action_size
 
 OPSET = 17
 ONNX_FILE = "policy.onnx"
@@ -108,7 +109,7 @@ def params_fingerprint(params) -> str:
 
 def _onnx_io(pi) -> dict:
     r = pi.env_config.residual
-    size = 3 if r.space == "tcp" else 7
+    size = action_size(r)
     return {
         "file": ONNX_FILE,
         "opset": OPSET,

@@ -346,7 +346,7 @@ def retabulate(folder: pathlib.Path) -> pathlib.Path:
     title, _, rest = text.partition("\n")
     note = (
         f"(Rewritten from the run JSONs by `python -m crane_mjx.study.tables {folder.as_posix()}` at commit "
-        f"`{git_commit()[:7]}`; every number is the sweep's.)"
+        f"`{(git_commit() or '?')[:7]}`; every number is the sweep's.)"
     )
     path = folder / "tables.md"
     files.write_text(path, f"{title}\n\n{note}\n{rest}")
@@ -354,10 +354,11 @@ def retabulate(folder: pathlib.Path) -> pathlib.Path:
 
 
 def main(argv=None) -> int:
-    import argparse
     import sys
 
-    parser = argparse.ArgumentParser(prog="python -m crane_mjx.study.tables", description=retabulate.__doc__)
+    from crane_mjx import cli
+
+    parser = cli.ArgumentParser(prog="python -m crane_mjx.study.tables", description=retabulate.__doc__)
     parser.add_argument("folders", type=pathlib.Path, nargs="+", help="sweep output folders (with sweep.json)")
     args = parser.parse_args(argv)
     for folder in args.folders:

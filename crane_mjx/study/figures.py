@@ -57,13 +57,18 @@ def load_traces(path: str | pathlib.Path) -> dict:
         return {k: data[k] for k in data.files}
 
 
+def _same_episodes(a: dict, b: dict) -> bool:
+    """Whether two traces files hold the same representative episodes (a band over seeds needs them)."""
+    return np.array_equal(a["episode"], b["episode"])
+
+
 def _as_seeds(traces: dict | list[dict]) -> list[dict]:
     """One policy's traces, or several policies' (training seeds) of the same episodes, as a list."""
     seeds = [traces] if isinstance(traces, dict) else list(traces)
     if not seeds:
         raise ValueError("no traces given")
     for other in seeds[1:]:
-        if not np.array_equal(other["episode"], seeds[0]["episode"]):
+        if not _same_episodes(other, seeds[0]):
             raise ValueError("the traces are of different episodes; a band over seeds needs the same ones")
     return seeds
 
@@ -242,7 +247,7 @@ def draw_study_figures(out: pathlib.Path, curve: list[dict] | None = None) -> li
     paths = seed_traces(out, FULL) or seed_traces(out, NOMINAL)
     if paths:
         seeds = [load_traces(path) for path in paths]
-        seeds = [tr for tr in seeds if np.array_equal(tr["episode"], seeds[0]["episode"])]  # same episodes only
+        seeds = [tr for tr in seeds if _same_episodes(tr, seeds[0])]  # a seed's traces of other episodes: left out
         shown = controller_name(configuration_of(paths[0]))
         for name, draw in (
             ("fig4_trajectory.png", lambda p: trajectory_figure(seeds, 0, p, controller=shown)),

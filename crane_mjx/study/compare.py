@@ -28,8 +28,7 @@ import sys
 from crane_mjx import cli, files
 from crane_mjx.study.metrics import mcnemar_exact
 from crane_mjx.study.plan import NOMINAL_OF
-
-GROUP_ORDER = ("scale_0.1_0.49", "scale_0.5_1.5", "scale_1.51_2.0")
+from crane_mjx.study.tables import GROUPS
 
 
 def load_study(folder: pathlib.Path) -> tuple[dict, dict]:
@@ -89,7 +88,7 @@ def transfer(runs: dict) -> list[dict]:
     """Gain of each RRL run over its nominal controller on the same episodes, per scale group."""
     out = []
     for configuration, nominal in sorted(NOMINAL_OF.items(), key=lambda item: item[1]):
-        for group in GROUP_ORDER:
+        for group in GROUPS:
             nom, rrl = runs.get(f"{nominal}__{group}"), runs.get(f"{configuration}__{group}")
             if nom is None or rrl is None:
                 continue

@@ -7,9 +7,11 @@ import io
 import pathlib
 
 from crane_mjx import files
+from crane_mjx.sim.config import SCALE_GROUPS
 from crane_mjx.study.metrics import mcnemar_exact
+from crane_mjx.study.plan import NOMINAL_OF, TRAINING_GROUP
 
-GROUPS = ("scale_0.1_0.49", "scale_0.5_1.5", "scale_1.51_2.0")
+GROUPS = tuple(SCALE_GROUPS)  # soft, training, stiff
 ABLATION_ROWS = (
     ("tracking", False, False),
     ("tracking_rrl", False, True),
@@ -175,7 +177,7 @@ def robustness_table(results: list[dict], configuration: str) -> str:
 
 
 def ablation_table(results: list[dict]) -> str:
-    rows = {r["configuration"]: r for r in _main(results) if r.get("group") == "scale_0.5_1.5"}
+    rows = {r["configuration"]: r for r in _main(results) if r.get("group") == TRAINING_GROUP}
     marks = {True: "•", False: "–"}
     lines = [markdown_row(["Traj. tracking", "Anti-swing", "RRL"] + ERR_SWING_HEAD), markdown_row(["---"] * 11)]
     for name, antiswing, rrl in ABLATION_ROWS:
@@ -191,7 +193,7 @@ def ablation_table(results: list[dict]) -> str:
 def paired_lines(results: list[dict]) -> list[str]:
     """RRL vs the same nominal controller on the same episodes (exact McNemar test)."""
     by = {(r["configuration"], r.get("group")): r for r in _main(results)}
-    pairs = [(f"{nom}_rrl", nom, g) for nom in ("tracking", "tracking_antiswing") for g in GROUPS]
+    pairs = [(rrl, nom, g) for rrl, nom in sorted(NOMINAL_OF.items(), key=lambda item: item[1]) for g in GROUPS]
     lines = []
     for rrl, nom, g in pairs:
         a, b = by.get((nom, g)), by.get((rrl, g))
@@ -210,10 +212,6 @@ def paired_lines(results: list[dict]) -> list[str]:
     ] + lines
 
 
-def _nominal_of(configuration: str) -> str:
-    return configuration.removesuffix("_rrl")
-
-
 def policy_spread_lines(results: list[dict]) -> list[str]:
     """Every policy of an RRL configuration (the main one and the tagged ones, e.g. other training seeds) per
     scale group: success, its paired gain over the nominal controller, and the mean and spread across them."""
@@ -221,13 +219,13 @@ def policy_spread_lines(results: list[dict]) -> list[str]:
 
     nominal = {(r["configuration"], r.get("group")): r for r in _main(results)}
     lines = []
-    for configuration in ("tracking_rrl", "tracking_antiswing_rrl"):
+    for configuration in NOMINAL_OF:
         for g in GROUPS:
             runs = [r for r in results if r["configuration"] == configuration and r.get("group") == g]
             if len(runs) < 2:
                 continue
             runs.sort(key=lambda r: r.get("policy_tag", ""))
-            nom = nominal.get((_nominal_of(configuration), g))
+            nom = nominal.get((NOMINAL_OF[configuration], g))
             for r in runs:
                 m = r["metrics"]
                 label = r.get("policy_tag") or "(main)"

@@ -269,6 +269,9 @@ def test_a_band_over_seeds_covers_the_seeds_still_running_at_each_step():
     np.testing.assert_allclose(lo, [1, 1, 1, 1, 3, 3])
     np.testing.assert_allclose(hi, [3, 3, 3, 3, 3, 3])
     assert len(figures.band_over_seeds(seeds, "tracking_error", 1)[0]) == 6  # the longest of 6 and 2
+    seeds[1]["tcp"][:, 0, 2] = 5.0  # a vector trace: one coordinate of it
+    np.testing.assert_allclose(figures.band_over_seeds(seeds, "tcp", 0, component=2)[1], [3, 3, 3, 3, 5, 5])
+    np.testing.assert_allclose(figures.band_over_seeds(seeds, "tcp", 0, component=0)[1], [2, 2, 2, 2, 3, 3])
     never = [{**tr, "alive": np.zeros_like(tr["alive"])} for tr in seeds]
     assert all(len(a) == 0 for a in figures.band_over_seeds(never, "tracking_error", 0))
     assert figures._label(seeds, 0) == "ep 0 (left, lifted by 2/2 seeds)"

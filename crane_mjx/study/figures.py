@@ -73,10 +73,13 @@ def _as_seeds(traces: dict | list[dict]) -> list[dict]:
     return seeds
 
 
-def band_over_seeds(seeds: list[dict], key: str, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Time (s), mean, lowest and highest of ``traces[key][:, j]`` over the seeds whose episode ``j`` is still
-    running at that step; until the last of them ends."""
-    values = np.stack([tr[key][:, j] for tr in seeds]).astype(float)  # (seeds, T)
+def band_over_seeds(
+    seeds: list[dict], key: str, j: int, component: int | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Time (s), mean, lowest and highest of ``traces[key][:, j]`` (``[:, j, component]`` for a vector trace)
+    over the seeds whose episode ``j`` is still running at that step; until the last of them ends."""
+    index = (slice(None), j) if component is None else (slice(None), j, component)
+    values = np.stack([tr[key][index] for tr in seeds]).astype(float)  # (seeds, T)
     alive = np.stack([tr["alive"][:, j] for tr in seeds]).astype(bool)
     if not alive.any():
         return (np.zeros(0),) * 4
@@ -94,9 +97,9 @@ def _label(seeds: list[dict], j: int) -> str:
     return f"ep {int(seeds[0]['episode'][j])} ({side}, lifted by {lifted}/{len(seeds)} seeds)"
 
 
-def _band(ax, seeds: list[dict], key: str, j: int, color: str, label: str, scale=lambda v: v, **line):
+def _band(ax, seeds: list[dict], key: str, j: int, color: str, label: str, scale=lambda v: v, component=None, **line):
     """The seeds' mean of one episode's trace as a line, their range as a band (none for one seed)."""
-    t, mean, lo, hi = band_over_seeds(seeds, key, j)
+    t, mean, lo, hi = band_over_seeds(seeds, key, j, component)
     ax.plot(t, scale(mean), color=color, label=label, **line)
     if len(seeds) > 1:
         ax.fill_between(t, scale(lo), scale(hi), color=color, alpha=0.2, lw=0)
@@ -131,9 +134,8 @@ def trajectory_figure(traces: dict | list[dict], j: int = 0, path=None, controll
             ax3.plot(*tr["tcp"][:n, j].T, "C0", lw=0.9, alpha=0.6)
     ax2 = fig.add_subplot(1, 2, 2)
     for k, name in enumerate("xyz"):
-        coordinate = [{**tr, "tcp_k": tr["tcp"][..., k], "ref_k": tr["ref"][..., k]} for tr in seeds]
-        _band(ax2, coordinate, "ref_k", j, f"C{k}", None, ls="--", lw=1)
-        _band(ax2, coordinate, "tcp_k", j, f"C{k}", f"{name} (solid: TCP, dashed: reference)", lw=1.3)
+        _band(ax2, seeds, "ref", j, f"C{k}", None, component=k, ls="--", lw=1)
+        _band(ax2, seeds, "tcp", j, f"C{k}", f"{name} (solid: TCP, dashed: reference)", component=k, lw=1.3)
     ax2.set_xlabel("time (s)"), ax2.set_ylabel("position (m)"), ax2.legend(fontsize=7)
     _controller_title(fig, f"Reference vs executed TCP trajectory, {_label(seeds, j)}", controller, len(seeds))
     return _finish(fig, path)

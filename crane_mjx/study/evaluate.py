@@ -126,13 +126,15 @@ def evaluate(
             f"env of {configuration_name(env.cfg)} ({env.cfg.backend}) passed for a {name} ({cfg.backend}) evaluation"
         )
     sampled = policy is not None and policy.sampled
+    policy_fn, policy_params = (None, None) if policy is None else policy.rollout_call()
     batch = run_episodes(
         env,
         seed,
         episodes,
         side=side,
         batch_size=batch_size,
-        policy=None if policy is None else policy.fn,
+        policy=policy_fn,
+        policy_params=policy_params,
         sampled_policy=sampled,
         progress=progress,
         desc=desc or f"{name} {cfg.randomization.scale_range}",

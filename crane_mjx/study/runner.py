@@ -26,6 +26,7 @@ RECORDED = (
     "tube_delta",
     "swing_angle",
     "container_height",
+    "container_tilt",
     "segment",
     "residual_applied",
     "residual_tcp_vz",

@@ -234,6 +234,31 @@ def test_residual_gate_matches_where_the_env_applies_the_residual():
     assert set(np.unique(segment)) == {0.0, 1.0, 2.0} and 0 < gate.sum() < 400
 
 
+def test_the_critic_burn_in_holds_the_gate_off_for_its_steps_in_the_training_env_only():
+    """PPOConfig.critic_burn_in_steps: the training env's gate reads 0 for each env's share of the burn-in,
+    then what the env says; the evaluation env (fixed episodes) is never held; it needs the gated policy."""
+    from crane_mjx.fields import replace
+    from crane_mjx.learn.wrappers import FixedEpisodes, wrap_for_brax_training
+    from crane_mjx.sim.env import CraneLiftEnv
+
+    # the residual acting from the first step, so the env's own gate is 1 throughout
+    cfg = replace(smoke().env, backend="native", **{"residual.segments": (0, 1, 2), "termination.episode_steps": 5})
+    env = CraneLiftEnv(cfg)
+    network = NetworkConfig(gate_policy=True)
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    wrapped = wrap_for_brax_training(env, network=network, burn_in_steps_per_env=3)
+    state, step = jax.jit(wrapped.reset)(keys), jax.jit(wrapped.step)
+    gates = []
+    for _ in range(6):  # through an episode's end: the burn-in counts training steps, not episode steps
+        gates.append(np.asarray(state.obs["residual_active"])[:, 0])
+        state = step(state, jnp.zeros((2, 7)))
+    np.testing.assert_array_equal(np.stack(gates), [[0, 0]] * 3 + [[1, 1]] * 3)
+    evaluation = wrap_for_brax_training(FixedEpisodes(env, 1), network=network, burn_in_steps_per_env=3)
+    assert evaluation.burn_in_steps_per_env == 0 and not evaluation.restarts
+    with pytest.raises(ValueError, match="gate_policy"):
+        wrap_for_brax_training(env, network=NetworkConfig(), burn_in_steps_per_env=3)
+
+
 def test_zero_initialised_residual_mean():
     from crane_mjx.learn.policy import build_networks, inference_fn, param_template
 

@@ -18,6 +18,7 @@ import pytest
 from conftest import TINY, subprocess_env
 
 from crane_mjx import provenance
+from crane_mjx.errors import ConfigError
 from crane_mjx.learn import checkpoint
 from crane_mjx.learn.ppo_config import TrainConfig, smoke
 
@@ -313,6 +314,17 @@ def test_device_count_checks():
             dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, num_envs=4, batch_size=6, num_minibatches=2)),
             device_count=4,
         )
+
+
+def test_a_critic_burn_in_needs_the_gated_policy():
+    from crane_mjx.learn.ppo_config import paper, validate_train
+
+    cfg = smoke()
+    burn_in = dataclasses.replace(cfg.ppo, critic_burn_in_steps=1000)
+    with pytest.raises(ConfigError, match="ppo.critic_burn_in_steps needs ppo.network.gate_policy = true"):
+        validate_train(dataclasses.replace(cfg, ppo=burn_in))
+    paper_cfg = paper()  # gated: accepted
+    validate_train(dataclasses.replace(paper_cfg, ppo=dataclasses.replace(paper_cfg.ppo, critic_burn_in_steps=1000)))
 
 
 def free_port() -> int:

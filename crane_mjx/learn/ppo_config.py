@@ -122,6 +122,14 @@ class PPOConfig:
         "NONE", help="NONE (a constant learning rate) or ADAPTIVE_KL (it follows desired_kl)"
     )
     desired_kl: float = spec(0.01, gt=0, help="KL per update that learning_rate_schedule ADAPTIVE_KL aims at")
+    # Critic burn-in (Silver et al. 2018, "Residual Policy Learning": a residual that starts at zero, the critic
+    # trained alone first): for the first critic_burn_in_steps env steps the gated policy reads its gate as
+    # off everywhere, so its mean stays 0 and it gets no gradient while the value network fits the returns of the
+    # controller that acts (the nominal one plus the initial exploration noise); then the policy learns against
+    # a critic that is no longer random.  Needs network.gate_policy (the gate is the switch).
+    critic_burn_in_steps: int = spec(
+        0, ge=0, help="env steps at the start in which only the value network learns (needs gate_policy; ours)"
+    )
     normalize_observations: bool = spec(True, help="running observation normalisation")
     seed: int = spec(0, ge=0, help="training seed")
     # Every evaluation runs the same num_eval_envs episodes (seed eval_seed, the same for every run), so
@@ -335,6 +343,12 @@ def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
             f"ppo.batch_size * ppo.num_minibatches ({p.batch_size * p.num_minibatches}) must be "
             f"divisible by ppo.num_envs ({p.num_envs})",
             key="ppo.batch_size",
+        )
+    if p.critic_burn_in_steps and not p.network.gate_policy:
+        raise ConfigError(
+            "ppo.critic_burn_in_steps needs ppo.network.gate_policy = true: the policy's gate is what holds it "
+            "at its initial mean during the burn-in",
+            key="ppo.critic_burn_in_steps",
         )
     hold = cfg.env.residual.hold_steps
     if cfg.env.termination.episode_steps % hold:

@@ -227,7 +227,12 @@ def run(plan: RunPlan) -> int:
             ppo.train(
                 environment=CraneLiftEnv(cfg.env),
                 eval_env=eval_env,
-                wrap_env_fn=functools.partial(wrap_for_brax_training, network=cfg.ppo.network),
+                wrap_env_fn=functools.partial(
+                    wrap_for_brax_training,
+                    network=cfg.ppo.network,
+                    # what is left of the burn-in (a resumed run's continues where it was), per env
+                    burn_in_steps_per_env=-(-max(0, cfg.ppo.critic_burn_in_steps - plan.offset) // cfg.ppo.num_envs),
+                ),
                 progress_fn=logger.progress_fn,
                 policy_params_fn=logger.policy_params_fn,
                 restore_params=restore_params,

@@ -44,11 +44,17 @@ class ResamplingAutoReset:
         env: CraneLiftEnv,
         network: NetworkConfig | None = None,
         fixed_reset_seed: int | None = None,
+        burn_in_steps_per_env: int = 0,
     ):
         self.env = env
         self.network = network or NetworkConfig()
         self.fixed_reset_seed = fixed_reset_seed
         self.restarts = fixed_reset_seed is None
+        # PPOConfig.critic_burn_in_steps (training envs only): each env's control steps from this wrapper's
+        # reset during which the gated policy's gate reads 0 everywhere
+        if burn_in_steps_per_env and not (self.restarts and self.network.gate_policy):
+            raise ValueError("a critic burn-in needs a training env (no fixed_reset_seed) and gate_policy")
+        self.burn_in_steps_per_env = burn_in_steps_per_env
         # one wrapper step = residual.hold_steps control steps with the same action (Brax's action_repeat)
         self.action_repeat = env.cfg.residual.hold_steps
         self._reset = jax.vmap(env.reset)
@@ -70,7 +76,10 @@ class ResamplingAutoReset:
         if net.critic_input:
             obs["privileged_state"] = critic_observation(self.env, net, state)
         if net.gate_policy:
-            obs["residual_active"] = self._residual_active(state.task).astype(jnp.float32)[:, None]
+            active = self._residual_active(state.task)
+            if self.burn_in_steps_per_env:
+                active = active & (state.info["burn_in_left"] <= 0)
+            obs["residual_active"] = active.astype(jnp.float32)[:, None]
         return state.replace(obs=obs)
 
     @property
@@ -110,6 +119,8 @@ class ResamplingAutoReset:
         }
         if self.restarts:
             info.update(next_start=_start(pool), next_start_fresh=jnp.ones(n))
+        if self.burn_in_steps_per_env:
+            info["burn_in_left"] = jnp.full(n, self.burn_in_steps_per_env, jnp.float32)
         return self._observe(state.replace(info=info, done=state.done.astype(jnp.float32)))
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -137,6 +148,8 @@ class ResamplingAutoReset:
         }
         if self.restarts:
             new_info.update(next_start=pool, next_start_fresh=jnp.where(done, 0.0, fresh))
+        if self.burn_in_steps_per_env:
+            new_info["burn_in_left"] = jnp.maximum(info["burn_in_left"] - substeps, 0.0)
         return self._observe(
             stepped.replace(
                 data=start["data"], task=start["task"], obs=start["obs"], done=done.astype(jnp.float32), info=new_info
@@ -272,11 +285,14 @@ def wrap_for_brax_training(
     action_repeat: int = 1,
     randomization_fn=None,
     network: NetworkConfig | None = None,
+    burn_in_steps_per_env: int = 0,
 ) -> ResamplingAutoReset:
     """``wrap_env_fn`` for ``brax.training.agents.ppo.train``.
 
     The episode length is the env's own time limit (``termination.episode_steps``); Brax's argument must
     match it.  Domain randomisation is the env's (per reset), so Brax's ``randomization_fn`` must be None.
+    ``burn_in_steps_per_env`` (``PPOConfig.critic_burn_in_steps`` over the envs) applies to the training env only
+    (the evaluation env, a ``FixedEpisodes``, runs the policy as it is).
     """
     fixed_seed = None
     if isinstance(env, FixedEpisodes):
@@ -292,4 +308,5 @@ def wrap_for_brax_training(
         raise ValueError(
             f"episode_length {episode_length} != env termination.episode_steps {env.cfg.termination.episode_steps}"
         )
-    return ResamplingAutoReset(env, network=network, fixed_reset_seed=fixed_seed)
+    burn_in = burn_in_steps_per_env if fixed_seed is None else 0
+    return ResamplingAutoReset(env, network=network, fixed_reset_seed=fixed_seed, burn_in_steps_per_env=burn_in)

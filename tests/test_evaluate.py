@@ -77,9 +77,6 @@ def test_sweep_end_to_end(tmp_path, capsys):
     assert "## Table 3" in md and "scale_1.51_2.0" in md and "| • | • | – |" in md
     assert len(json.loads((out / "robustness_curve.json").read_text())) == 6  # 2 bins x (full x 2 seeds, nominal)
     assert "tracking_rrl" not in json.loads((out / "sweep.json").read_text())["runs"]
-    # both seeds' policies (one network) ran in one compiled episode program: only the first run compiled it
-    full_runs = [json.loads(p.read_text()) for p in sorted(out.glob("tracking_antiswing_rrl__*.json"))]
-    assert len(full_runs) >= 6 and sum(r["timing"]["compile_s"] > 0 for r in full_runs) == 1
 
     # a second call reuses every finished run instead of simulating again (16: 3 + 3 full for two seeds,
     # 3 nominal, tracking, 6 curve), but not a training-group run whose traces are missing

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from crane_mjx.learn.ppo_config import NetworkConfig, TrainConfig, paper, smoke
+from crane_mjx.learn.ppo_config import NetworkConfig, TrainConfig, smoke
 from crane_mjx.learn.wrappers import ResamplingAutoReset
 
 
@@ -135,30 +135,6 @@ def test_privileged_critic_networks_and_policy_without_its_inputs():
         params = param_template(nets, net)
         assert (inputs, 256) in kernel_shapes(params[2]) and (78, 128) in kernel_shapes(params[1])
         assert inference_fn(nets, params, net)(jnp.ones((3, 78))).shape == (3, 7)
-
-
-def test_one_shared_apply_per_network_acts_as_each_policys_own_function():
-    """Policy.apply takes the parameters as an argument and is one object for every config with the same
-    networks (a study compiles its episodes once for all seeds), and it acts as the policy's own ``fn``."""
-    from crane_mjx.learn.policy import build_networks, inference_fn, param_template, shared_apply
-
-    cfg = paper()
-    nets = build_networks(cfg)
-    template = param_template(nets, cfg.ppo.network)
-    noisy = jax.tree.map(lambda x: x + 0.1 * jax.random.normal(jax.random.PRNGKey(1), x.shape), template[1])
-    params = (template[0], noisy, template[2])
-    obs = jax.random.normal(jax.random.PRNGKey(2), (3, 78))
-    apply = shared_apply(cfg)
-    assert apply is shared_apply(paper("tracking_rrl"))  # another variant, the same networks
-    assert apply is not shared_apply(cfg, sampled=True)
-    np.testing.assert_allclose(apply(params, obs), inference_fn(nets, params, cfg.ppo.network)(obs), atol=1e-6)
-    assert not np.allclose(apply(params, obs), apply(template, obs))  # the parameters passed are the ones used
-    keys = jax.random.split(jax.random.PRNGKey(3), 3)
-    np.testing.assert_allclose(
-        shared_apply(cfg, sampled=True)(params, obs, keys),
-        inference_fn(nets, params, cfg.ppo.network, sampled=True)(obs, keys),
-        atol=1e-6,
-    )
 
 
 def test_critic_without_the_previous_action_drops_the_observations_last_seven():

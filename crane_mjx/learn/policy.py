@@ -31,10 +31,6 @@ class Policy:
     path: pathlib.Path
     sampled: bool = False  # actions drawn from the policy's distribution, not its mean
     mirror: str = "off"  # MIRROR_MODES: the policy as trained, through the left/right mirror, or both averaged
-    # (params, obs[, keys]) -> action, ``fn`` with the parameters an argument: one object for every policy of the
-    # same networks (``shared_apply``), so a jitted rollout of it compiles once for all of them; None where the
-    # action is not the networks' alone (an ONNX runtime, a mirror)
-    apply: Any = None
 
     @property
     def env_config(self):
@@ -42,12 +38,6 @@ class Policy:
 
     def __call__(self, obs, keys=None):
         return self.fn(obs) if keys is None else self.fn(obs, keys)
-
-    def rollout_call(self):
-        """(function, params) for ``study.runner.run_episodes(policy=..., policy_params=...)``: the shared
-        ``apply`` with this policy's parameters where there is one (its compiled episodes serve every policy of the
-        same networks), else ``(fn, None)``."""
-        return (self.fn, None) if self.apply is None else (self.apply, self.params)
 
 
 MIRROR_MODES = ("off", "mirrored", "averaged")
@@ -78,7 +68,7 @@ def with_mirror(policy: Policy, mode: str) -> Policy:
         fn = jax.jit(through_mirror)
     else:
         fn = jax.jit(lambda obs: 0.5 * (inner(obs) + through_mirror(obs)))
-    return dataclasses.replace(policy, fn=fn, mirror=mode, apply=None)
+    return dataclasses.replace(policy, fn=fn, mirror=mode)
 
 
 def build_networks(train_cfg):
@@ -162,29 +152,6 @@ def inference_fn(networks, params, network=None, sampled: bool = False):
     return act
 
 
-_SHARED_APPLY: dict = {}
-
-
-def shared_apply(train_cfg, sampled: bool = False):
-    """The jitted (params, obs[, keys]) -> action of ``inference_fn`` for a training config's networks, the same
-    object for every config with the same networks (sizes, observation, action space, normaliser)."""
-    from crane_mjx.sim.config import action_size
-
-    key = (train_cfg.ppo.network, train_cfg.ppo.normalize_observations, action_size(train_cfg.env.residual), sampled)
-    if key not in _SHARED_APPLY:
-        import jax
-
-        networks = build_networks(train_cfg)
-        network = train_cfg.ppo.network
-        if sampled:
-            _SHARED_APPLY[key] = jax.jit(
-                lambda params, obs, keys: inference_fn(networks, params, network, True)(obs, keys)
-            )
-        else:
-            _SHARED_APPLY[key] = jax.jit(lambda params, obs: inference_fn(networks, params, network)(obs))
-    return _SHARED_APPLY[key]
-
-
 def load(path: str | pathlib.Path, which: str = "best", sampled: bool = False) -> Policy:
     """Deterministic policy of a run: ``which`` = 'best' (default), 'latest' or a step number; ``sampled``:
     the exploring policy instead (module docstring)."""
@@ -196,7 +163,6 @@ def load(path: str | pathlib.Path, which: str = "best", sampled: bool = False) -
     return Policy(
         fn=inference_fn(networks, params, net, sampled),
         params=params,
-        apply=shared_apply(train_cfg, sampled),
         step=step,
         metrics=meta.get("metrics", {}),
         train_config=train_cfg,

@@ -126,15 +126,13 @@ def evaluate(
             f"env of {configuration_name(env.cfg)} ({env.cfg.backend}) passed for a {name} ({cfg.backend}) evaluation"
         )
     sampled = policy is not None and policy.sampled
-    policy_fn, policy_params = (None, None) if policy is None else policy.rollout_call()
     batch = run_episodes(
         env,
         seed,
         episodes,
         side=side,
         batch_size=batch_size,
-        policy=policy_fn,
-        policy_params=policy_params,
+        policy=None if policy is None else policy.fn,
         sampled_policy=sampled,
         progress=progress,
         desc=desc or f"{name} {cfg.randomization.scale_range}",

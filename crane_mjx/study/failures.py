@@ -268,13 +268,12 @@ def main(argv=None) -> int:
             env = envs[key]
             if kind == "scripted" and what not in scripted:
                 scripted[what] = jax.jit(jax.vmap(lift_bias(env, what)))
-            fn, params = what.rollout_call() if kind == "policy" else (scripted.get(what), None)
+            fn = what.fn if kind == "policy" else scripted.get(what)
             batch = run_episodes(
                 env,
                 args.seed,
                 args.episodes,
                 policy=fn,
-                policy_params=params,
                 batch_size=batch_size,
                 progress=not args.no_progress,
                 desc=f"{controller} {group}",

@@ -106,15 +106,13 @@ def main(argv=None) -> int:
     env = CraneLiftEnv(cfg)
     antiswing = "on" if cfg.antiswing.enabled else "off"
     desc = f"rollout antiswing={antiswing}" + ("" if policy is None else f" policy step {policy.step}")
-    policy_fn, policy_params = (None, None) if policy is None else policy.rollout_call()
     batch = run_episodes(
         env,
         args.seed,
         args.episodes,
         side=args.side,
         batch_size=args.batch_size,
-        policy=policy_fn,
-        policy_params=policy_params,
+        policy=None if policy is None else policy.fn,
         progress=not args.no_progress,
         desc=desc,
     )

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import functools
 import time
 from collections.abc import Callable
 
@@ -67,30 +66,21 @@ def split_sides(num_episodes: int, side: str) -> np.ndarray:
 
 
 def _build_chunk(
-    env: CraneLiftEnv,
-    policy: PolicyFn | None,
-    chunk: int,
-    record_qpos: bool = False,
-    sampled: bool = False,
-    with_params: bool = False,
+    env: CraneLiftEnv, policy: PolicyFn | None, chunk: int, record_qpos: bool = False, sampled: bool = False
 ):
-    """jitted run_chunk(carry, params) -> (carry, traces of ``chunk`` steps); ``params`` is passed to ``policy`` as
-    its first argument if ``with_params`` (then one compiled chunk serves every policy of the same networks) and
-    ignored otherwise."""
     v_step = jax.vmap(env.step)
     names = list(terminations.TERMS)
 
-    def act(state, noise_keys, params):
+    def act(state, noise_keys):
         if policy is None:
             return jnp.zeros((state.obs.shape[0], env.action_size))
-        call = functools.partial(policy, params) if with_params else policy
         if sampled:  # each episode's own noise at each of its steps, whatever the batch
-            return call(state.obs, jax.vmap(jax.random.fold_in)(noise_keys, state.task.step))
-        return call(state.obs)
+            return policy(state.obs, jax.vmap(jax.random.fold_in)(noise_keys, state.task.step))
+        return policy(state.obs)
 
-    def one(carry, params):
+    def one(carry, _):
         state, alive, success, length, cause, noise_keys = carry
-        action = act(state, noise_keys, params)
+        action = act(state, noise_keys)
         state = v_step(state, action)
         rec = {k: state.metrics[k] for k in RECORDED}
         rec["reward"] = state.reward
@@ -111,14 +101,17 @@ def _build_chunk(
         return (state, alive, success, length, cause, noise_keys), rec
 
     @jax.jit
-    def run_chunk(carry, params):
-        return jax.lax.scan(lambda c, _: one(c, params), carry, None, length=chunk)
+    def run_chunk(carry):
+        return jax.lax.scan(one, carry, None, length=chunk)
 
     return run_chunk
 
 
 # compiled (reset, chunk) per (env, policy, batch, chunk), most recently used last: a sweep reuses them across
-# scale groups; bounded, so that a notebook that builds env after env does not keep every executable alive
+# scale groups; bounded, so that a notebook that builds env after env does not keep every executable alive.
+# A policy's parameters are constants of its program, so each policy compiles its own: passed as arguments
+# instead (one program per network), XLA's other arithmetic flipped a borderline episode (1 of 300 soft-group
+# episodes of two full-system policies), and a study would no longer repeat its earlier runs episode by episode.
 _COMPILED: collections.OrderedDict = collections.OrderedDict()
 _COMPILED_MAX = 16
 
@@ -152,7 +145,6 @@ def run_episodes(
     episodes=None,
     record_qpos: bool = False,
     sampled_policy: bool = False,
-    policy_params=None,
 ) -> EpisodeBatch:
     """Run ``num_episodes`` episodes from ``seed``; episode i gets key fold_in(seed, i), whatever the batch.
 
@@ -161,9 +153,6 @@ def run_episodes(
     them in the given order. ``record_qpos`` adds the physics state ``qpos`` (T, B, nq) to the traces.
     ``sampled_policy``: ``policy`` takes (obs, keys) and draws its action (``learn.policy.load(sampled=True)``);
     episode i's draws come from its own key, so they too are the same whatever the batch.
-    ``policy_params`` (optional): ``policy`` is then ``(params, obs[, keys]) -> action`` (``Policy.apply``) and
-    gets these; the compiled episode program is kept per ``policy`` function, not per parameter set, so the
-    policies of one network (a study's seeds and checkpoints) share it.
 
     ``batch_size`` need not divide ``num_episodes``: the last batch is filled up with repeats of its last
     episode, which are simulated and dropped (every batch has the same shape, so one compiled program
@@ -203,8 +192,7 @@ def run_episodes(
         )
         bar.set_postfix_str("compiling the episode programs (minutes under MJX on a CPU)", refresh=True)
     out = []
-    with_params = policy_params is not None
-    memo_key = (id(env), id(policy), batch_size, chunk, record_qpos, sampled_policy, with_params)
+    memo_key = (id(env), id(policy), batch_size, chunk, record_qpos, sampled_policy)
     # the env and policy are kept in the value so that their ids cannot be reused while cached
     v_reset, compiled, _, _ = _recall(memo_key) or (None, None, env, policy)
     compile_time = 0.0
@@ -224,8 +212,7 @@ def run_episodes(
         carry = (state, jnp.ones(batch_size, bool), jnp.zeros(batch_size, bool), zeros_i, zeros_i, noise_keys[sl])
         if compiled is None:
             tc = time.perf_counter()
-            compiled = _build_chunk(env, policy, chunk, record_qpos, sampled_policy, with_params)
-            compiled = compiled.lower(carry, policy_params).compile()
+            compiled = _build_chunk(env, policy, chunk, record_qpos, sampled_policy).lower(carry).compile()
             compile_time += time.perf_counter() - tc
             t0 += time.perf_counter() - tc
             _remember(memo_key, (v_reset, compiled, env, policy))
@@ -233,7 +220,7 @@ def run_episodes(
             bar.reset(total=bar.total)  # rate and ETA from here on: the compilation is not simulation
         recs = []
         for _ in range(n_chunks):
-            carry, rec = compiled(carry, policy_params)
+            carry, rec = compiled(carry)
             recs.append(jax.device_get(rec))
             if bar is not None:
                 succ = float(np.mean(jax.device_get(carry[2])))

@@ -27,8 +27,7 @@ import sys
 
 from crane_mjx import cli, files
 from crane_mjx.study.metrics import mcnemar_exact
-from crane_mjx.study.plan import NOMINAL_OF
-from crane_mjx.study.tables import GROUPS
+from crane_mjx.study.plan import GROUPS, NOMINAL_OF
 
 
 def load_study(folder: pathlib.Path) -> tuple[dict, dict]:

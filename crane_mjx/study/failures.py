@@ -237,6 +237,7 @@ def main(argv=None) -> int:
     cli.note_engine(args.backend)
     import jax
 
+    from crane_mjx.fields import replace
     from crane_mjx.sim.env import CraneLiftEnv
     from crane_mjx.sim.scripted import lift_bias
     from crane_mjx.study.runner import run_episodes
@@ -245,11 +246,8 @@ def main(argv=None) -> int:
     controllers += [(name, "policy", policy) for name, policy in policies]
     controllers += [(f"lift bias {v * 1000:.0f} mm/s", "scripted", v) for v in args.lift_bias]
     steps = args.episode_steps
-    residual_env = eval_env_config(
-        policies[0][1], episode_steps=steps, backend=args.backend
-    )  # the policies' residual, for the scripted
-    from crane_mjx.fields import replace
-
+    # the hand-written residual acts as the policies' does (their residual config: scale, segment B)
+    residual_env = eval_env_config(policies[0][1], episode_steps=steps, backend=args.backend)
     envs, scripted, results, features = {}, {}, [], {}
     for controller, kind, what in controllers:
         for group in args.groups:

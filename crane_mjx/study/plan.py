@@ -11,6 +11,7 @@ import numpy as np
 from crane_mjx.sim.config import SCALE_GROUPS
 
 TRAINING_GROUP = "scale_0.5_1.5"
+GROUPS = tuple(SCALE_GROUPS)  # the scale groups in the order the tables give them: soft, training, stiff
 ABLATIONS = ("tracking", "tracking_rrl", "tracking_antiswing", "tracking_antiswing_rrl")
 FULL = "tracking_antiswing_rrl"
 NOMINAL = "tracking_antiswing"

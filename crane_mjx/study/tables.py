@@ -7,11 +7,9 @@ import io
 import pathlib
 
 from crane_mjx import files
-from crane_mjx.sim.config import SCALE_GROUPS
 from crane_mjx.study.metrics import mcnemar_exact
-from crane_mjx.study.plan import NOMINAL_OF, TRAINING_GROUP
+from crane_mjx.study.plan import GROUPS, NOMINAL_OF, TRAINING_GROUP
 
-GROUPS = tuple(SCALE_GROUPS)  # soft, training, stiff
 ABLATION_ROWS = (
     ("tracking", False, False),
     ("tracking_rrl", False, True),

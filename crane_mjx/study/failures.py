@@ -57,7 +57,9 @@ def episode_features(batch) -> dict[str, np.ndarray]:
     last = np.maximum(alive.sum(axis=0) - 1, 0)  # the index of each episode's last step
     columns = np.arange(alive.shape[1])
     end_segment = segment[last, columns]
-    height = np.where(alive, tr["container_height"], -np.inf).max(axis=0)
+    height_alive = np.where(alive, tr["container_height"], -np.inf)
+    highest = height_alive.argmax(axis=0)  # each episode's step of greatest container height
+    height = height_alive[highest, columns]
     category = np.select(
         [
             batch.success,
@@ -86,9 +88,7 @@ def episode_features(batch) -> dict[str, np.ndarray]:
         "xy_error_b_mean_m": mean_in_b(xy_error),
         "swing_max_deg": np.degrees(np.where(alive, tr["swing_angle"], 0.0).max(axis=0)),
         "container_height_max_m": height,
-        "container_tilt_at_max_height_deg": np.degrees(
-            tr["container_tilt"][np.where(alive, tr["container_height"], -np.inf).argmax(axis=0), columns]
-        ),
+        "container_tilt_at_max_height_deg": np.degrees(tr["container_tilt"][highest, columns]),
     }
 
 

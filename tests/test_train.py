@@ -520,6 +520,30 @@ def test_progress_eta_leaves_out_compilation_and_status_lines_say_what_runs(tmp_
     assert "compiling the training and evaluation programs" in out.getvalue()
 
 
+def brax_epoch_steps(kwargs: dict) -> int:
+    """The env steps between two evaluations that brax.training.agents.ppo.train (0.14) makes of its keywords."""
+    training_step = kwargs["batch_size"] * kwargs["unroll_length"] * kwargs["num_minibatches"] * kwargs["action_repeat"]
+    return int(np.ceil(kwargs["num_timesteps"] / (max(kwargs["num_evals"] - 1, 1) * training_step))) * training_step
+
+
+def test_a_resumed_run_evaluates_at_the_steps_of_one_never_stopped(tmp_path):
+    from crane_mjx.learn.ppo_config import paper
+    from crane_mjx.learn.train import RunPlan
+
+    cfg = paper("tracking_rrl")  # 50,000,000 steps, 26 evaluations: Brax makes 25 epochs of 2,048,000
+    fresh = RunPlan(cfg, tmp_path).brax_kwargs()
+    assert brax_epoch_steps(fresh) == 2_048_000 and fresh["num_evals"] == 26
+    for offset in (2_048_000, 10_240_000, 22_528_000, 49_152_000):  # checkpoints of that run
+        part = RunPlan(cfg, tmp_path, offset=offset).brax_kwargs()
+        assert brax_epoch_steps(part) == 2_048_000, offset
+        assert offset + part["num_timesteps"] == 51_200_000
+        assert part["num_evals"] == 1 + part["num_timesteps"] // 2_048_000
+        assert part["seed"] == cfg.ppo.seed + offset  # fresh randomness after a resume
+    # a checkpoint off that grid (a part trained before the epoch was kept): the same epoch, to the end or past it
+    part = RunPlan(cfg, tmp_path, offset=24_494_080).brax_kwargs()
+    assert brax_epoch_steps(part) == 2_048_000 and 24_494_080 + part["num_timesteps"] >= 50_000_000
+
+
 def test_dry_run_checks_and_prints_the_plan_without_writing_or_compiling(tmp_path, capsys):
     from crane_mjx import _xla, cli
     from crane_mjx.learn import train

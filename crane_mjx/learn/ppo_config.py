@@ -17,6 +17,7 @@ Presets (docs/training.md, "Presets", has what each was measured to do):
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Literal
 
 from crane_mjx import fields
@@ -296,6 +297,14 @@ RRL_VARIANTS = ("tracking_rrl", "tracking_antiswing_rrl")
 def eval_interval(p: PPOConfig) -> float:
     """Env steps between two evaluations as the run was configured (Brax rounds up to whole updates)."""
     return p.num_timesteps / (p.num_evals - 1)
+
+
+def epoch_env_steps(p: PPOConfig, hold_steps: int) -> int:
+    """Env (control) steps of one Brax epoch, from one evaluation to the next, of a run configured as ``p``
+    with ``hold_steps`` control steps per decision: Brax rounds num_timesteps / (num_evals - 1) up to whole
+    training steps, so a run trains (num_evals - 1) x this, at least num_timesteps."""
+    training_step = p.batch_size * p.unroll_length * p.num_minibatches * hold_steps
+    return math.ceil(p.num_timesteps / (max(p.num_evals - 1, 1) * training_step)) * training_step
 
 
 def evals_for(p: PPOConfig, remaining: int) -> int:

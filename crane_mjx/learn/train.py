@@ -24,7 +24,7 @@ from crane_mjx.errors import ConfigError, OutputError, UserError
 from crane_mjx.fields import replace
 from crane_mjx.learn import checkpoint, flags, hosts
 from crane_mjx.learn.interrupt import StopRequested
-from crane_mjx.learn.ppo_config import TrainConfig, evals_for, extend_run, ppo_kwargs, validate_train
+from crane_mjx.learn.ppo_config import TrainConfig, epoch_env_steps, extend_run, ppo_kwargs, validate_train
 from crane_mjx.learn.progress import Logger, TimeBudgetReached, read_history
 from crane_mjx.provenance import command_line
 
@@ -50,12 +50,21 @@ class RunPlan:
         """Env steps this process trains."""
         return self.cfg.ppo.num_timesteps - self.offset
 
+    def epochs_left(self) -> tuple[int, int]:
+        """(epochs, env steps per epoch) this process trains: the whole run's epochs of Brax's length less those
+        done, so a run resumed from one of its checkpoints evaluates at the same steps as one never stopped.
+        (Handing Brax the remaining steps and evaluations instead lets it round a part's epoch from those: the
+        paper preset's 50,000,000-step run resumed at 22,528,000 would evaluate every 1,966,080 steps.)"""
+        p = self.cfg.ppo
+        epoch = epoch_env_steps(p, self.cfg.env.residual.hold_steps)
+        return max(1, -(-(max(p.num_evals - 1, 1) * epoch - self.offset) // epoch)), epoch
+
     def brax_kwargs(self) -> dict:
         """``brax.training.agents.ppo.train``'s keywords for this process's part of the run, at the run's own
-        evaluation interval, with fresh randomness after a resume."""
+        epoch length, with fresh randomness after a resume."""
         p = self.cfg.ppo
-        steps = p.num_timesteps - self.offset
-        part = dataclasses.replace(p, num_timesteps=steps, num_evals=evals_for(p, steps), seed=p.seed + self.offset)
+        epochs, epoch = self.epochs_left()
+        part = dataclasses.replace(p, num_timesteps=epochs * epoch, num_evals=epochs + 1, seed=p.seed + self.offset)
         return ppo_kwargs(dataclasses.replace(self.cfg, ppo=part))
 
     def describe(self) -> str:
@@ -66,7 +75,7 @@ class RunPlan:
         return (
             f"{what}{start}{init}: {self.logdir}, {self.cfg.variant}, {self.cfg.env.backend} physics, "
             f"{self.remaining:,d} env steps to {p.num_timesteps:,d} in {p.num_envs} envs, "
-            f"{evals_for(p, self.remaining)} evaluations of {p.num_eval_envs} episodes"
+            f"{self.epochs_left()[0] + 1} evaluations of {p.num_eval_envs} episodes"
         )
 
 

@@ -10,6 +10,11 @@ observations, compiled first, then timed ``--steps`` steps at a time, the sizes 
 that a machine whose speed drifts slows every size alike. The median of the turns is reported, with the cost of
 one PPO update (``num_minibatches`` x ``num_updates_per_batch`` of these steps) and its ratio to the first size.
 
+Beside the times, the work: multiply-adds per sample of the policy and value networks (their dense kernels'
+sizes) and the FLOPs of one step, counted as 6 per multiply-add and sample (2 forward, 4 backward), against
+this machine's own matrix-multiply rate on a (minibatch x 256) @ (256 x 256) product, the value network's
+widest layer, timed in the same turns: a step that runs near that rate gets cheaper only with fewer FLOPs.
+
 What it leaves out: the rollout, the data shuffling between passes and the normaliser update (the update's
 other parts, ``scripts/train_loop_parts.py`` measures the whole); a loss's cost does not depend on the values of
 the data or the parameters, so random ones stand for a run's.
@@ -103,6 +108,29 @@ def build_step(cfg, value_hidden: tuple[int, ...]):
     return step, params, optimizer.init(params)
 
 
+def multiply_adds(params) -> int:
+    """Multiply-adds per sample of one forward pass: the sum of the dense kernels' sizes (in x out)."""
+    import jax
+
+    return sum(int(x.size) for path, x in jax.tree_util.tree_leaves_with_path(params) if "kernel" in str(path[-1]))
+
+
+def build_matmul(rows: int, width: int = 256, chain: int = 16):
+    """(jitted f(x, w) -> x after ``chain`` products x @ w, FLOPs per call): the machine's GEMM rate at a
+    network layer's shape (weights scaled so the values stay of order one)."""
+    import jax
+    import jax.numpy as jnp
+
+    @jax.jit
+    def f(x, w):
+        return jax.lax.fori_loop(0, chain, lambda _, y: y @ w, x)
+
+    key = jax.random.PRNGKey(2)
+    x = jax.random.normal(key, (rows, width))
+    w = jax.random.normal(jax.random.fold_in(key, 1), (width, width)) / jnp.sqrt(width)
+    return f, x, w, 2 * rows * width * width * chain
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", default="paper")
@@ -128,6 +156,9 @@ def main(argv=None) -> int:
 
     cfg = TRAIN_PRESETS[args.preset](args.variant)
     steps = {sizes: build_step(cfg, sizes) for sizes in args.value_hidden}
+    samples = cfg.ppo.batch_size * cfg.ppo.unroll_length
+    matmul, mx, mw, matmul_flops = build_matmul(samples)
+    jax.block_until_ready(matmul(mx, mw))
     key = jax.random.PRNGKey(1)
     compile_s = {}
     for sizes, (step, params, opt_state) in steps.items():
@@ -135,6 +166,7 @@ def main(argv=None) -> int:
         jax.block_until_ready(step(params, opt_state, key))
         compile_s[sizes] = time.perf_counter() - t
     turns = {sizes: [] for sizes in steps}
+    matmul_turns = []
     for _ in range(args.repeats):
         for sizes, (step, params, opt_state) in steps.items():
             t = time.perf_counter()
@@ -142,14 +174,27 @@ def main(argv=None) -> int:
                 params, opt_state = step(params, opt_state, key)
             jax.block_until_ready(params)
             turns[sizes].append((time.perf_counter() - t) / args.steps)
+        t = time.perf_counter()
+        for _ in range(args.steps):
+            mx = matmul(mx, mw)
+        jax.block_until_ready(mx)
+        matmul_turns.append((time.perf_counter() - t) / args.steps)
+    gemm_gflops = matmul_flops / float(np.median(matmul_turns)) / 1e9
+    print(f"matrix multiply ({samples} x 256) @ (256 x 256): {gemm_gflops:.1f} GFLOP/s on this machine")
     per_update = cfg.ppo.num_minibatches * cfg.ppo.num_updates_per_batch
     first = float(np.median(turns[args.value_hidden[0]]))
     rows = []
     for sizes, times in turns.items():
         median = float(np.median(times))
+        params = steps[sizes][1]
+        macs = {"policy": multiply_adds(params.policy), "value": multiply_adds(params.value)}
+        gflops = 6 * (macs["policy"] + macs["value"]) * samples / median / 1e9
         rows.append(
             {
                 "value_hidden": list(sizes),
+                "multiply_adds_per_sample": macs,
+                "step_gflops": gflops,
+                "step_over_matmul_rate": gflops / gemm_gflops,
                 "minibatch_step_ms_median": 1e3 * median,
                 "minibatch_step_ms_turns": [1e3 * x for x in times],
                 "update_s": median * per_update,
@@ -160,7 +205,9 @@ def main(argv=None) -> int:
         print(
             f"value {'-'.join(map(str, sizes))}: {1e3 * median:.1f} ms per minibatch step (turns "
             f"{1e3 * min(times):.1f}-{1e3 * max(times):.1f}), {median * per_update:.2f} s per update of "
-            f"{per_update} steps, {median / first:.2f}x the first"
+            f"{per_update} steps, {median / first:.2f}x the first; {macs['policy']:,d} + {macs['value']:,d} "
+            f"multiply-adds per sample (policy + value), {gflops:.1f} GFLOP/s = {gflops / gemm_gflops:.2f}x the "
+            "matrix multiply's"
         )
     out = {
         "command": "python scripts/update_step_cost.py " + " ".join(argv if argv is not None else sys.argv[1:]),
@@ -171,6 +218,7 @@ def main(argv=None) -> int:
         "steps_per_turn": args.steps,
         "repeats": args.repeats,
         "results": rows,
+        "matmul": {"shape": [samples, 256, 256], "gflops": gemm_gflops, "s_per_call_turns": matmul_turns},
         "git_commit": git_commit(),
         "environment": environment_info(),
         "date": time.strftime("%Y-%m-%d"),

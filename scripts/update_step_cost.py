@@ -11,7 +11,8 @@ that a machine whose speed drifts slows every size alike. The median of the turn
 one PPO update (``num_minibatches`` x ``num_updates_per_batch`` of these steps) and its ratio to the first size.
 
 Beside the times, the work: multiply-adds per sample of the policy and value networks (their dense kernels'
-sizes) and the FLOPs of one step, counted as 6 per multiply-add and sample (2 forward, 4 backward), against
+sizes) and the FLOPs of one step, counted as 6 per multiply-add and sample (2 forward, 4 backward; XLA's cost
+analysis of the compiled step, also recorded, counts its FLOPs, transcendentals and bytes itself), against
 this machine's own matrix-multiply rate on a (minibatch x 256) @ (256 x 256) product, the value network's
 widest layer, timed in the same turns: a step that runs near that rate gets cheaper only with fewer FLOPs.
 
@@ -160,11 +161,14 @@ def main(argv=None) -> int:
     matmul, mx, mw, matmul_flops = build_matmul(samples)
     jax.block_until_ready(matmul(mx, mw))
     key = jax.random.PRNGKey(1)
-    compile_s = {}
+    compile_s, xla_cost = {}, {}
     for sizes, (step, params, opt_state) in steps.items():
         t = time.perf_counter()
         jax.block_until_ready(step(params, opt_state, key))
         compile_s[sizes] = time.perf_counter() - t
+        cost = step.lower(params, opt_state, key).compile().cost_analysis()  # a list of one dict in older jax
+        cost = cost[0] if isinstance(cost, list) else cost
+        xla_cost[sizes] = {k: float(cost[k]) for k in ("flops", "transcendentals", "bytes accessed") if k in cost}
     turns = {sizes: [] for sizes in steps}
     matmul_turns = []
     for _ in range(args.repeats):
@@ -195,6 +199,7 @@ def main(argv=None) -> int:
                 "multiply_adds_per_sample": macs,
                 "step_gflops": gflops,
                 "step_over_matmul_rate": gflops / gemm_gflops,
+                "xla_cost_analysis": xla_cost[sizes],  # XLA's own count of the compiled step
                 "minibatch_step_ms_median": 1e3 * median,
                 "minibatch_step_ms_turns": [1e3 * x for x in times],
                 "update_s": median * per_update,

@@ -166,9 +166,12 @@ def main(argv=None) -> int:
         t = time.perf_counter()
         jax.block_until_ready(step(params, opt_state, key))
         compile_s[sizes] = time.perf_counter() - t
-        cost = step.lower(params, opt_state, key).compile().cost_analysis()  # a list of one dict in older jax
+        compiled = step.lower(params, opt_state, key).compile()
+        cost = compiled.cost_analysis()  # a list of one dict in older jax
         cost = cost[0] if isinstance(cost, list) else cost
         xla_cost[sizes] = {k: float(cost[k]) for k in ("flops", "transcendentals", "bytes accessed") if k in cost}
+        hlo = compiled.as_text()  # what the step is made of: fused elementwise kernels and matrix products
+        xla_cost[sizes].update(fusions=hlo.count(" fusion("), dots=hlo.count(" dot("))
     turns = {sizes: [] for sizes in steps}
     matmul_turns = []
     for _ in range(args.repeats):

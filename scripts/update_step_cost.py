@@ -1,13 +1,15 @@
-"""What one PPO minibatch step of a preset costs, per value-network size: Brax's loss, its gradient, the optimiser.
+"""What one PPO minibatch step of a preset costs, per value-network size and activation: Brax's loss, its gradient,
+the optimiser.
 
-    python scripts/update_step_cost.py [--preset paper] [--value-hidden 256,256,128 128,64,32] [--steps 20]
-        [--repeats 6] [--json out.json]
+    python scripts/update_step_cost.py [--preset paper] [--value-hidden 256,256,128 128,64,32]
+        [--activations swish] [--steps 20] [--repeats 6] [--json out.json]
 
 One process: for each value-network size the same jitted step (``brax.training.agents.ppo.losses.compute_ppo_loss``
 with the preset's networks, observation layout and PPO constants; gradient clipping and Adam as Brax's train
 makes them) on one minibatch of the preset's shape (``batch_size`` envs x ``unroll_length`` steps) of random
-observations, compiled first, then timed ``--steps`` steps at a time, the sizes taking turns ``--repeats`` times so
-that a machine whose speed drifts slows every size alike. The median of the turns is reported, with the cost of
+observations, compiled first, then timed ``--steps`` steps at a time, the variants (every value size with every
+activation of both networks) taking turns ``--repeats`` times so that a machine whose speed drifts slows every
+variant alike. The median of the turns is reported, with the cost of
 one PPO update (``num_minibatches`` x ``num_updates_per_batch`` of these steps) and its ratio to the first size.
 
 Beside the times, the work: multiply-adds per sample of the policy and value networks (their dense kernels'
@@ -43,8 +45,9 @@ def _sizes(text: str) -> tuple[int, ...]:
     return sizes
 
 
-def build_step(cfg, value_hidden: tuple[int, ...]):
-    """(jitted step(params, opt_state, key) -> (params, opt_state), params, opt_state) for one value size."""
+def build_step(cfg, value_hidden: tuple[int, ...], activation: str = "swish"):
+    """(jitted step(params, opt_state, key) -> (params, opt_state), params, opt_state) for one value size and
+    one activation of both networks."""
     import jax
     import jax.numpy as jnp
     import optax
@@ -56,7 +59,7 @@ def build_step(cfg, value_hidden: tuple[int, ...]):
     from crane_mjx.sim.config import action_size as residual_action_size
 
     p = cfg.ppo
-    net = dataclasses.replace(p.network, value_hidden=value_hidden)
+    net = dataclasses.replace(p.network, value_hidden=value_hidden, activation=activation)
     size = wrappers.observation_size(net)
     action_size = residual_action_size(cfg.env.residual)
     ppo_net = networks.network_factory(net)(size, action_size, preprocess_observations_fn=running_statistics.normalize)
@@ -137,6 +140,7 @@ def main(argv=None) -> int:
     p.add_argument("--preset", default="paper")
     p.add_argument("--variant", default="tracking_antiswing_rrl")
     p.add_argument("--value-hidden", type=_sizes, nargs="+", default=[(256, 256, 128), (128, 64, 32)])
+    p.add_argument("--activations", nargs="+", default=["swish"], choices=("swish", "relu", "tanh", "elu"))
     p.add_argument("--steps", type=int, default=20, help="minibatch steps per timed turn")
     p.add_argument("--repeats", type=int, default=6, help="turns per size")
     p.add_argument("--json", type=pathlib.Path, default=None)
@@ -156,31 +160,31 @@ def main(argv=None) -> int:
     from crane_mjx.provenance import environment_info, git_commit
 
     cfg = TRAIN_PRESETS[args.preset](args.variant)
-    steps = {sizes: build_step(cfg, sizes) for sizes in args.value_hidden}
+    steps = {(s, a): build_step(cfg, s, a) for s in args.value_hidden for a in args.activations}
     samples = cfg.ppo.batch_size * cfg.ppo.unroll_length
     matmul, mx, mw, matmul_flops = build_matmul(samples)
     jax.block_until_ready(matmul(mx, mw))
     key = jax.random.PRNGKey(1)
     compile_s, xla_cost = {}, {}
-    for sizes, (step, params, opt_state) in steps.items():
+    for variant, (step, params, opt_state) in steps.items():
         t = time.perf_counter()
         jax.block_until_ready(step(params, opt_state, key))
-        compile_s[sizes] = time.perf_counter() - t
+        compile_s[variant] = time.perf_counter() - t
         compiled = step.lower(params, opt_state, key).compile()
         cost = compiled.cost_analysis()  # a list of one dict in older jax
         cost = cost[0] if isinstance(cost, list) else cost
-        xla_cost[sizes] = {k: float(cost[k]) for k in ("flops", "transcendentals", "bytes accessed") if k in cost}
+        xla_cost[variant] = {k: float(cost[k]) for k in ("flops", "transcendentals", "bytes accessed") if k in cost}
         hlo = compiled.as_text()  # what the step is made of: fused elementwise kernels and matrix products
-        xla_cost[sizes].update(fusions=hlo.count(" fusion("), dots=hlo.count(" dot("))
-    turns = {sizes: [] for sizes in steps}
+        xla_cost[variant].update(fusions=hlo.count(" fusion("), dots=hlo.count(" dot("))
+    turns = {variant: [] for variant in steps}
     matmul_turns = []
     for _ in range(args.repeats):
-        for sizes, (step, params, opt_state) in steps.items():
+        for variant, (step, params, opt_state) in steps.items():
             t = time.perf_counter()
             for _ in range(args.steps):
                 params, opt_state = step(params, opt_state, key)
             jax.block_until_ready(params)
-            turns[sizes].append((time.perf_counter() - t) / args.steps)
+            turns[variant].append((time.perf_counter() - t) / args.steps)
         t = time.perf_counter()
         for _ in range(args.steps):
             mx = matmul(mx, mw)
@@ -189,29 +193,30 @@ def main(argv=None) -> int:
     gemm_gflops = matmul_flops / float(np.median(matmul_turns)) / 1e9
     print(f"matrix multiply ({samples} x 256) @ (256 x 256): {gemm_gflops:.1f} GFLOP/s on this machine")
     per_update = cfg.ppo.num_minibatches * cfg.ppo.num_updates_per_batch
-    first = float(np.median(turns[args.value_hidden[0]]))
+    first = float(np.median(turns[next(iter(steps))]))
     rows = []
-    for sizes, times in turns.items():
+    for variant, times in turns.items():
         median = float(np.median(times))
-        params = steps[sizes][1]
+        params = steps[variant][1]
         macs = {"policy": multiply_adds(params.policy), "value": multiply_adds(params.value)}
         gflops = 6 * (macs["policy"] + macs["value"]) * samples / median / 1e9
         rows.append(
             {
-                "value_hidden": list(sizes),
+                "value_hidden": list(variant[0]),
+                "activation": variant[1],
                 "multiply_adds_per_sample": macs,
                 "step_gflops": gflops,
                 "step_over_matmul_rate": gflops / gemm_gflops,
-                "xla_cost_analysis": xla_cost[sizes],  # XLA's own count of the compiled step
+                "xla_cost_analysis": xla_cost[variant],  # XLA's own count of the compiled step
                 "minibatch_step_ms_median": 1e3 * median,
                 "minibatch_step_ms_turns": [1e3 * x for x in times],
                 "update_s": median * per_update,
                 "ratio_to_first": median / first,
-                "first_step_incl_compile_s": compile_s[sizes],
+                "first_step_incl_compile_s": compile_s[variant],
             }
         )
         print(
-            f"value {'-'.join(map(str, sizes))}: {1e3 * median:.1f} ms per minibatch step (turns "
+            f"value {'-'.join(map(str, variant[0]))}, {variant[1]}: {1e3 * median:.1f} ms per minibatch step (turns "
             f"{1e3 * min(times):.1f}-{1e3 * max(times):.1f}), {median * per_update:.2f} s per update of "
             f"{per_update} steps, {median / first:.2f}x the first; {macs['policy']:,d} + {macs['value']:,d} "
             f"multiply-adds per sample (policy + value), {gflops:.1f} GFLOP/s = {gflops / gemm_gflops:.2f}x the "

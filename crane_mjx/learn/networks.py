@@ -15,6 +15,7 @@ def network_factory(net):
     """``network_factory`` for ppo.train: Brax PPO networks with the sizes and changes of ``net``, a
     ``ppo_config.NetworkConfig`` (which imports this module)."""
     import jax
+    from flax import linen
 
     from crane_mjx.learn._brax import ppo_networks
 
@@ -26,6 +27,7 @@ def network_factory(net):
         distribution_type="normal",
         noise_std_type="scalar",
         init_noise_std=net.init_noise_std,
+        activation=getattr(linen, net.activation),
     )
     if net.zero_init_mean:
         kwargs["mean_kernel_init_fn"] = lambda: jax.nn.initializers.zeros

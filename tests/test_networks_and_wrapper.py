@@ -110,6 +110,22 @@ def test_network_sizes():
     assert kernel_shapes(value) == sorted([(78, 256), (256, 256), (256, 128), (128, 1)])
 
 
+def test_the_activation_option_is_the_hidden_layers_nonlinearity():
+    from crane_mjx.learn.policy import build_networks, param_template
+
+    cfg = TrainConfig()
+    obs = jnp.linspace(-2.0, 1.0, 78)[None]  # the first layer's inputs negative: the four functions differ there
+    values = {}
+    for activation in ("swish", "relu", "tanh", "elu"):
+        net = dataclasses.replace(cfg.ppo.network, activation=activation)
+        nets = build_networks(dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, network=net)))
+        normaliser, _, value = param_template(nets, net)
+        value = jax.tree_util.tree_map(lambda x: jnp.full_like(x, 0.05), value)  # the same weights for each
+        values[activation] = float(nets.value_network.apply(normaliser, value, obs)[0])
+    # four different functions of the same input and weights: the option reaches the network
+    assert len({round(v, 6) for v in values.values()}) == 4, values
+
+
 def test_privileged_critic_networks_and_policy_without_its_inputs():
 
     from crane_mjx.learn.policy import build_networks, inference_fn, param_template

@@ -10,7 +10,7 @@ makes them) on one minibatch of the preset's shape (``batch_size`` envs x ``unro
 observations, compiled first, then timed ``--steps`` steps at a time, the variants (every value size with every
 activation of both networks) taking turns ``--repeats`` times so that a machine whose speed drifts slows every
 variant alike. The median of the turns is reported, with the cost of
-one PPO update (``num_minibatches`` x ``num_updates_per_batch`` of these steps) and its ratio to the first size.
+one PPO update (``num_minibatches`` x ``num_updates_per_batch`` of these steps) and its ratio to the first variant.
 
 Beside the times, the work: multiply-adds per sample of the policy and value networks (their dense kernels'
 sizes) and the FLOPs of one step, counted as 6 per multiply-add and sample (2 forward, 4 backward; XLA's cost
@@ -142,7 +142,7 @@ def main(argv=None) -> int:
     p.add_argument("--value-hidden", type=_sizes, nargs="+", default=[(256, 256, 128), (128, 64, 32)])
     p.add_argument("--activations", nargs="+", default=["swish"], choices=("swish", "relu", "tanh", "elu"))
     p.add_argument("--steps", type=int, default=20, help="minibatch steps per timed turn")
-    p.add_argument("--repeats", type=int, default=6, help="turns per size")
+    p.add_argument("--repeats", type=int, default=6, help="turns per variant")
     p.add_argument("--json", type=pathlib.Path, default=None)
     args = p.parse_args(argv)
     if args.steps < 1 or args.repeats < 1:

@@ -69,8 +69,8 @@ class NetworkConfig:
         False, help="policy mean made equivariant under the left/right mirror (both sides act alike; ours)"
     )
     # The hidden layers' nonlinearity in both networks.  The paper does not name one; Brax's default is swish.
-    # Why a choice: on a CPU swish's logistic is most of an MLP's backward pass (scripts/update_step_cost.py
-    # --activations; docs/performance.md), relu has no transcendental at all.
+    # Why a choice: on a CPU swish's logistic costs much of the PPO update, tanh far less
+    # (scripts/update_step_cost.py --activations; docs/performance.md).  skrl_ppo keeps skrl's own (elu).
     activation: Literal["swish", "relu", "tanh", "elu"] = spec(
         "swish", help="hidden-layer nonlinearity of both networks (Brax's default swish; the paper names none)"
     )

@@ -63,6 +63,8 @@ class RunPlan:
         """``brax.training.agents.ppo.train``'s keywords for this process's part of the run, at the run's own
         epoch length, with fresh randomness after a resume."""
         p = self.cfg.ppo
+        if not self.offset:  # a fresh run: its config as it is (Brax makes the same epochs of it)
+            return ppo_kwargs(self.cfg)
         epochs, epoch = self.epochs_left()
         part = dataclasses.replace(p, num_timesteps=epochs * epoch, num_evals=epochs + 1, seed=p.seed + self.offset)
         return ppo_kwargs(dataclasses.replace(self.cfg, ppo=part))

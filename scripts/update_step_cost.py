@@ -168,9 +168,10 @@ def main(argv=None) -> int:
     compile_s, xla_cost = {}, {}
     for variant, (step, params, opt_state) in steps.items():
         t = time.perf_counter()
-        jax.block_until_ready(step(params, opt_state, key))
+        compiled = step.lower(params, opt_state, key).compile()  # timed and analysed: one compilation
+        jax.block_until_ready(compiled(params, opt_state, key))
         compile_s[variant] = time.perf_counter() - t
-        compiled = step.lower(params, opt_state, key).compile()
+        steps[variant] = (compiled, params, opt_state)
         cost = compiled.cost_analysis()  # a list of one dict in older jax
         cost = cost[0] if isinstance(cost, list) else cost
         xla_cost[variant] = {k: float(cost[k]) for k in ("flops", "transcendentals", "bytes accessed") if k in cost}

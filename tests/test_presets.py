@@ -24,8 +24,11 @@ def test_cpu_tcp_1s_preset_is_the_committed_run():
         ("tracking_rrl", "cpu_trk_tcp_1s_rs0003"),
     ):
         run = checkpoint.read_config(ROOT / "experiments" / "training_cpu" / run_name)
-        # the runs were extended or ended early by `--resume --num-timesteps N`: same config, other N
-        preset = extend_run(cpu_tcp_1s(variant), run.ppo.num_timesteps)
+        # the runs were extended or ended early by `--resume --num-timesteps N`: same config, other N (and
+        # the count of evaluations extend_run gave them then)
+        preset = cpu_tcp_1s(variant)
+        length = {"num_timesteps": run.ppo.num_timesteps, "num_evals": run.ppo.num_evals}
+        preset = dataclasses.replace(preset, ppo=dataclasses.replace(preset.ppo, **length))
         # the MJCF path is this checkout's; the run names the file of the checkout it was trained in
         assert dataclasses.replace(preset, env=replace(preset.env, model_path=run.env.model_path)) == run, variant
         assert pathlib.Path(run.env.model_path).name == pathlib.Path(preset.env.model_path).name
@@ -44,6 +47,23 @@ def test_cpu_tcp_1s_preset_is_the_committed_run():
         )
         assert (short.ppo.num_timesteps, short.ppo.num_evals) == (5_120_000, 11)
     assert flags.build_config(flags.parser("").parse_args([])) == quick()
+
+
+def test_an_extended_run_keeps_its_epoch():
+    """``--resume --num-timesteps N`` keeps the run's evaluation steps: Brax's epoch, derived from num_timesteps
+    and num_evals, is the run's own for every N (N rounded up to whole epochs where no num_evals gives it)."""
+    from crane_mjx.learn.ppo_config import cpu_tcp_1s, epoch_env_steps, extend_run, paper
+
+    for cfg in (paper(), paper("tracking_rrl"), cpu_tcp_1s()):
+        hold = cfg.env.residual.hold_steps
+        epoch = epoch_env_steps(cfg.ppo, hold)
+        for n in (41_000_000, 60_000_000, 51_200_000, 20_480_000, 12_345_678, epoch + 1):
+            p = extend_run(cfg, n).ppo
+            assert epoch_env_steps(p, hold) == epoch, (cfg.variant, n)
+            assert n <= p.num_timesteps < n + epoch, (cfg.variant, n)
+            # Brax trains (num_evals - 1) epochs, at least n steps, at most one epoch more than it needs
+            assert n <= (p.num_evals - 1) * epoch < n + 2 * epoch, (cfg.variant, n)
+    assert extend_run(paper(), 41_000_000).ppo.num_timesteps == 43_008_000  # no num_evals gives 2,048,000
 
 
 def test_the_beyond_paper_presets_are_the_committed_runs():

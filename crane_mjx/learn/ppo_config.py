@@ -313,19 +313,21 @@ def epoch_env_steps(p: PPOConfig, hold_steps: int) -> int:
     return math.ceil(p.num_timesteps / (max(p.num_evals - 1, 1) * training_step)) * training_step
 
 
-def evals_for(p: PPOConfig, remaining: int) -> int:
-    """Brax num_evals for the ``remaining`` steps of a (resumed) run at the run's own evaluation interval;
-    a fresh run gets its configured num_evals.  Without this a resumed run would spread its num_evals
-    over the remaining steps and evaluate (and checkpoint) ever more often."""
-    return max(2, round(remaining / eval_interval(p)) + 1)
-
-
 def extend_run(cfg: TrainConfig, num_timesteps: int) -> TrainConfig:
-    """The run's config with a new total step count (``--resume --num-timesteps``), same eval interval."""
-    p = cfg.ppo
-    return dataclasses.replace(
-        cfg, ppo=dataclasses.replace(p, num_timesteps=num_timesteps, num_evals=evals_for(p, num_timesteps))
-    )
+    """The run's config with a new total step count (``--resume --num-timesteps``) and the same epoch, so the
+    extended run evaluates at the steps it did before and ends at the first whole epoch at or after
+    ``num_timesteps``.  Brax derives the epoch from num_timesteps and num_evals; where no num_evals gives the
+    run's epoch for ``num_timesteps`` (the paper preset's 2,048,000 for 41M: 1,966,080 or 2,129,920), the
+    total is rounded up to that whole epoch, as Brax would train to it anyway.  (Until 2026-12-25 the count
+    of evaluations followed the configured interval, num_timesteps / (num_evals - 1), instead of the epoch:
+    the committed extended runs of experiments/training_cpu trained up to three epochs more than asked.)"""
+    p, hold_steps = cfg.ppo, cfg.env.residual.hold_steps
+    epoch = epoch_env_steps(p, hold_steps)
+    epochs = -(-num_timesteps // epoch)  # Brax trains whole epochs, at least num_timesteps
+    extended = dataclasses.replace(p, num_timesteps=num_timesteps, num_evals=epochs + 1)
+    if epoch_env_steps(extended, hold_steps) != epoch:
+        extended = dataclasses.replace(extended, num_timesteps=epochs * epoch)
+    return dataclasses.replace(cfg, ppo=extended)
 
 
 def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:

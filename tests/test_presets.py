@@ -66,6 +66,18 @@ def test_an_extended_run_keeps_its_epoch():
     assert extend_run(paper(), 41_000_000).ppo.num_timesteps == 43_008_000  # no num_evals gives 2,048,000
 
 
+def test_the_evaluation_runs_on_its_own_engine_where_one_is_named():
+    from crane_mjx.fields import replace
+    from crane_mjx.learn.ppo_config import eval_env_config, paper
+
+    cfg = paper()
+    mjx = dataclasses.replace(cfg, env=replace(cfg.env, backend="mjx"))
+    assert eval_env_config(mjx) == mjx.env  # default: the training env's engine
+    native_eval = dataclasses.replace(mjx, ppo=replace(mjx.ppo, eval_backend="native"))
+    assert eval_env_config(native_eval) == replace(mjx.env, backend="native")  # only the engine differs
+    assert eval_env_config(native_eval).backend == "native" and native_eval.env.backend == "mjx"
+
+
 def test_the_beyond_paper_presets_are_the_committed_runs():
     """--preset cpu_tcp_1s_hydraulic / _perception reproduce the configs of the runs trained with --set."""
     from crane_mjx.fields import replace

@@ -146,6 +146,14 @@ class PPOConfig:
         True, help="every evaluation runs the same episodes (ours; false = brax's fresh episodes)"
     )
     eval_seed: int = spec(20_261_214, ge=0, help="seed of the fixed evaluation episodes")
+    # The evaluation's physics engine, None = the training env's.  Why another: an evaluation is 1,300
+    # sequential steps of a few hundred envs, latency-bound under MJX on a GPU (10.3 s an evaluation on an
+    # H100, 1.6x a 983k-step epoch at 4,096 envs; docs/performance.md), while MuJoCo C steps those envs on the
+    # host's cores; and the study judges policies under native physics, so an MJX run's checkpoints are ranked
+    # by the engine they will be judged on (sim-to-sim).
+    eval_backend: Literal["mjx", "native"] | None = spec(
+        None, help="physics engine of the evaluations (default: the training env's; native: MuJoCo C on the host)"
+    )
     # Episode statistics of the *training* envs (stochastic policy), logged as train_episode/* every
     # training_metrics_steps env steps: one host callback per PPO update, negligible next to an update.
     log_training_metrics: bool = spec(
@@ -311,6 +319,12 @@ def epoch_env_steps(p: PPOConfig, hold_steps: int) -> int:
     training steps, so a run trains (num_evals - 1) x this, at least num_timesteps."""
     training_step = p.batch_size * p.unroll_length * p.num_minibatches * hold_steps
     return math.ceil(p.num_timesteps / (max(p.num_evals - 1, 1) * training_step)) * training_step
+
+
+def eval_env_config(cfg: TrainConfig) -> EnvConfig:
+    """The env config of the evaluation episodes: the training env's, on ``ppo.eval_backend`` where set."""
+    backend = cfg.ppo.eval_backend
+    return cfg.env if backend is None or backend == cfg.env.backend else replace(cfg.env, backend=backend)
 
 
 def extend_run(cfg: TrainConfig, num_timesteps: int) -> TrainConfig:

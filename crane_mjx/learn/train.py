@@ -24,7 +24,14 @@ from crane_mjx.errors import ConfigError, OutputError, UserError
 from crane_mjx.fields import replace
 from crane_mjx.learn import checkpoint, flags, hosts
 from crane_mjx.learn.interrupt import StopRequested
-from crane_mjx.learn.ppo_config import TrainConfig, epoch_env_steps, extend_run, ppo_kwargs, validate_train
+from crane_mjx.learn.ppo_config import (
+    TrainConfig,
+    epoch_env_steps,
+    eval_env_config,
+    extend_run,
+    ppo_kwargs,
+    validate_train,
+)
 from crane_mjx.learn.progress import Logger, TimeBudgetReached, read_history
 from crane_mjx.provenance import command_line
 
@@ -233,7 +240,9 @@ def run(plan: RunPlan) -> int:
     )
     stopped, interrupted = None, False
     try:
-        eval_env = FixedEpisodes(CraneLiftEnv(cfg.env), cfg.ppo.eval_seed) if cfg.ppo.fixed_eval_episodes else None
+        eval_env = CraneLiftEnv(eval_env_config(cfg))
+        if cfg.ppo.fixed_eval_episodes:
+            eval_env = FixedEpisodes(eval_env, cfg.ppo.eval_seed)
         with logger.interrupt.deferred():  # Ctrl-C: stop at the next evaluation (see learn/interrupt.py)
             ppo.train(
                 environment=CraneLiftEnv(cfg.env),

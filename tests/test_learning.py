@@ -120,7 +120,7 @@ def test_skrl_trainer_updates_on_a_tiny_batch_and_writes_a_run_the_tools_read(tm
     """skrl's PPO on our env (native physics, 8 envs, 40-step episodes): its updates ran (skrl's own losses
     logged), every evaluation ran on the fixed episodes, and the run directory reads like a Brax run's."""
     pytest.importorskip("skrl")
-    from crane_mjx.learn import diagnose, skrl_ppo
+    from crane_mjx.learn import checkpoint, diagnose, skrl_ppo
 
     logdir = tmp_path / "skrl"
     args = ["--logdir", str(logdir), "--preset", "smoke", "--num-envs", "8", "--num-eval-envs", "8"]
@@ -140,6 +140,14 @@ def test_skrl_trainer_updates_on_a_tiny_batch_and_writes_a_run_the_tools_read(tm
     assert (
         cfg["agent"]["learning_rate_scheduler"] == "KLAdaptiveLR" and cfg["models"]["policy"]["initial_log_std"] == 0.0
     )
+    # config.json names what skrl trained by, not the preset's Brax settings it replaced
+    trained = checkpoint.read_config(logdir).ppo
+    assert (trained.network.activation, trained.network.init_noise_std, trained.network.observation_clip) == (
+        "elu",
+        1.0,
+        5.0,
+    )
+    assert (trained.learning_rate, trained.unroll_length, trained.num_updates_per_batch) == (1e-4, 24, 8)
     assert skrl_ppo.main(args) == 2  # the directory holds a run now: one line, no second run
 
 

@@ -12,9 +12,10 @@ below, except the entropy bonus, 0 (skrl's default), the reward scale, the prese
 policy's mean layer, zero at the start (``zero_output_layer``: the residual starts at zero, as in our runs).
 An evaluation every ``num_timesteps / (num_evals - 1)`` env steps runs the deterministic policy (skrl's
 observation standardiser and the Gaussian's mean, clipped to the action box) on the preset's fixed
-evaluation episodes with Brax's evaluator, as ``crane_mjx.train`` does; the run directory holds the same
-``config.json`` (the preset's), ``train_summary.json``, ``training_curve.png`` and ``tb/`` tags as a Brax run,
-so ``python -m crane_mjx.diagnose`` and ``crane_mjx.curves`` read it; ``skrl_config.json`` is the skrl
+evaluation episodes with Brax's evaluator, as ``crane_mjx.train`` does; the run directory holds a
+``config.json`` (the preset's, with skrl's PPO settings in Brax's names: ``recorded_config``),
+``train_summary.json``, ``training_curve.png`` and ``tb/`` tags as a Brax run does, so
+``python -m crane_mjx.diagnose`` and ``crane_mjx.curves`` read it; ``skrl_config.json`` is the skrl
 configuration and ``skrl/`` skrl's own logs.  No resume: a stopped run starts again.
 """
 
@@ -25,6 +26,7 @@ import collections
 import copy
 import dataclasses
 import logging
+import math
 import pathlib
 import sys
 
@@ -52,6 +54,7 @@ ISAACLAB_PPO = {
 }
 INITIAL_LOG_STD = 0.0  # std 1 (Isaac Lab's skrl configs; skrl's Gaussian policy)
 ACTIVATION = "elu"  # Isaac Lab's skrl configs
+SCALER_CLIP = 5.0  # skrl's RunningStandardScaler clips standardised observations to [-5, 5] (its default)
 TRAIN_EPISODE_WINDOW = 100  # training episodes averaged in a train_episode/* row, as Brax's EpisodeMetricsLogger
 
 
@@ -92,6 +95,39 @@ def runner_config(cfg, logdir: pathlib.Path, timesteps: int, seed: int) -> dict:
         "agent": agent,
         "trainer": {"class": "SequentialTrainer", "timesteps": timesteps, "disable_progressbar": True},
     }
+
+
+def recorded_config(cfg):
+    """The run's ``config.json``: the preset's env, episodes and evaluations, with the PPO and network settings
+    skrl trains by written in Brax's names where Brax has the same setting (the layer widths of both
+    networks, elu, std 1, observations clipped at skrl's 5, 24 steps per env per update in 4 minibatches of
+    a quarter of the envs, 8 passes, lr 1e-4 under the KL-adaptive schedule, no entropy bonus, the value
+    clip), so a reader of the run directory sees what trained.  skrl's value-loss scale and its optimiser
+    details have no Brax field: ``skrl_config.json`` holds them."""
+    p, a = cfg.ppo, ISAACLAB_PPO
+    network = dataclasses.replace(
+        p.network,
+        value_hidden=p.network.policy_hidden,  # runner_config gives both models the policy's widths
+        activation=ACTIVATION,
+        init_noise_std=math.exp(INITIAL_LOG_STD),
+        observation_clip=SCALER_CLIP,
+    )
+    ppo = dataclasses.replace(
+        p,
+        network=network,
+        learning_rate=a["learning_rate"],
+        learning_rate_schedule="ADAPTIVE_KL",
+        desired_kl=a["learning_rate_scheduler_kwargs"]["kl_threshold"],
+        entropy_cost=a["entropy_loss_scale"],
+        unroll_length=a["rollouts"],
+        num_minibatches=a["mini_batches"],
+        batch_size=max(1, p.num_envs // a["mini_batches"]),
+        num_updates_per_batch=a["learning_epochs"],
+        clipping_epsilon=a["ratio_clip"],
+        clipping_epsilon_value=a["value_clip"],
+        max_grad_norm=a["grad_norm_clip"],
+    )
+    return dataclasses.replace(cfg, ppo=ppo)
 
 
 def zero_output_layer(params):
@@ -161,7 +197,7 @@ def train(cfg, logdir: pathlib.Path, *, progress: bool = True, command: str = ""
 
     from crane_mjx.learn import checkpoint
     from crane_mjx.learn._brax import acting
-    from crane_mjx.learn.ppo_config import NetworkConfig, eval_interval
+    from crane_mjx.learn.ppo_config import NetworkConfig, eval_env_config, eval_interval
     from crane_mjx.learn.progress import Logger
     from crane_mjx.learn.wrappers import FixedEpisodes, wrap_for_brax_training
     from crane_mjx.sim.env import CraneLiftEnv
@@ -175,14 +211,14 @@ def train(cfg, logdir: pathlib.Path, *, progress: bool = True, command: str = ""
     wrapped = wrap_env(_BatchedEnv(env, p.num_envs), wrapper="playground", verbose=False)
     iterations = -(-p.num_timesteps // p.num_envs)
     skrl_cfg = runner_config(cfg, logdir, iterations, p.seed)
-    checkpoint.write_config(logdir, cfg)
+    checkpoint.write_config(logdir, recorded_config(cfg))
     files.write_json(logdir / "skrl_config.json", skrl_cfg)
     runner = Runner(wrapped, copy.deepcopy(skrl_cfg))
     agent = runner.agent
     agent.policy.state_dict = agent.policy.state_dict.replace(params=zero_output_layer(agent.policy.state_dict.params))
     scaler = agent._observation_preprocessor
     evaluator = acting.Evaluator(
-        wrap_for_brax_training(FixedEpisodes(CraneLiftEnv(cfg.env), p.eval_seed), network=NetworkConfig()),
+        wrap_for_brax_training(FixedEpisodes(CraneLiftEnv(eval_env_config(cfg)), p.eval_seed), network=NetworkConfig()),
         deterministic_policy(agent.policy, scaler.clip_threshold, scaler.epsilon),
         num_eval_envs=p.num_eval_envs,
         episode_length=cfg.env.termination.episode_steps,

@@ -82,7 +82,8 @@ def test_every_episode_falls_in_the_category_its_traces_show():
         ]
     )
     assert (
-        "| c | soft 0.1–0.49 | 1 | 1 (reference_out_of_range 1) | 1 (tube_violations 1) | 1 | 1 | -20 / -10 |" in table
+        "| c | 0.1–0.49 (soft) | 1 | 1 (reference_out_of_range 1) | 1 (tube_violations 1) | 1 | 1 | -20 / -10 |"
+        in table
     )
 
 

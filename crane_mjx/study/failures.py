@@ -33,14 +33,10 @@ import crane_mjx  # noqa: F401  (XLA flags before JAX)
 from crane_mjx import cli, files
 from crane_mjx.errors import UserError
 from crane_mjx.study.figures import CONTROL_DT, _plt
+from crane_mjx.study.plan import GROUPS, group_label
 
 CATEGORIES = ("lifted", "ended_in_a", "ended_in_b", "rings_missed", "lifted_unlevel")
 ROSE_M = 0.05  # container height (m) above which it counts as having left the ground
-GROUP_LABELS = {
-    "scale_0.1_0.49": "soft 0.1–0.49",
-    "scale_0.5_1.5": "training 0.5–1.5",
-    "scale_1.51_2.0": "stiff 1.51–2.0",
-}
 
 
 def episode_features(batch) -> dict[str, np.ndarray]:
@@ -126,9 +122,7 @@ def markdown(results: list[dict]) -> str:
             cells.append(f"{c['count']}" + (f" ({causes})" if causes and name != "lifted" else ""))
         sag = r["sag_end_of_b_mm"]
         sag_text = " / ".join("–" if v is None else f"{v:+.0f}" for v in (sag["lifted"], sag["not_lifted"]))
-        lines.append(
-            "| " + " | ".join([r["controller"], GROUP_LABELS.get(r["group"], r["group"]), *cells, sag_text]) + " |"
-        )
+        lines.append("| " + " | ".join([r["controller"], group_label(r["group"]), *cells, sag_text]) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -147,7 +141,7 @@ def figure(results: list[dict], features: dict, path=None):
     the first policy."""
     plt = _plt()
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 5.2), gridspec_kw={"width_ratios": [1.4, 1]})
-    labels = [f"{r['controller']}\n{GROUP_LABELS.get(r['group'], r['group'])}" for r in results]
+    labels = [f"{r['controller']}\n{group_label(r['group'])}" for r in results]
     bottom = np.zeros(len(results))
     for index, name in enumerate(CATEGORIES):
         counts = np.array([r["summary"]["categories"][name]["count"] for r in results], float)
@@ -174,9 +168,7 @@ def figure(results: list[dict], features: dict, path=None):
         for body, color in zip(parts["bodies"], colors, strict=True):
             body.set_facecolor(color)
     ax2.set_xticks([3 * k + 0.5 for k in range(len(shown))])
-    ax2.set_xticklabels(
-        [f"{r['controller']}\n{GROUP_LABELS.get(r['group'], r['group'])}" for r in shown], fontsize=6, rotation=30
-    )
+    ax2.set_xticklabels([f"{r['controller']}\n{group_label(r['group'])}" for r in shown], fontsize=6, rotation=30)
     ax2.axhline(0.0, color="k", lw=0.6)
     ax2.set_ylabel("TCP z − reference z at the end of segment B (mm)")
     ax2.set_title("sag at the insertion (blue: lifted, red: not)")
@@ -208,7 +200,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--episodes", type=int, default=300, help="episodes per group, half left, half right (default 300)")
     p.add_argument("--seed", type=int, default=0, help="the study's episode seed (default 0, as the sweep's)")
     p.add_argument("--episode-steps", type=int, default=None, help="time limit (default: the paper's 1300)")
-    p.add_argument("--groups", nargs="+", default=list(GROUP_LABELS), choices=list(GROUP_LABELS))
+    p.add_argument("--groups", nargs="+", default=list(GROUPS), choices=list(GROUPS))
     p.add_argument("--backend", choices=cli.BACKEND_CHOICES, default="native", help="physics engine (default native)")
     p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("experiments/diagnostics/failures"))
     p.add_argument("--no-progress", action="store_true")

@@ -12,11 +12,22 @@ from crane_mjx.sim.config import SCALE_GROUPS
 
 TRAINING_GROUP = "scale_0.5_1.5"
 GROUPS = tuple(SCALE_GROUPS)  # the scale groups in the order the tables give them: soft, training, stiff
+# what each group stands for (the paper's Table 3): a compliant crane with heavy sag, the training range, a stiff one
+GROUP_ROLE = {"scale_0.1_0.49": "soft", "scale_0.5_1.5": "training", "scale_1.51_2.0": "stiff"}
+
 ABLATIONS = ("tracking", "tracking_rrl", "tracking_antiswing", "tracking_antiswing_rrl")
 FULL = "tracking_antiswing_rrl"
 NOMINAL = "tracking_antiswing"
 # each configuration with a residual policy -> the nominal controller it wraps (the pairs of the comparisons)
 NOMINAL_OF = {"tracking_rrl": "tracking", "tracking_antiswing_rrl": "tracking_antiswing"}
+
+
+def group_label(group: str) -> str:
+    """'0.1–0.49 (soft)' for a scale group, the name itself for anything else (a curve point)."""
+    if group not in SCALE_GROUPS:
+        return group
+    lo, hi = (f"{x:.1f}" if x == round(x) else f"{x:g}" for x in SCALE_GROUPS[group])  # 2.0, not 2
+    return f"{lo}–{hi} ({GROUP_ROLE[group]})"
 
 
 @dataclasses.dataclass(frozen=True)

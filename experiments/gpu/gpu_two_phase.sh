@@ -52,6 +52,7 @@ fi
 if [ "$(steps_of "$a")" -ge "$switch" ] && [ "$(steps_of "$b")" -lt $(( total - switch )) ]; then
   phase "$b" train_b.log $(( total - switch )) 0.0003 --init-from "$a/checkpoints/$switch" "$@"
 fi
-tar czf "$OUT/runs.tgz" $(ls -d "$a" "$b" 2>/dev/null)
+runs=$(ls -d "$a" "$b" 2>/dev/null)
+[ -n "$runs" ] && tar czf "$OUT/runs.tgz" $runs
 pack_cache
 ls -la "$OUT"

@@ -146,11 +146,11 @@ class PPOConfig:
         True, help="every evaluation runs the same episodes (ours; false = brax's fresh episodes)"
     )
     eval_seed: int = spec(20_261_214, ge=0, help="seed of the fixed evaluation episodes")
-    # The evaluation's physics engine, None = the training env's.  Why another: an evaluation is 1,300
-    # sequential steps of a few hundred envs, latency-bound under MJX on a GPU (10.3 s an evaluation on an
-    # H100, 1.6x a 983k-step epoch at 4,096 envs; docs/performance.md), while MuJoCo C steps those envs on the
-    # host's cores; and the study judges policies under native physics, so an MJX run's checkpoints are ranked
-    # by the engine they will be judged on (sim-to-sim).
+    # The evaluation's physics engine, None = the training env's.  Why another: the study judges policies
+    # under native physics, so an MJX run's checkpoints are then ranked by the engine they will be judged on
+    # (sim-to-sim).  It does not make a GPU run faster: an evaluation is 1,300 sequential steps either way,
+    # and on an H100 host's 16 cores MuJoCo C took 15.7 s where MJX on the card took 10.3 s
+    # (docs/performance.md).
     eval_backend: Literal["mjx", "native"] | None = spec(
         None, help="physics engine of the evaluations (default: the training env's; native: MuJoCo C on the host)"
     )

@@ -23,7 +23,7 @@ import crane_mjx  # noqa: F401  (XLA flags before JAX)
 
 
 def main(argv=None) -> int:
-    from crane_mjx.learn.ppo_config import TRAIN_PRESETS
+    from crane_mjx.learn.ppo_config import TRAIN_PRESETS, eval_env_config
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", default="paper", choices=sorted(TRAIN_PRESETS))
@@ -76,18 +76,18 @@ def main(argv=None) -> int:
         "date": time.strftime("%Y-%m-%d", time.gmtime()),
     }
     for backend in args.backends:
-        env_cfg = replace(cfg.env, backend=backend)
-        episode_length = env_cfg.termination.episode_steps
+        env_cfg = eval_env_config(dataclasses.replace(cfg, ppo=replace(cfg.ppo, eval_backend=backend)))
+        episode_length, hold = env_cfg.termination.episode_steps, env_cfg.residual.hold_steps
         # as brax.training.agents.ppo.train builds its evaluator from crane_mjx.train's arguments
         env = wrap_for_brax_training(
-            FixedEpisodes(CraneLiftEnv(env_cfg), cfg.ppo.eval_seed), episode_length, 1, network=cfg.ppo.network
+            FixedEpisodes(CraneLiftEnv(env_cfg), cfg.ppo.eval_seed), episode_length, hold, network=cfg.ppo.network
         )
         evaluator = acting.Evaluator(
             env,
             lambda par: make_policy(par, deterministic=True),
             num_eval_envs=cfg.ppo.num_eval_envs,
             episode_length=episode_length,
-            action_repeat=1,
+            action_repeat=hold,
             key=jax.random.PRNGKey(cfg.ppo.eval_seed),
         )
         seconds, success = [], []

@@ -332,9 +332,7 @@ def extend_run(cfg: TrainConfig, num_timesteps: int) -> TrainConfig:
     extended run evaluates at the steps it did before and ends at the first whole epoch at or after
     ``num_timesteps``.  Brax derives the epoch from num_timesteps and num_evals; where no num_evals gives the
     run's epoch for ``num_timesteps`` (the paper preset's 2,048,000 for 41M: 1,966,080 or 2,129,920), the
-    total is rounded up to that whole epoch, as Brax would train to it anyway.  (Until 2026-12-25 the count
-    of evaluations followed the configured interval, num_timesteps / (num_evals - 1), instead of the epoch:
-    the committed extended runs of experiments/training_cpu trained up to three epochs more than asked.)"""
+    total is rounded up to that whole epoch, as Brax would train to it anyway."""
     p, hold_steps = cfg.ppo, cfg.env.residual.hold_steps
     epoch = epoch_env_steps(p, hold_steps)
     epochs = -(-num_timesteps // epoch)  # Brax trains whole epochs, at least num_timesteps

@@ -6,8 +6,9 @@
 # 1e-3 for <switch> env steps, phase b at the preset's 3e-4 from phase a's <switch> checkpoint (--init-from:
 # normaliser and networks carried, Adam fresh, as at every resume) for <total> - <switch> steps. Both phases run
 # in this one call, within <minutes> of training in all; a phase whose run directory exists is resumed, one that
-# is complete is skipped, so the next call with the same arguments goes on where this one stopped. Extra flags
-# (e.g. --num-envs 4096 --batch-size 256) go to both phases of a fresh pair.
+# is complete is skipped, so the next call with the same arguments goes on where this one stopped; a call with a
+# larger <total> extends a complete phase b (--resume --num-timesteps). Extra flags
+# (e.g. --num-envs 4096 --batch-size 64 --num-minibatches 64) go to both phases of a fresh pair.
 # Run directories: experiments/training_gpu/two_phase_<variant>_seed<seed>_{a,b} (tracked: they travel without
 # carry). Output in $OUT: device.txt, train_a.log, train_b.log, runs.tgz, jax_cache_gpu.tar.xz.part*. Back here:
 #   tar xzf <files_at>/runs.tgz && cat <files_at>/jax_cache_gpu.tar.xz.part* | tar xJf -
@@ -38,7 +39,7 @@ phase() {  # <logdir> <log name> <steps> <learning rate> [flags for a fresh run.
   [ "$left" -ge 1 ] || { echo "no time left for $logdir" | tee -a "$OUT/device.txt"; return 1; }
   local args=(--logdir "$logdir" --time-budget-min "$left" --no-progress)
   if [ -f "$logdir/config.json" ]; then
-    args+=(--resume)
+    args+=(--resume --num-timesteps "$steps")  # a larger <total> than the run's extends phase b
   else
     args+=(--preset paper --variant "$variant" --seed "$seed" --learning-rate "$lr" --num-timesteps "$steps"
       --num-evals $(( steps / epoch + 1 )) "$@")

@@ -33,3 +33,45 @@ def test_a_brax_with_another_pmap_axis_name_is_refused(monkeypatch):
     with pytest.raises(_compat.BraxChanged, match="_PMAP_AXIS_NAME == 'i'"):
         _compat.patch_jax()
     assert getattr(jax, "device_put_replicated", None) is before
+
+
+def test_training_episode_metrics_compile_nothing_on_the_host():
+    """brax's EpisodeMetricsLogger, fed what its jax.debug.callback hands it (jax Arrays), picks the finished
+    episodes by a boolean mask; on jax Arrays each new count of finished episodes compiled a program. Patched,
+    a run of callbacks with changing counts compiles nothing and buffers what NumPy input buffers."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from crane_mjx._xla import CompilationCounter
+    from crane_mjx.learn._brax import brax_logger
+
+    _compat.patch_brax_episode_metrics()
+    rng = np.random.default_rng(0)
+    calls = []
+    for n_done in (1, 2, 3, 5, 8):  # a different number of finished episodes in every callback
+        dones = np.zeros((6, 4), np.float32)
+        dones.flat[rng.choice(24, n_done, replace=False)] = 1.0
+        metrics = {"length": rng.random((6, 4), np.float32), "success_per_step": rng.random((6, 4), np.float32)}
+        calls.append((metrics, dones, {"kl_mean": np.float32(0.01 * n_done)}))
+    on_device = [jax_tree(c, jnp.asarray) for c in calls]
+    patched = brax_logger.EpisodeMetricsLogger(steps_between_logging=1e9)
+    patched.update_episode_metrics(*on_device[0])  # compiles its jnp.sum(dones) once, as a training's first update
+    counter = CompilationCounter()
+    for metrics, dones, train in on_device[1:]:
+        patched.update_episode_metrics(metrics, dones, train)
+    assert counter.lowerings == 0
+    reference = brax_logger.EpisodeMetricsLogger(steps_between_logging=1e9)
+    for metrics, dones, train in calls:
+        reference.update_episode_metrics(metrics, dones, train)
+    assert patched._ep_metrics_buffer.keys() == reference._ep_metrics_buffer.keys() == {"length", "success_per_step"}
+    for name, values in reference._ep_metrics_buffer.items():
+        assert len(values) == 19
+        np.testing.assert_allclose(list(patched._ep_metrics_buffer[name]), list(values), rtol=1e-6)
+    kl_means = [list(logger._train_metrics_buffer["kl_mean"]) for logger in (patched, reference)]
+    assert kl_means[0] == pytest.approx(kl_means[1])
+
+
+def jax_tree(tree, fn):
+    import jax
+
+    return jax.tree.map(fn, tree)

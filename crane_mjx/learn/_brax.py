@@ -8,6 +8,7 @@ from crane_mjx.sim import _mjx  # noqa: F401  (before brax, which imports mujoco
 # isort: split
 from brax.training import acting
 from brax.training import distribution as brax_distribution
+from brax.training import logger as brax_logger
 from brax.training import networks as brax_networks
 from brax.training.acme import running_statistics, specs
 from brax.training.agents.ppo import losses as ppo_losses
@@ -17,6 +18,7 @@ from brax.training.agents.ppo import train as ppo
 __all__ = [
     "acting",
     "brax_distribution",
+    "brax_logger",
     "brax_networks",
     "ppo",
     "ppo_losses",

@@ -25,7 +25,16 @@ steps -- was lowered and compiled a second time at the second evaluation of ever
 88 s and again 93 s of XLA compile for the default smoke preset on 2 CPU cores (``JAX_LOG_COMPILES=1``,
 docs/performance.md). Committing the buffer once, where it is made, gives every evaluation the same signature.
 
-Both patches replace what one Brax release calls (pyproject.toml pins ``brax<0.15``). ``check_brax`` fails
+``patch_brax_episode_metrics``: brax's training-episode metrics (``log_training_metrics``) reach the host
+through a ``jax.debug.callback`` per PPO update, which hands ``EpisodeMetricsLogger.update_episode_metrics``
+jax Arrays; it picks the finished episodes with a boolean mask (``metric[dones.astype(bool)]``), an eager
+gather whose shape is the number of episodes that ended, so every new count lowered and compiled a new
+program on the host: 40-96 compilations per 2,048,000-step epoch of the ``paper`` preset, 0.4-2 s of XLA
+compile each epoch on 2 CPU cores and on an H100/H200 (``train_summary.json``'s ``compilations`` and
+``compile_s_total`` of the runs of 2026-12-24/25), while the device waits for the callback. The patch gives it
+NumPy arrays, with which the same lines do the same arithmetic and compile nothing.
+
+The patches replace what one Brax release calls (pyproject.toml pins ``brax<0.15``). ``check_brax`` fails
 loudly, naming the function, when the Brax installed no longer calls what a patch replaces, instead of
 letting the patch become a silent no-op; the patches call it, and so does a test.
 """
@@ -42,12 +51,13 @@ class BraxChanged(RuntimeError):
 
 def check_brax() -> None:
     """Raise ``BraxChanged`` unless Brax's PPO still places its training state with
-    ``jax.device_put_replicated`` under the pmap axis ``BRAX_PMAP_AXIS``, and its ``Evaluator`` still keeps
-    the donated eval-state buffer in ``_eval_state_to_donate``: what ``patch_jax`` and
-    ``patch_brax_evaluator`` replace."""
+    ``jax.device_put_replicated`` under the pmap axis ``BRAX_PMAP_AXIS``, its ``Evaluator`` still keeps
+    the donated eval-state buffer in ``_eval_state_to_donate``, and its training epoch still calls back
+    ``EpisodeMetricsLogger.update_episode_metrics``: what ``patch_jax``, ``patch_brax_evaluator`` and
+    ``patch_brax_episode_metrics`` replace."""
     import inspect
 
-    from crane_mjx.learn._brax import acting, ppo
+    from crane_mjx.learn._brax import acting, brax_logger, ppo
 
     found = {
         "brax.training.agents.ppo.train calls jax.device_put_replicated": "jax.device_put_replicated("
@@ -56,6 +66,10 @@ def check_brax() -> None:
         == BRAX_PMAP_AXIS,
         "brax.training.acting.Evaluator.__init__ sets _eval_state_to_donate": "self._eval_state_to_donate ="
         in inspect.getsource(acting.Evaluator.__init__),
+        "brax.training.agents.ppo.train calls back metrics_aggregator.update_episode_metrics": (
+            "metrics_aggregator.update_episode_metrics," in inspect.getsource(ppo)
+        )
+        and hasattr(brax_logger.EpisodeMetricsLogger, "update_episode_metrics"),
     }
     missing = [what for what, ok in found.items() if not ok]
     if missing:
@@ -112,3 +126,23 @@ def patch_brax_evaluator() -> None:
 
     __init__._crane_mjx_commits_buffer = True
     acting.Evaluator.__init__ = __init__
+
+
+def patch_brax_episode_metrics() -> None:
+    """Hand brax's ``EpisodeMetricsLogger.update_episode_metrics`` NumPy arrays instead of jax Arrays."""
+    import jax
+
+    from crane_mjx.learn._brax import brax_logger
+
+    original = brax_logger.EpisodeMetricsLogger.update_episode_metrics
+    if getattr(original, "_crane_mjx_on_numpy", False):
+        return
+    check_brax()
+
+    def update_episode_metrics(self, episode_metrics, dones, train_metrics):
+        # one device-to-host copy of what the callback received (it is on the host already on CPU)
+        episode_metrics, dones, train_metrics = jax.device_get((episode_metrics, dones, train_metrics))
+        return original(self, episode_metrics, dones, train_metrics)
+
+    update_episode_metrics._crane_mjx_on_numpy = True
+    brax_logger.EpisodeMetricsLogger.update_episode_metrics = update_episode_metrics

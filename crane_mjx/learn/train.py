@@ -205,6 +205,7 @@ def run(plan: RunPlan) -> int:
 
     _compat.patch_jax()  # brax 0.14.2: initial training state placed as pmap places it (no second epoch compile)
     _compat.patch_brax_evaluator()  # and its evaluation buffer committed like later ones (no second compile)
+    _compat.patch_brax_episode_metrics()  # its training-episode metrics on NumPy (no compile per callback)
     import jax
 
     from crane_mjx.learn._brax import ppo

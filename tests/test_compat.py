@@ -39,6 +39,7 @@ def test_training_episode_metrics_compile_nothing_on_the_host():
     """brax's EpisodeMetricsLogger, fed what its jax.debug.callback hands it (jax Arrays), picks the finished
     episodes by a boolean mask; on jax Arrays each new count of finished episodes compiled a program. Patched,
     a run of callbacks with changing counts compiles nothing and buffers what NumPy input buffers."""
+    import jax
     import jax.numpy as jnp
     import numpy as np
 
@@ -53,7 +54,7 @@ def test_training_episode_metrics_compile_nothing_on_the_host():
         dones.flat[rng.choice(24, n_done, replace=False)] = 1.0
         metrics = {"length": rng.random((6, 4), np.float32), "success_per_step": rng.random((6, 4), np.float32)}
         calls.append((metrics, dones, {"kl_mean": np.float32(0.01 * n_done)}))
-    on_device = [jax_tree(c, jnp.asarray) for c in calls]
+    on_device = [jax.tree.map(jnp.asarray, c) for c in calls]
     patched = brax_logger.EpisodeMetricsLogger(steps_between_logging=1e9)
     patched.update_episode_metrics(*on_device[0])  # compiles its jnp.sum(dones) once, as a training's first update
     counter = CompilationCounter()
@@ -69,9 +70,3 @@ def test_training_episode_metrics_compile_nothing_on_the_host():
         np.testing.assert_allclose(list(patched._ep_metrics_buffer[name]), list(values), rtol=1e-6)
     kl_means = [list(logger._train_metrics_buffer["kl_mean"]) for logger in (patched, reference)]
     assert kl_means[0] == pytest.approx(kl_means[1])
-
-
-def jax_tree(tree, fn):
-    import jax
-
-    return jax.tree.map(fn, tree)

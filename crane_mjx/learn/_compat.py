@@ -28,11 +28,10 @@ docs/performance.md). Committing the buffer once, where it is made, gives every 
 ``patch_brax_episode_metrics``: brax's training-episode metrics (``log_training_metrics``) reach the host
 through a ``jax.debug.callback`` per PPO update, which hands ``EpisodeMetricsLogger.update_episode_metrics``
 jax Arrays; it picks the finished episodes with a boolean mask (``metric[dones.astype(bool)]``), an eager
-gather whose shape is the number of episodes that ended, so every new count lowered and compiled a new
-program on the host: 40-96 compilations per 2,048,000-step epoch of the ``paper`` preset, 0.4-2 s of XLA
-compile each epoch on 2 CPU cores and on an H100/H200 (``train_summary.json``'s ``compilations`` and
-``compile_s_total`` of the runs of 2026-12-24/25), while the device waits for the callback. The patch gives it
-NumPy arrays, with which the same lines do the same arithmetic and compile nothing.
+gather whose shape is the number of episodes that ended, so every new count lowers and compiles a new
+program on the host while the device waits for the callback (tens of compilations per epoch of the ``paper``
+preset, on CPU and GPU: docs/performance.md, "Compilations inside that callback"). The patch gives it NumPy
+arrays, with which the same lines do the same arithmetic and compile nothing.
 
 The patches replace what one Brax release calls (pyproject.toml pins ``brax<0.15``). ``check_brax`` fails
 loudly, naming the function, when the Brax installed no longer calls what a patch replaces, instead of

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One call on a GPU machine (one command, its output folder in $OUT), run from the repository root, carry [".whl"]:
 #   bash experiments/gpu/gpu_parts.sh [num-envs ...]        (default: 4096 16384 1024)
-# carry [".whl", ".jax_cache_gpu"] once a call brought the cache back (pack_cache.sh says how to unpack it)
+# carry [".whl", ".jax_cache_gpu_xz"] once a call brought the cache back (pack_cache.sh says how)
 # Where a training run's time goes on one GPU (docs/performance.md), one process per row:
 # 1) with BENCH=1 only: crane_mjx.bench (MJX) at the same batch sizes, the bare env's control steps/s, MJX
 #    physics alone and the host's native MuJoCo on 1,024 rollouts  -> $OUT/bench_gpu.json (on 2026-12-24 it
@@ -13,7 +13,7 @@
 # The paper preset's 1,024 sequences of 80 steps per update scale with the envs (batch 64 x 16 minibatches at
 # 1,024 envs, 256 x 16 at 4,096, 1,024 x 16 at 16,384): one update is num_envs x 80 env steps.
 # Every step gets what is left of a 560 s budget, so the call ends inside its 600 s and returns what it has;
-# JAX's compilation cache comes back in parts (pack_cache.sh: unpack here and carry .jax_cache_gpu next time).
+# JAX's compilation cache comes back in parts (pack_cache.sh: keep them in .jax_cache_gpu_xz and carry that next time).
 set -uo pipefail
 sizes=("$@"); [ ${#sizes[@]} -ge 1 ] || sizes=(4096 16384 1024)
 start=$SECONDS; budget=${BUDGET_S:-560}

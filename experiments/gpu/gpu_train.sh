@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One call on a GPU machine (one command, its output folder in $OUT), run from the repository root:
 #   bash experiments/gpu/gpu_train.sh <variant> <train-minutes> [extra crane_mjx.train flags, fresh runs only]
-# carry: [".whl", ".jax_cache_gpu"]  (the second once it exists)
+# carry: [".whl", ".jax_cache_gpu_xz"]  (the second once a call brought the cache back: pack_cache.sh)
 #
 # 1) installs the carried Python 3.12 wheels (mujoco, mujoco-mjx, brax, ...; jax/flax/optax/orbax are on
 #    the image);
@@ -13,7 +13,7 @@
 # 4) packs the run directory into $OUT/run_<variant>.tgz and JAX's compilation cache into
 #    $OUT/jax_cache_gpu.tar.xz.part* (pack_cache.sh).  Back here:
 #      tar xzf <files_at>/run_<variant>.tgz -C experiments/training_gpu
-#      cat <files_at>/jax_cache_gpu.tar.xz.part* | tar xJf -
+#      (the cache parts into .jax_cache_gpu_xz, as pack_cache.sh says)
 #    then commit the run directory; the next call resumes it and skips most of the compilation.
 set -uo pipefail
 variant=${1:-tracking_antiswing_rrl}

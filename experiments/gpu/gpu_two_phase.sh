@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One call on a GPU machine (one command, its output folder in $OUT), run from the repository root, with carry
-# [".whl"] (and ".jax_cache_gpu" once it exists):
+# [".whl"] (and ".jax_cache_gpu_xz" once a call brought the cache back: pack_cache.sh):
 #   bash experiments/gpu/gpu_two_phase.sh <variant> <seed> [minutes=9] [switch=8192000] [total=20480000] [flags...]
 # The paper preset with a two-phase learning rate (experiments/learning/e25l0*, docs/research_log.md): phase a at
 # 1e-3 for <switch> env steps, phase b at the preset's 3e-4 from phase a's <switch> checkpoint (--init-from:
@@ -11,7 +11,7 @@
 # (e.g. --num-envs 4096 --batch-size 64 --num-minibatches 64) go to both phases of a fresh pair.
 # Run directories: experiments/training_gpu/two_phase_<variant>_seed<seed>_{a,b} (tracked: they travel without
 # carry). Output in $OUT: device.txt, train_a.log, train_b.log, runs.tgz, jax_cache_gpu.tar.xz.part*. Back here:
-#   tar xzf <files_at>/runs.tgz && cat <files_at>/jax_cache_gpu.tar.xz.part* | tar xJf -
+#   tar xzf <files_at>/runs.tgz  (and the cache parts into .jax_cache_gpu_xz, as pack_cache.sh says)
 # then commit the run directories. Time to 95 %: phase a's wall_time_s_total + phase b's first evaluation >= 95 %.
 set -uo pipefail
 variant=${1:?usage: gpu_two_phase.sh <variant> <seed> [minutes] [switch] [total] [flags...]}

@@ -336,17 +336,20 @@ def free_port() -> int:
 
 
 # three training processes (native physics): about 90 s on 2 cores, nothing else running
-@pytest.mark.slow(seconds=90)
+@pytest.mark.slow(seconds=130)
 def test_training_across_two_processes_then_resume_on_two_host_devices(tmp_path):
     """A multi-host run on one machine (jax.distributed over gloo, two processes of one CPU device each, one
     shared --logdir): both train, process 0 alone writes the run's files (no TensorBoard events file of
-    process 1 beside its own) and records both processes. The run then resumes in a single process that
+    process 1 beside its own) and records both processes; both switch the learning rate at step 400
+    (--learning-rate-switch-step) and go on together. The run then resumes in a single process that
     splits the CPU into two XLA devices (--host-devices 2, data-parallel), and its policy loads in this one.
     Fails on jax 0.9.2 without the host-local pmap outputs (Brax's epoch metrics) and without process-local
     checkpointers (orbax's barrier: a deadlock, caught by timeout)."""
     logdir = tmp_path / "run"
     hosts = ["--coordinator", f"localhost:{free_port()}", "--num-processes", "2"]
-    args = [*TINY, "--backend", "native", "--num-timesteps", "400", "--num-evals", "2", "--logdir", str(logdir), *hosts]
+    switch = ["--learning-rate-switch-step", "400", "--learning-rate-after-switch", "1e-4"]  # smoke: 1e-3 before
+    args = [*TINY, "--backend", "native", "--num-timesteps", "800", "--num-evals", "3", *switch, *hosts]
+    args += ["--logdir", str(logdir)]
     env = train_env()
     cmd = ["timeout", "800", sys.executable, "-m", "crane_mjx.train", *args, "--process-id"]
     other = subprocess.Popen(
@@ -356,23 +359,33 @@ def test_training_across_two_processes_then_resume_on_two_host_devices(tmp_path)
     other_out, _ = other.communicate(timeout=800)
     assert first.returncode == 0, first.stderr[-3000:]
     assert other.returncode == 0 and "process 1 of 2: done" in other_out, other_out[-3000:]
+    for out in (first.stdout, other_out):
+        assert "step 400: learning rate 0.001 -> 0.0001" in out, out[-3000:]
     summary = json.loads((logdir / "train_summary.json").read_text())
-    assert (summary["processes"], summary["devices"], summary["env_steps"]) == (2, 1, 400)
-    assert len(list((logdir / "tb").iterdir())) == 1  # process 1 wrote no events file beside process 0's
+    assert (summary["processes"], summary["devices"], summary["env_steps"]) == (2, 1, 800)
+    assert [h["step"] for h in summary["history"]] == [0, 400, 800]  # the second part's step-0 row not again
+    assert len(list((logdir / "tb").iterdir())) == 2  # process 0's events file of each part, none of process 1
+
+    def learning_rate(step: int) -> float:  # Brax's metric of the epoch that ended at that checkpoint
+        meta = json.loads((checkpoint.checkpoint_dir(logdir) / str(step) / "meta.json").read_text())
+        return meta["metrics"]["training/learning_rate"]
+
+    assert learning_rate(400) == pytest.approx(1e-3) and learning_rate(800) == pytest.approx(1e-4)
 
     proc = run_train(
-        "--logdir", str(logdir), "--resume", "--num-timesteps", "800", "--host-devices", "2", "--no-progress"
+        "--logdir", str(logdir), "--resume", "--num-timesteps", "1200", "--host-devices", "2", "--no-progress"
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "resuming" in proc.stdout
+    assert "resuming" in proc.stdout and "learning rate 0.001 ->" not in proc.stdout
     summary = json.loads((logdir / "train_summary.json").read_text())
     assert (summary["processes"], summary["devices"]) == (1, 2)
-    assert [h["step"] for h in summary["history"]] == [0, 400, 800]
+    assert [h["step"] for h in summary["history"]] == [0, 400, 800, 1200]
+    assert learning_rate(1200) == pytest.approx(1e-4)  # resumed after the switch: the second rate
     from crane_mjx.learn import policy
 
     pi = policy.load(logdir, "latest")  # the run's last checkpoint, written by the two-device process
-    assert pi.step == 800 and pi.fn(jnp.zeros((3, 78))).shape == (3, 7)
-    assert policy.load(logdir).step in (0, 400, 800)  # its best, whichever process wrote it
+    assert pi.step == 1200 and pi.fn(jnp.zeros((3, 78))).shape == (3, 7)
+    assert policy.load(logdir).step in (0, 400, 800, 1200)  # its best, whichever process wrote it
 
 
 def test_device_and_host_flags_give_one_line(tmp_path):
@@ -542,6 +555,48 @@ def test_a_resumed_run_evaluates_at_the_steps_of_one_never_stopped(tmp_path):
     # a checkpoint off that grid (a part trained before the epoch was kept): the same epoch, to the end or past it
     part = RunPlan(cfg, tmp_path, offset=24_494_080).brax_kwargs()
     assert brax_epoch_steps(part) == 2_048_000 and 24_494_080 + part["num_timesteps"] >= 50_000_000
+
+
+def test_a_learning_rate_switch_splits_the_run_at_its_evaluation(tmp_path):
+    """ppo.learning_rate_switch_step: the part before the switch ends there at the first rate, the part after it
+    continues from there at the second, on the run's evaluation grid; a resume lands on the right side."""
+    from crane_mjx.learn.ppo_config import paper_two_phase, validate_train
+    from crane_mjx.learn.train import RunPlan
+
+    cfg = validate_train(paper_two_phase("tracking_rrl"))  # 1e-3 to 8,192,000, then 3e-4; 2,048,000 per epoch
+    first = RunPlan(cfg, tmp_path)
+    kwargs = first.brax_kwargs()
+    assert (kwargs["num_timesteps"], kwargs["num_evals"], kwargs["learning_rate"]) == (8_192_000, 5, 1e-3)
+    assert brax_epoch_steps(kwargs) == 2_048_000 and kwargs["seed"] == cfg.ppo.seed
+    second = first.after_switch([{"step": 8_192_000, "wall_time_s": 60.0}], elapsed_s=60.0)
+    kwargs = second.brax_kwargs()
+    assert second.offset == 8_192_000 and second.resume and second.switch_ahead is None
+    assert (kwargs["num_timesteps"], kwargs["learning_rate"]) == (51_200_000 - 8_192_000, 3e-4)
+    assert brax_epoch_steps(kwargs) == 2_048_000 and kwargs["seed"] == cfg.ppo.seed + 8_192_000
+    # resumed before the switch: to the switch at 1e-3; after it: to the end at 3e-4
+    kwargs = RunPlan(cfg, tmp_path, offset=4_096_000).brax_kwargs()
+    assert (kwargs["num_timesteps"], kwargs["learning_rate"]) == (4_096_000, 1e-3)
+    kwargs = RunPlan(cfg, tmp_path, offset=10_240_000).brax_kwargs()
+    assert (kwargs["num_timesteps"], kwargs["learning_rate"]) == (51_200_000 - 10_240_000, 3e-4)
+    # the time budget left after the first part goes to the second
+    timed = dataclasses.replace(first, time_budget_s=600.0).after_switch([], elapsed_s=450.0)
+    assert timed.time_budget_s == 150.0
+    assert "learning rate 0.001 to step 8,192,000, then 0.0003" in first.describe()
+    assert "26 evaluations" in first.describe()  # 0, then 4 + 21 epochs
+
+
+def test_a_learning_rate_switch_off_the_evaluation_grid_is_refused():
+    from crane_mjx.learn.ppo_config import paper_two_phase, validate_train
+
+    cfg = paper_two_phase()
+    for change, message in [
+        ({"learning_rate_switch_step": 1_000_000}, "whole number of evaluation intervals"),
+        ({"learning_rate_switch_step": 51_200_000}, "below ppo.num_timesteps"),
+        ({"learning_rate_after_switch": None}, "go together"),
+        ({"learning_rate_schedule": "ADAPTIVE_KL"}, "needs learning_rate_schedule NONE"),
+    ]:
+        with pytest.raises(ConfigError, match=message):
+            validate_train(dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, **change)))
 
 
 def test_dry_run_checks_and_prints_the_plan_without_writing_or_compiling(tmp_path, capsys):

@@ -80,7 +80,8 @@ def parser(description: str) -> argparse.ArgumentParser:
         choices=sorted(TRAIN_PRESETS),
         default="quick",
         help="quick (the default: learns in about 10 min on 2 CPU cores), smoke (seconds-long runs for tests), "
-        "paper (the paper's formulation, the settings under which it learns), paper_plain, cpu, cpu_tcp_1s, "
+        "paper (the paper's formulation, the settings under which it learns), paper_two_phase (paper, its learning "
+        "rate 1e-3 to 8.192M steps), paper_plain, cpu, cpu_tcp_1s, "
         "cpu_tcp_1s_hydraulic, cpu_tcp_1s_perception; crane_mjx.learn.ppo_config",
     )
     p.add_argument(

@@ -6,6 +6,7 @@ Presets (docs/training.md, "Presets", has what each was measured to do):
   paper  - the paper's formulation at its scale (full 1300-step episodes, policy MLP [128, 64, 32], 81,920
            samples per update, 50M steps) with the PPO settings under which it learns here (``paper``'s
            docstring says which; none is the paper's).
+  paper_two_phase - paper with the learning rate at 1e-3 to 8,192,000 env steps, then paper's 3e-4.
   paper_plain - the same formulation under Brax's PPO with no change of ours (2,048 envs x 20 steps).
   cpu    - the paper's task and network at a batch two CPU cores carry (128 envs).
   cpu_tcp_1s - cpu with a TCP-velocity residual decided every second, the policy gated to segment B,
@@ -129,6 +130,18 @@ class PPOConfig:
         "NONE", help="NONE (a constant learning rate) or ADAPTIVE_KL (it follows desired_kl)"
     )
     desired_kl: float = spec(0.01, gt=0, help="KL per update that learning_rate_schedule ADAPTIVE_KL aims at")
+    # One drop of the learning rate: learning_rate for the first learning_rate_switch_step env steps, then
+    # learning_rate_after_switch.  The run goes on in the same process as a --resume from its checkpoint at the
+    # switch would: networks and normaliser carried, Adam's moments fresh, the training epoch compiled again
+    # (Brax makes the rate a constant of its update).  Why: the paper preset's tracking + RRL spends ~20M steps
+    # near its nominal controller at 3e-4; 1e-3 throughout leaves sooner but is at 81 % at 20M steps
+    # (docs/research_log.md, 2026-12-25).  0 = no switch.
+    learning_rate_switch_step: int = spec(
+        0, ge=0, help="env step at which the learning rate becomes learning_rate_after_switch (0: never; ours)"
+    )
+    learning_rate_after_switch: float | None = spec(
+        None, gt=0, help="Adam learning rate from learning_rate_switch_step on (ours)"
+    )
     # Critic burn-in (Silver et al. 2018, "Residual Policy Learning": a residual that starts at zero, the critic
     # trained alone first): for the first critic_burn_in_steps env steps the gated policy reads its gate as
     # off everywhere, so its mean stays 0 and it gets no gradient while the value network fits the returns of the
@@ -227,6 +240,18 @@ def paper(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     return dataclasses.replace(base, ppo=ppo)
 
 
+def paper_two_phase(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
+    """``paper`` with the learning rate at 1e-3 for the first 8,192,000 env steps (four evaluation intervals),
+    then the preset's 3e-4 (``learning_rate_switch_step``).  On 2 CPU cores under native physics it brought
+    tracking + RRL to 95 % at 18.4-22.5M steps against 28.7-47.1M for ``paper`` (three seeds each), and the full
+    system at the same steps as ``paper`` (seeds 0 and 1); docs/research_log.md, 2026-12-25."""
+    base = paper(variant)
+    ppo = dataclasses.replace(
+        base.ppo, learning_rate=1e-3, learning_rate_switch_step=8_192_000, learning_rate_after_switch=3e-4
+    )
+    return dataclasses.replace(base, ppo=ppo)
+
+
 def paper_plain(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     """The paper's formulation under Brax's PPO at the paper's scale with no change of ours: 2,048 envs x 20
     steps per update, GAE lambda 0.95, the critic reading the policy's observation.  It does not learn here
@@ -299,6 +324,7 @@ TRAIN_PRESETS = {
     "quick": quick,
     "smoke": smoke,
     "paper": paper,
+    "paper_two_phase": paper_two_phase,
     "paper_plain": paper_plain,
     "cpu": cpu,
     "cpu_tcp_1s": cpu_tcp_1s,
@@ -373,6 +399,27 @@ def validate_train(cfg: TrainConfig, device_count: int = 1) -> TrainConfig:
             f"divisible by ppo.num_envs ({p.num_envs})",
             key="ppo.batch_size",
         )
+    switch = p.learning_rate_switch_step
+    if (switch == 0) != (p.learning_rate_after_switch is None):
+        raise ConfigError(
+            "ppo.learning_rate_switch_step and ppo.learning_rate_after_switch go together: give both (or neither)",
+            key="ppo.learning_rate_switch_step" if switch == 0 else "ppo.learning_rate_after_switch",
+        )
+    if switch:
+        epoch = epoch_env_steps(p, cfg.env.residual.hold_steps)
+        if p.learning_rate_schedule != "NONE":
+            raise ConfigError(
+                f"ppo.learning_rate_switch_step needs learning_rate_schedule NONE (got {p.learning_rate_schedule}: "
+                "that schedule sets the rate itself)",
+                key="ppo.learning_rate_switch_step",
+            )
+        if switch % epoch or switch >= p.num_timesteps:
+            raise ConfigError(
+                f"ppo.learning_rate_switch_step ({switch:,d}) must be a whole number of evaluation intervals "
+                f"({epoch:,d} env steps each) below ppo.num_timesteps ({p.num_timesteps:,d}): the switch "
+                "continues the run from its checkpoint there",
+                key="ppo.learning_rate_switch_step",
+            )
     if p.critic_burn_in_steps and not p.network.gate_policy:
         raise ConfigError(
             "ppo.critic_burn_in_steps needs ppo.network.gate_policy = true: the policy's gate is what holds it "

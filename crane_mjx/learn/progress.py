@@ -250,6 +250,10 @@ class Logger:
             self.writer.add_scalar(k, v, step)
         self.train_episodes = scalars
 
+    def elapsed_s(self) -> float:
+        """Seconds since this logger started (this part of the run)."""
+        return time.perf_counter() - self.t0
+
     def close(self):
         if self.status is not None:
             self.status.stop()

@@ -57,34 +57,68 @@ class RunPlan:
         """Env steps this process trains."""
         return self.cfg.ppo.num_timesteps - self.offset
 
+    @property
+    def switch_ahead(self) -> int | None:
+        """The step of the run's learning-rate switch (``ppo.learning_rate_switch_step``) if this part starts
+        before it: then the part ends there and the next one continues from its checkpoint (``after_switch``)."""
+        switch = self.cfg.ppo.learning_rate_switch_step
+        return switch if switch and self.offset < switch else None
+
+    @property
+    def learning_rate(self) -> float:
+        """The learning rate of this part of the run."""
+        p = self.cfg.ppo
+        switched = p.learning_rate_switch_step and self.offset >= p.learning_rate_switch_step
+        return p.learning_rate_after_switch if switched else p.learning_rate
+
     def epochs_left(self) -> tuple[int, int]:
-        """(epochs, env steps per epoch) this process trains: the whole run's epochs of Brax's length less those
-        done, so a run resumed from one of its checkpoints evaluates at the same steps as one never stopped.
-        (Handing Brax the remaining steps and evaluations instead lets it round a part's epoch from those: the
-        paper preset's 50,000,000-step run resumed at 22,528,000 would evaluate every 1,966,080 steps.)"""
+        """(epochs, env steps per epoch) this part trains: the whole run's epochs of Brax's length less those
+        done (up to the learning-rate switch if it is ahead), so a run resumed from one of its checkpoints
+        evaluates at the same steps as one never stopped.  (Handing Brax the remaining steps and evaluations
+        instead lets it round a part's epoch from those: the paper preset's 50,000,000-step run resumed at
+        22,528,000 would evaluate every 1,966,080 steps.)"""
         p = self.cfg.ppo
         epoch = epoch_env_steps(p, self.cfg.env.residual.hold_steps)
-        return max(1, -(-(max(p.num_evals - 1, 1) * epoch - self.offset) // epoch)), epoch
+        end = self.switch_ahead or max(p.num_evals - 1, 1) * epoch
+        return max(1, -(-(end - self.offset) // epoch)), epoch
 
     def brax_kwargs(self) -> dict:
-        """``brax.training.agents.ppo.train``'s keywords for this process's part of the run, at the run's own
-        epoch length, with fresh randomness after a resume."""
+        """``brax.training.agents.ppo.train``'s keywords for this part of the run, at the run's own epoch length
+        and the part's learning rate, with fresh randomness after a resume or a switch."""
         p = self.cfg.ppo
-        if not self.offset:  # a fresh run: its config as it is (Brax makes the same epochs of it)
+        if not self.offset and self.switch_ahead is None:  # a fresh run: its config as it is
             return ppo_kwargs(self.cfg)
         epochs, epoch = self.epochs_left()
-        part = dataclasses.replace(p, num_timesteps=epochs * epoch, num_evals=epochs + 1, seed=p.seed + self.offset)
+        part = dataclasses.replace(
+            p,
+            num_timesteps=epochs * epoch,
+            num_evals=epochs + 1,
+            seed=p.seed + self.offset,
+            learning_rate=self.learning_rate,
+        )
         return ppo_kwargs(dataclasses.replace(self.cfg, ppo=part))
+
+    def after_switch(self, history: list[dict], elapsed_s: float) -> RunPlan:
+        """The part after the learning-rate switch: the run continued from its checkpoint at the switch, as a
+        ``--resume`` would, within what is left of the time budget."""
+        budget = None if self.time_budget_s is None else self.time_budget_s - elapsed_s
+        return dataclasses.replace(
+            self, offset=self.switch_ahead, history=tuple(history), resume=True, time_budget_s=budget
+        )
 
     def describe(self) -> str:
         """What ``--dry-run`` prints."""
         p, what = self.cfg.ppo, "resume" if self.resume else "new run"
         start = f" from step {self.offset:,d}" if self.offset else ""
         init = f", parameters of {self.init_from[0]} step {self.init_from[1]:,d}" if self.init_from else ""
+        parts = [self] if self.switch_ahead is None else [self, self.after_switch([], 0.0)]
+        rate = f"learning rate {self.learning_rate:g}"
+        if self.switch_ahead is not None:
+            rate += f" to step {self.switch_ahead:,d}, then {p.learning_rate_after_switch:g}"
         return (
             f"{what}{start}{init}: {self.logdir}, {self.cfg.variant}, {self.cfg.env.backend} physics, "
             f"{self.remaining:,d} env steps to {p.num_timesteps:,d} in {p.num_envs} envs, "
-            f"{self.epochs_left()[0] + 1} evaluations of {p.num_eval_envs} episodes"
+            f"{sum(part.epochs_left()[0] for part in parts) + 1} evaluations of {p.num_eval_envs} episodes, {rate}"
         )
 
 
@@ -229,55 +263,68 @@ def run(plan: RunPlan) -> int:
                 plan.logdir / checkpoint.INIT_FROM_FILE, {"run": str(plan.init_from[0]), "step": plan.init_from[1]}
             )
     cfg = plan.cfg
-    logger = Logger(
-        plan.logdir,
-        cfg,
-        plan.offset,
-        progress=plan.progress,
-        history=list(plan.history),
-        time_budget_s=plan.time_budget_s,
-        command=plan.command,
-        writes_files=plan.primary,
-    )
-    stopped, interrupted = None, False
-    try:
-        eval_env = CraneLiftEnv(eval_env_config(cfg))
-        if cfg.ppo.fixed_eval_episodes:
-            eval_env = FixedEpisodes(eval_env, cfg.ppo.eval_seed)
-        with logger.interrupt.deferred():  # Ctrl-C: stop at the next evaluation (see learn/interrupt.py)
-            ppo.train(
-                environment=CraneLiftEnv(cfg.env),
-                eval_env=eval_env,
-                wrap_env_fn=functools.partial(
-                    wrap_for_brax_training,
-                    network=cfg.ppo.network,
-                    # what is left of the burn-in (a resumed run's continues where it was), per env
-                    burn_in_steps_per_env=-(-max(0, cfg.ppo.critic_burn_in_steps - plan.offset) // cfg.ppo.num_envs),
-                ),
-                progress_fn=logger.progress_fn,
-                policy_params_fn=logger.policy_params_fn,
-                restore_params=restore_params,
-                **plan.brax_kwargs(),
-            )
-    except TimeBudgetReached as err:
-        stopped = str(err)
-        print(stopped)
-    except OutputError as err:  # a full disk: what was complete stays, the partial checkpoint is gone
-        print(f"error: {full_disk_line(err, plan.logdir)}", file=sys.stderr)
-        return 2
-    except (StopRequested, KeyboardInterrupt):
-        # StopRequested: the first Ctrl-C, raised at the evaluation after it (its checkpoint saved);
-        # KeyboardInterrupt: a Ctrl-C outside the armed block (compilation set-up) or from a caller's handler.
-        # What the last evaluation saved (checkpoint, summary, curve) stays; the summary says where it stopped
-        last = logger.history[-1]["step"] if logger.history else plan.offset
-        stopped = (
-            f"interrupted (Ctrl-C) after the evaluation at step {last:,d}; continue with "
-            f"--resume --logdir {plan.logdir}"
+    eval_env = CraneLiftEnv(eval_env_config(cfg))
+    if cfg.ppo.fixed_eval_episodes:
+        eval_env = FixedEpisodes(eval_env, cfg.ppo.eval_seed)
+    while True:  # one part, or two with a learning-rate switch ahead
+        logger = Logger(
+            plan.logdir,
+            cfg,
+            plan.offset,
+            progress=plan.progress,
+            history=list(plan.history),
+            time_budget_s=plan.time_budget_s,
+            command=plan.command,
+            writes_files=plan.primary,
         )
-        print(f"\n{stopped}", file=sys.stderr)
-        interrupted = True
-    finally:
-        logger.close()
+        stopped, interrupted = None, False
+        try:
+            with logger.interrupt.deferred():  # Ctrl-C: stop at the next evaluation (see learn/interrupt.py)
+                _, trained_params, _ = ppo.train(
+                    environment=CraneLiftEnv(cfg.env),
+                    eval_env=eval_env,
+                    wrap_env_fn=functools.partial(
+                        wrap_for_brax_training,
+                        network=cfg.ppo.network,
+                        # what is left of the burn-in (a resumed run's continues where it was), per env
+                        burn_in_steps_per_env=-(
+                            -max(0, cfg.ppo.critic_burn_in_steps - plan.offset) // cfg.ppo.num_envs
+                        ),
+                    ),
+                    progress_fn=logger.progress_fn,
+                    policy_params_fn=logger.policy_params_fn,
+                    restore_params=restore_params,
+                    **plan.brax_kwargs(),
+                )
+        except TimeBudgetReached as err:
+            stopped = str(err)
+            print(stopped)
+        except OutputError as err:  # a full disk: what was complete stays, the partial checkpoint is gone
+            print(f"error: {full_disk_line(err, plan.logdir)}", file=sys.stderr)
+            return 2
+        except (StopRequested, KeyboardInterrupt):
+            # StopRequested: the first Ctrl-C, raised at the evaluation after it (its checkpoint saved);
+            # KeyboardInterrupt: a Ctrl-C outside the armed block (compilation set-up) or from a caller's
+            # handler.  What the last evaluation saved (checkpoint, summary, curve) stays; the summary says
+            # where it stopped
+            last = logger.history[-1]["step"] if logger.history else plan.offset
+            stopped = (
+                f"interrupted (Ctrl-C) after the evaluation at step {last:,d}; continue with "
+                f"--resume --logdir {plan.logdir}"
+            )
+            print(f"\n{stopped}", file=sys.stderr)
+            interrupted = True
+        finally:
+            logger.close()
+        if stopped is not None or plan.switch_ahead is None:
+            break
+        # The switch: the next part starts from the parameters Brax returns, which are those of the checkpoint
+        # just written at the switch (networks and normaliser), with a fresh Adam, as a --resume from it would
+        plan, restore_params = plan.after_switch(logger.history, logger.elapsed_s()), trained_params
+        print(
+            f"step {plan.offset:,d}: learning rate {cfg.ppo.learning_rate:g} -> {plan.learning_rate:g}, from "
+            "the parameters of this checkpoint (Adam restarts; the training epoch compiles again)"
+        )
     if not plan.primary:  # Brax evaluated, checkpointed and reported on process 0 only
         print(f"process {jax.process_index()} of {jax.process_count()}: done")
         return 130 if interrupted else 0

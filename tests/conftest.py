@@ -59,7 +59,7 @@ os.environ.setdefault("CRANE_MJX_CACHE", str(ROOT / ".jax_cache"))
 _xla.enable_compilation_cache(ROOT / ".jax_cache")
 
 # The tests' training, grid, skrl and rollout-CLI subprocesses compile at XLA's backend optimisation level 0.
-# Why: programs with the native engine's host callback are never written to JAX's persistent cache, so each
+# Why: programs with the native engine's host callback are never written to jax 0.9's persistent cache, so each
 # such process compiles its training and evaluation programs again, and level 0 compiles them about a fifth
 # faster (a tiny native run, TINY with 800 steps: 52 -> 41 s on the 2-core AMD EPYC machine, 2026-12-21).
 # Their results are compared with each other (a resume with the run it resumes), never bit for bit with a

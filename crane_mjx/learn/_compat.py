@@ -4,8 +4,9 @@
 devices, is deprecated in jax 0.9 and removed in 0.11. Its jax-0.9 result also carries a different
 sharding than what the training ``pmap`` returns (new pmap = jit of a shard_map over a mesh named after
 the pmap axis), so the *second* training epoch missed the jit cache and compiled the whole epoch again:
-measured 56 s on 2 CPU cores for the smoke preset, and never persisted, as the epoch holds host
-callbacks (brax's training-episode metrics). brax PR google/brax#674 (open) makes the same diagnosis.
+measured 56 s on 2 CPU cores for the smoke preset, and not persisted under jax 0.9-0.10, whose cache skips
+programs holding host callbacks (brax's training-episode metrics; jax 0.11 writes them). brax PR
+google/brax#674 (open) makes the same diagnosis.
 
 Its leaves also keep their weak types, which brax strips from every epoch's input and output but not
 from the parameters it hands its evaluator at step 0, so the evaluation program was traced a second time

@@ -7,9 +7,9 @@
 #    the image);
 # 2) if BENCH=1: crane_mjx.bench on the GPU into $OUT/bench_gpu.json (BENCH_SIZES, default 1 256 1024
 #    2048 4096);
-# 3) trains the paper preset of ONE variant into experiments/training_gpu/<variant> (tracked, so it travels
-#    without carry) for at most <train-minutes> (it stops at the first evaluation after that); if that run
-#    directory exists, it continues it (--resume);
+# 3) trains the paper preset (PRESET=... for another, e.g. paper_two_phase) of ONE variant into
+#    experiments/training_gpu/<variant> (tracked, so it travels without carry) for at most <train-minutes> (it
+#    stops at the first evaluation after that); if that run directory exists, it continues it (--resume);
 # 4) packs the run directory into $OUT/run_<variant>.tgz and JAX's compilation cache into
 #    $OUT/jax_cache_gpu.tar.xz.part* (pack_cache.sh).  Back here:
 #      tar xzf <files_at>/run_<variant>.tgz -C experiments/training_gpu
@@ -30,10 +30,10 @@ if [ "${BENCH:-0}" = 1 ]; then
     --native-batch 1024 --json "$OUT/bench_gpu.json" 2>&1 | grep -v "$noise" | tee "$OUT/bench.log"
 fi
 logdir=${LOGDIR:-experiments/training_gpu/$variant}  # LOGDIR=... for a fresh run beside an existing one
-resume=()
-[ -f "$logdir/config.json" ] && resume=(--resume)
-timeout $(( 60 * minutes + 120 )) python3 -m crane_mjx.train --preset paper --variant "$variant" \
-  --logdir "$logdir" "${resume[@]}" --time-budget-min "$minutes" --no-progress "$@" 2>&1 \
+run=(--preset "${PRESET:-paper}" --variant "$variant")
+[ -f "$logdir/config.json" ] && run=(--resume)  # a resumed run has its own config.json
+timeout $(( 60 * minutes + 120 )) python3 -m crane_mjx.train "${run[@]}" \
+  --logdir "$logdir" --time-budget-min "$minutes" --no-progress "$@" 2>&1 \
   | grep -v "$noise" | tee "$OUT/train_$variant.log"
 tar czf "$OUT/run_$variant.tgz" -C "$(dirname "$logdir")" "$(basename "$logdir")"
 pack_cache

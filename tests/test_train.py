@@ -364,7 +364,8 @@ def test_training_across_two_processes_then_resume_on_two_host_devices(tmp_path)
     summary = json.loads((logdir / "train_summary.json").read_text())
     assert (summary["processes"], summary["devices"], summary["env_steps"]) == (2, 1, 800)
     assert [h["step"] for h in summary["history"]] == [0, 400, 800]  # the second part's step-0 row not again
-    assert len(list((logdir / "tb").iterdir())) == 2  # process 0's events file of each part, none of process 1
+    assert summary["steps_this_run"] == 800  # the process's, both parts
+    assert len(list((logdir / "tb").iterdir())) == 1  # process 1 wrote no events file beside process 0's
 
     def learning_rate(step: int) -> float:  # Brax's metric of the epoch that ended at that checkpoint
         meta = json.loads((checkpoint.checkpoint_dir(logdir) / str(step) / "meta.json").read_text())
@@ -568,7 +569,7 @@ def test_a_learning_rate_switch_splits_the_run_at_its_evaluation(tmp_path):
     kwargs = first.brax_kwargs()
     assert (kwargs["num_timesteps"], kwargs["num_evals"], kwargs["learning_rate"]) == (8_192_000, 5, 1e-3)
     assert brax_epoch_steps(kwargs) == 2_048_000 and kwargs["seed"] == cfg.ppo.seed
-    second = first.after_switch([{"step": 8_192_000, "wall_time_s": 60.0}], elapsed_s=60.0)
+    second = first.after_switch()
     kwargs = second.brax_kwargs()
     assert second.offset == 8_192_000 and second.resume and second.switch_ahead is None
     assert (kwargs["num_timesteps"], kwargs["learning_rate"]) == (51_200_000 - 8_192_000, 3e-4)
@@ -578,9 +579,6 @@ def test_a_learning_rate_switch_splits_the_run_at_its_evaluation(tmp_path):
     assert (kwargs["num_timesteps"], kwargs["learning_rate"]) == (4_096_000, 1e-3)
     kwargs = RunPlan(cfg, tmp_path, offset=10_240_000).brax_kwargs()
     assert (kwargs["num_timesteps"], kwargs["learning_rate"]) == (51_200_000 - 10_240_000, 3e-4)
-    # the time budget left after the first part goes to the second
-    timed = dataclasses.replace(first, time_budget_s=600.0).after_switch([], elapsed_s=450.0)
-    assert timed.time_budget_s == 150.0
     assert "learning rate 0.001 to step 8,192,000, then 0.0003" in first.describe()
     assert "26 evaluations" in first.describe()  # 0, then 4 + 21 epochs
 

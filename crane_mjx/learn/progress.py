@@ -110,7 +110,9 @@ class Logger:
         processes of a resumed run, ``history`` their evaluations (``read_history``)."""
         from tensorboardX import SummaryWriter
 
-        self.logdir, self.cfg, self.offset = logdir, cfg, step_offset
+        # offset: what Brax's step counter starts from (continue_at moves it); process_offset: this process's
+        # first step, from which its steps/s and steps_this_run count
+        self.logdir, self.cfg, self.offset, self.process_offset = logdir, cfg, step_offset, step_offset
         self.time_budget_s, self.command, self.writes_files = time_budget_s, command, writes_files
         # the code and the machine of this process, as every other result file records them (a resumed run's
         # summary names those of its last process)
@@ -145,7 +147,7 @@ class Logger:
         scalars = {k: float(v) for k, v in metrics.items() if _is_scalar(v)}
         for k, v in scalars.items():
             self.writer.add_scalar(k, v, step)
-        done_steps = step - self.offset
+        done_steps = step - self.process_offset
         sps = done_steps / elapsed if elapsed > 0 and done_steps > 0 else 0.0
         self.writer.add_scalar("train/sps_wallclock", sps, step)
         self.writer.flush()
@@ -206,9 +208,9 @@ class Logger:
             "logdir": str(self.logdir),
             "env_steps": final_step,
             "wall_time_s_this_run": wall,
-            "steps_this_run": final_step - self.offset,
+            "steps_this_run": final_step - self.process_offset,
             "wall_time_s_total": self.history[-1]["wall_time_s"] if self.history else None,
-            "steps_per_s_this_run": (final_step - self.offset) / wall if wall > 0 else None,
+            "steps_per_s_this_run": (final_step - self.process_offset) / wall if wall > 0 else None,
             "device": self.environment["device"],
             "devices": devices,
             "processes": jax.process_count(),
@@ -250,9 +252,10 @@ class Logger:
             self.writer.add_scalar(k, v, step)
         self.train_episodes = scalars
 
-    def elapsed_s(self) -> float:
-        """Seconds since this logger started (this part of the run)."""
-        return time.perf_counter() - self.t0
+    def continue_at(self, step: int) -> None:
+        """The next ``ppo.train`` call of this process starts at ``step`` (the part after a learning-rate
+        switch): Brax counts its steps from 0 again; the history, the wall-clock and the time budget go on."""
+        self.offset = step
 
     def close(self):
         if self.status is not None:

@@ -98,20 +98,17 @@ class RunPlan:
         )
         return ppo_kwargs(dataclasses.replace(self.cfg, ppo=part))
 
-    def after_switch(self, history: list[dict], elapsed_s: float) -> RunPlan:
+    def after_switch(self) -> RunPlan:
         """The part after the learning-rate switch: the run continued from its checkpoint at the switch, as a
-        ``--resume`` would, within what is left of the time budget."""
-        budget = None if self.time_budget_s is None else self.time_budget_s - elapsed_s
-        return dataclasses.replace(
-            self, offset=self.switch_ahead, history=tuple(history), resume=True, time_budget_s=budget
-        )
+        ``--resume`` would (in this process: its logger keeps the history, the wall-clock and the budget)."""
+        return dataclasses.replace(self, offset=self.switch_ahead, resume=True)
 
     def describe(self) -> str:
         """What ``--dry-run`` prints."""
         p, what = self.cfg.ppo, "resume" if self.resume else "new run"
         start = f" from step {self.offset:,d}" if self.offset else ""
         init = f", parameters of {self.init_from[0]} step {self.init_from[1]:,d}" if self.init_from else ""
-        parts = [self] if self.switch_ahead is None else [self, self.after_switch([], 0.0)]
+        parts = [self] if self.switch_ahead is None else [self, self.after_switch()]
         rate = f"learning rate {self.learning_rate:g}"
         if self.switch_ahead is not None:
             rate += f" to step {self.switch_ahead:,d}, then {p.learning_rate_after_switch:g}"
@@ -266,19 +263,19 @@ def run(plan: RunPlan) -> int:
     eval_env = CraneLiftEnv(eval_env_config(cfg))
     if cfg.ppo.fixed_eval_episodes:
         eval_env = FixedEpisodes(eval_env, cfg.ppo.eval_seed)
-    while True:  # one part, or two with a learning-rate switch ahead
-        logger = Logger(
-            plan.logdir,
-            cfg,
-            plan.offset,
-            progress=plan.progress,
-            history=list(plan.history),
-            time_budget_s=plan.time_budget_s,
-            command=plan.command,
-            writes_files=plan.primary,
-        )
-        stopped, interrupted = None, False
-        try:
+    logger = Logger(
+        plan.logdir,
+        cfg,
+        plan.offset,
+        progress=plan.progress,
+        history=list(plan.history),
+        time_budget_s=plan.time_budget_s,
+        command=plan.command,
+        writes_files=plan.primary,
+    )
+    stopped, interrupted = None, False
+    try:
+        while True:  # one part, or two with a learning-rate switch ahead
             with logger.interrupt.deferred():  # Ctrl-C: stop at the next evaluation (see learn/interrupt.py)
                 _, trained_params, _ = ppo.train(
                     environment=CraneLiftEnv(cfg.env),
@@ -296,35 +293,35 @@ def run(plan: RunPlan) -> int:
                     restore_params=restore_params,
                     **plan.brax_kwargs(),
                 )
-        except TimeBudgetReached as err:
-            stopped = str(err)
-            print(stopped)
-        except OutputError as err:  # a full disk: what was complete stays, the partial checkpoint is gone
-            print(f"error: {full_disk_line(err, plan.logdir)}", file=sys.stderr)
-            return 2
-        except (StopRequested, KeyboardInterrupt):
-            # StopRequested: the first Ctrl-C, raised at the evaluation after it (its checkpoint saved);
-            # KeyboardInterrupt: a Ctrl-C outside the armed block (compilation set-up) or from a caller's
-            # handler.  What the last evaluation saved (checkpoint, summary, curve) stays; the summary says
-            # where it stopped
-            last = logger.history[-1]["step"] if logger.history else plan.offset
-            stopped = (
-                f"interrupted (Ctrl-C) after the evaluation at step {last:,d}; continue with "
-                f"--resume --logdir {plan.logdir}"
+            if plan.switch_ahead is None:
+                break
+            # The switch: the next part starts from the parameters Brax returns, those of the checkpoint just
+            # written at the switch (networks and normaliser), with a fresh Adam, as a --resume from it would
+            plan, restore_params = plan.after_switch(), trained_params
+            logger.continue_at(plan.offset)
+            print(
+                f"step {plan.offset:,d}: learning rate {cfg.ppo.learning_rate:g} -> {plan.learning_rate:g}, from "
+                "the parameters of this checkpoint (Adam restarts; the training epoch compiles again)"
             )
-            print(f"\n{stopped}", file=sys.stderr)
-            interrupted = True
-        finally:
-            logger.close()
-        if stopped is not None or plan.switch_ahead is None:
-            break
-        # The switch: the next part starts from the parameters Brax returns, which are those of the checkpoint
-        # just written at the switch (networks and normaliser), with a fresh Adam, as a --resume from it would
-        plan, restore_params = plan.after_switch(logger.history, logger.elapsed_s()), trained_params
-        print(
-            f"step {plan.offset:,d}: learning rate {cfg.ppo.learning_rate:g} -> {plan.learning_rate:g}, from "
-            "the parameters of this checkpoint (Adam restarts; the training epoch compiles again)"
+    except TimeBudgetReached as err:
+        stopped = str(err)
+        print(stopped)
+    except OutputError as err:  # a full disk: what was complete stays, the partial checkpoint is gone
+        print(f"error: {full_disk_line(err, plan.logdir)}", file=sys.stderr)
+        return 2
+    except (StopRequested, KeyboardInterrupt):
+        # StopRequested: the first Ctrl-C, raised at the evaluation after it (its checkpoint saved);
+        # KeyboardInterrupt: a Ctrl-C outside the armed block (compilation set-up) or from a caller's handler.
+        # What the last evaluation saved (checkpoint, summary, curve) stays; the summary says where it stopped
+        last = logger.history[-1]["step"] if logger.history else plan.offset
+        stopped = (
+            f"interrupted (Ctrl-C) after the evaluation at step {last:,d}; continue with "
+            f"--resume --logdir {plan.logdir}"
         )
+        print(f"\n{stopped}", file=sys.stderr)
+        interrupted = True
+    finally:
+        logger.close()
     if not plan.primary:  # Brax evaluated, checkpointed and reported on process 0 only
         print(f"process {jax.process_index()} of {jax.process_count()}: done")
         return 130 if interrupted else 0

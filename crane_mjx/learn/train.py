@@ -260,9 +260,6 @@ def run(plan: RunPlan) -> int:
                 plan.logdir / checkpoint.INIT_FROM_FILE, {"run": str(plan.init_from[0]), "step": plan.init_from[1]}
             )
     cfg = plan.cfg
-    eval_env = CraneLiftEnv(eval_env_config(cfg))
-    if cfg.ppo.fixed_eval_episodes:
-        eval_env = FixedEpisodes(eval_env, cfg.ppo.eval_seed)
     logger = Logger(
         plan.logdir,
         cfg,
@@ -275,6 +272,9 @@ def run(plan: RunPlan) -> int:
     )
     stopped, interrupted = None, False
     try:
+        eval_env = CraneLiftEnv(eval_env_config(cfg))
+        if cfg.ppo.fixed_eval_episodes:
+            eval_env = FixedEpisodes(eval_env, cfg.ppo.eval_seed)
         while True:  # one part, or two with a learning-rate switch ahead
             with logger.interrupt.deferred():  # Ctrl-C: stop at the next evaluation (see learn/interrupt.py)
                 _, trained_params, _ = ppo.train(

@@ -243,8 +243,9 @@ def paper(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
 def paper_two_phase(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     """``paper`` with the learning rate at 1e-3 for the first 8,192,000 env steps (four evaluation intervals),
     then the preset's 3e-4 (``learning_rate_switch_step``).  On 2 CPU cores under native physics it brought
-    tracking + RRL to 95 % at 18.4-22.5M steps against 28.7-47.1M for ``paper`` (three seeds each), and the full
-    system at the same steps as ``paper`` (seeds 0 and 1); docs/research_log.md, 2026-12-25."""
+    tracking + RRL to 95 % at 18.4-22.5M steps against 28.7-47.1M for ``paper`` (three seeds each; a fourth run,
+    seed 0 again, was at 94.5 % at 20.48M), and the full system to 95 % at the preset's steps or one evaluation
+    later (three seeds); docs/research_log.md, 2026-12-25."""
     base = paper(variant)
     ppo = dataclasses.replace(
         base.ppo, learning_rate=1e-3, learning_rate_switch_step=8_192_000, learning_rate_after_switch=3e-4

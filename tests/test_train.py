@@ -335,7 +335,8 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
-# three training processes (native physics): about 90 s on 2 cores, nothing else running
+# three training processes (native physics, four epochs and a learning-rate switch): about 110 s on 2 cores,
+# nothing else running
 @pytest.mark.slow(seconds=130)
 def test_training_across_two_processes_then_resume_on_two_host_devices(tmp_path):
     """A multi-host run on one machine (jax.distributed over gloo, two processes of one CPU device each, one

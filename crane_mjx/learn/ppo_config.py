@@ -133,9 +133,9 @@ class PPOConfig:
     # One drop of the learning rate: learning_rate for the first learning_rate_switch_step env steps, then
     # learning_rate_after_switch.  The run goes on in the same process as a --resume from its checkpoint at the
     # switch would: networks and normaliser carried, Adam's moments fresh, the training epoch compiled again
-    # (Brax makes the rate a constant of its update).  Why: the paper preset's tracking + RRL spends ~20M steps
-    # near its nominal controller at 3e-4; 1e-3 throughout leaves sooner but is at 81 % at 20M steps
-    # (docs/research_log.md, 2026-12-25).  0 = no switch.
+    # (Brax makes the rate a constant of its update).  Why: at the paper preset's 3e-4 tracking + RRL stays
+    # near its nominal controller for millions of steps, and a higher rate throughout leaves sooner but climbs
+    # more slowly after (docs/training.md, "One learning-rate drop", has the runs).  0 = no switch.
     learning_rate_switch_step: int = spec(
         0, ge=0, help="env step at which the learning rate becomes learning_rate_after_switch (0: never; ours)"
     )
@@ -242,10 +242,8 @@ def paper(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
 
 def paper_two_phase(variant: str = "tracking_antiswing_rrl") -> TrainConfig:
     """``paper`` with the learning rate at 1e-3 for the first 8,192,000 env steps (four evaluation intervals),
-    then the preset's 3e-4 (``learning_rate_switch_step``).  On 2 CPU cores under native physics it brought
-    tracking + RRL to 95 % at 18.4-22.5M steps against 28.7-47.1M for ``paper`` (three seeds each; a fourth run,
-    seed 0 again, was at 94.5 % at 20.48M), and the full system to 95 % at the preset's steps or one evaluation
-    later (three seeds); docs/research_log.md, 2026-12-25."""
+    then the preset's 3e-4 (``learning_rate_switch_step``): fewer steps to 95 % for tracking + RRL, about the
+    same for the full system (docs/training.md, "Presets", has what it was measured to do)."""
     base = paper(variant)
     ppo = dataclasses.replace(
         base.ppo, learning_rate=1e-3, learning_rate_switch_step=8_192_000, learning_rate_after_switch=3e-4

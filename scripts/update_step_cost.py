@@ -140,7 +140,9 @@ def main(argv=None) -> int:
     p.add_argument("--preset", default="paper")
     p.add_argument("--variant", default="tracking_antiswing_rrl")
     p.add_argument("--value-hidden", type=_sizes, nargs="+", default=[(256, 256, 128), (128, 64, 32)])
-    p.add_argument("--activations", nargs="+", default=["swish"], choices=("swish", "relu", "tanh", "elu"))
+    p.add_argument(
+        "--activations", nargs="+", default=["swish"], choices=("swish", "swish_tanh", "relu", "tanh", "elu")
+    )
     p.add_argument("--steps", type=int, default=20, help="minibatch steps per timed turn")
     p.add_argument("--repeats", type=int, default=6, help="turns per variant")
     p.add_argument("--json", type=pathlib.Path, default=None)

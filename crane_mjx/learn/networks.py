@@ -15,7 +15,6 @@ def network_factory(net):
     """``network_factory`` for ppo.train: Brax PPO networks with the sizes and changes of ``net``, a
     ``ppo_config.NetworkConfig`` (which imports this module)."""
     import jax
-    from flax import linen
 
     from crane_mjx.learn._brax import ppo_networks
 
@@ -27,7 +26,7 @@ def network_factory(net):
         distribution_type="normal",
         noise_std_type="scalar",
         init_noise_std=net.init_noise_std,
-        activation=getattr(linen, net.activation),
+        activation=hidden_activation(net.activation),
     )
     if net.zero_init_mean:
         kwargs["mean_kernel_init_fn"] = lambda: jax.nn.initializers.zeros
@@ -48,6 +47,24 @@ def network_factory(net):
         return built
 
     return networks
+
+
+def swish_via_tanh(x):
+    """swish(x) = x * sigmoid(x), with sigmoid(x) written as (1 + tanh(x / 2)) / 2: the same function, computed
+    from XLA's tanh, whose CPU kernel is a rational approximation, instead of its logistic (an exponential and a
+    division), which made swish the slow part of the PPO update on a CPU (docs/performance.md)."""
+    import jax.numpy as jnp
+
+    return x * (0.5 + 0.5 * jnp.tanh(0.5 * x))
+
+
+def hidden_activation(name: str):
+    """The hidden layers' nonlinearity named by ``NetworkConfig.activation``."""
+    from flax import linen
+
+    if name == "swish_tanh":
+        return swish_via_tanh
+    return getattr(linen, name)
 
 
 def _identity(obs, processor_params):

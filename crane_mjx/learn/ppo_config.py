@@ -72,7 +72,8 @@ class NetworkConfig:
     # The hidden layers' nonlinearity in both networks.  The paper does not name one; Brax's default is swish.
     # Why a choice: on a CPU swish's logistic costs much of the PPO update, tanh far less
     # (scripts/update_step_cost.py --activations; docs/performance.md).  skrl_ppo keeps skrl's own (elu).
-    activation: Literal["swish", "relu", "tanh", "elu"] = spec(
+    # swish_tanh is swish computed through tanh (networks.swish_via_tanh): the same function, a cheaper kernel.
+    activation: Literal["swish", "swish_tanh", "relu", "tanh", "elu"] = spec(
         "swish", help="hidden-layer nonlinearity of both networks (Brax's default swish; the paper names none)"
     )
 

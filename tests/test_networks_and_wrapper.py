@@ -116,14 +116,26 @@ def test_the_activation_option_is_the_hidden_layers_nonlinearity():
     cfg = TrainConfig()
     obs = jnp.linspace(-2.0, 1.0, 78)[None]  # the first layer's inputs negative: the four functions differ there
     values = {}
-    for activation in ("swish", "relu", "tanh", "elu"):
+    for activation in ("swish", "swish_tanh", "relu", "tanh", "elu"):
         net = dataclasses.replace(cfg.ppo.network, activation=activation)
         nets = build_networks(dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, network=net)))
         normaliser, _, value = param_template(nets, net)
         value = jax.tree_util.tree_map(lambda x: jnp.full_like(x, 0.05), value)  # the same weights for each
         values[activation] = float(nets.value_network.apply(normaliser, value, obs)[0])
-    # four different functions of the same input and weights: the option reaches the network
+    # four different functions of the same input and weights: the option reaches the network; swish_tanh is
+    # swish computed another way
+    assert abs(values.pop("swish_tanh") - values["swish"]) < 1e-5 * max(1.0, abs(values["swish"]))
     assert len({round(v, 6) for v in values.values()}) == 4, values
+
+
+def test_swish_via_tanh_is_swish():
+    from crane_mjx.learn.networks import hidden_activation, swish_via_tanh
+
+    assert hidden_activation("swish_tanh") is swish_via_tanh
+    x = jnp.linspace(-30.0, 30.0, 6001)
+    assert float(jnp.max(jnp.abs(swish_via_tanh(x) - jax.nn.swish(x)))) < 1e-5
+    slope, swish_slope = jax.vmap(jax.grad(swish_via_tanh))(x), jax.vmap(jax.grad(jax.nn.swish))(x)
+    assert float(jnp.max(jnp.abs(slope - swish_slope))) < 1e-5
 
 
 def test_privileged_critic_networks_and_policy_without_its_inputs():

@@ -26,6 +26,15 @@ HOST_DEVICES_FLAG = "--xla_force_host_platform_device_count"
 # XLA_FLAGS", seen on the GPU machine's jaxlib 0.11.2), so it is only set for the releases that have it.
 FLAG_LAST_JAXLIB = (0, 10)
 
+# GPU: float32 matrix products in float32.  JAX's default precision lets Ampere and later cards (A100, H100,
+# H200) multiply float32 matrices in TF32, a 10-bit mantissa, in MJX's physics (mass matrix, constraint
+# Jacobians, solver) and in the PPO networks alike; MuJoCo Playground sets "highest" for that reason, after RL
+# runs that collapsed on Ampere cards and learned on older ones (google-deepmind/mujoco_playground#86).  On a
+# CPU float32 products are float32 anyway.  A value of the user's own (JAX_DEFAULT_MATMUL_PRECISION=default
+# for TF32) wins.
+MATMUL_PRECISION_ENV = "JAX_DEFAULT_MATMUL_PRECISION"
+MATMUL_PRECISION = "highest"
+
 
 def _jaxlib_version() -> tuple[int, ...] | None:
     from importlib import metadata
@@ -55,6 +64,12 @@ def configure() -> None:
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_cpu_use_fusion_emitters" not in flags and fusion_flag_supported():
         os.environ["XLA_FLAGS"] = (flags + " " + FUSION_FLAG).strip()
+    if MATMUL_PRECISION_ENV not in os.environ:
+        os.environ[MATMUL_PRECISION_ENV] = MATMUL_PRECISION  # read when JAX is imported, in subprocesses too
+        if "jax" in sys.modules:  # imported first: its config was read already (a trace-time setting, still in time)
+            import jax
+
+            jax.config.update("jax_default_matmul_precision", MATMUL_PRECISION)
     host_devices = os.environ.get(HOST_DEVICES_ENV, "").strip()
     if host_devices.isdigit() and int(host_devices) > 1:
         _set_host_device_flag(int(host_devices))

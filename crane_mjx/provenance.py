@@ -58,6 +58,8 @@ def environment_info() -> dict:
         "cpu": cpu_model(),
         "cpu_count": os.cpu_count(),
         "jax": jax.__version__,
+        # None: JAX's default (TF32 products on Ampere and later GPUs); crane_mjx sets "highest" (crane_mjx._xla)
+        "matmul_precision": jax.config.jax_default_matmul_precision,
         "mujoco": mujoco.__version__,
         "python": platform.python_version(),
     }

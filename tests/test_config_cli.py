@@ -82,6 +82,19 @@ def test_xla_flag_set_unless_user_chose():
     assert out.strip() == "--xla_dump_to=/tmp/x --xla_cpu_use_fusion_emitters=false"
 
 
+def test_float32_matmuls_in_float32_unless_user_chose():
+    """crane_mjx sets JAX's matmul precision to "highest" (no TF32 on a GPU) whether JAX was imported before it
+    or after; a JAX_DEFAULT_MATMUL_PRECISION of the user's own wins."""
+    env = {k: v for k, v in os.environ.items() if k != "JAX_DEFAULT_MATMUL_PRECISION"}
+    for code in ("import crane_mjx, jax", "import jax, crane_mjx"):
+        code += "; print(jax.config.jax_default_matmul_precision)"
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env).stdout
+        assert out.strip() == "highest", (code, out)
+    env["JAX_DEFAULT_MATMUL_PRECISION"] = "default"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env).stdout
+    assert out.strip() == "default"
+
+
 @pytest.mark.slow(seconds=15)
 def test_rollout_cli_end_to_end(tmp_path):
     out = tmp_path / "summary.json"

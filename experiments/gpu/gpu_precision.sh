@@ -9,7 +9,7 @@
 # on Ampere and later cards (crane_mjx._xla).  The default policy was trained under native physics and lifts
 # 97.7 % of these episodes under native physics and under MJX on a CPU: a lower number with TF32 says the
 # physics, not only the training, differs on the card.  Each evaluation writes its JSON as it ends, so a call
-# cut short returns what it measured.
+# cut short returns what it measured.  Each is a new process and compiles its MJX programs (~2-3 min cold).
 set -uo pipefail
 policy=${1:-experiments/policies_paper/tracking_rrl}
 checkpoint=${2:-best}
@@ -19,7 +19,7 @@ source experiments/gpu/pack_cache.sh
 export CRANE_MJX_CACHE=$PWD/.jax_cache_gpu
 noise="Failed to import warp\|Failed to import mujoco_warp\|cuda_timer.cc"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/device.txt"
-for precision in highest default; do
+for precision in ${PRECISIONS:-highest default}; do  # PRECISIONS=default for one of them
   JAX_DEFAULT_MATMUL_PRECISION=$precision timeout 270 python3 -m crane_mjx.evaluate --policy "$policy" \
     --checkpoint "$checkpoint" --episodes "$episodes" --backend mjx --no-progress \
     --json "$OUT/study_${checkpoint}_mjx_$precision.json" 2>&1 | grep -v "$noise" | tee "$OUT/eval_$precision.log"

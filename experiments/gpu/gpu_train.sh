@@ -24,7 +24,7 @@ source experiments/gpu/pack_cache.sh
 export CRANE_MJX_CACHE=$PWD/.jax_cache_gpu
 noise="Failed to import warp\|Failed to import mujoco_warp\|cuda_timer.cc"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/device.txt"
-python3 -c "import jax, flax, optax, orbax.checkpoint, brax, mujoco; print('jax', jax.__version__, 'flax', flax.__version__, 'optax', optax.__version__, 'brax', brax.__version__, 'mujoco', mujoco.__version__, jax.devices())" 2>&1 | grep -v "$noise" | tee -a "$OUT/device.txt"
+python3 -c "import crane_mjx, jax, flax, optax, orbax.checkpoint, brax, mujoco; print('jax', jax.__version__, 'flax', flax.__version__, 'optax', optax.__version__, 'brax', brax.__version__, 'mujoco', mujoco.__version__, jax.devices(), 'matmul precision', jax.config.jax_default_matmul_precision)" 2>&1 | grep -v "$noise" | tee -a "$OUT/device.txt"
 if [ "${BENCH:-0}" = 1 ]; then
   timeout 240 python3 -m crane_mjx.bench --batch-sizes ${BENCH_SIZES:-1 256 1024 2048 4096} --steps 50 --backends mjx \
     --native-batch 1024 --json "$OUT/bench_gpu.json" 2>&1 | grep -v "$noise" | tee "$OUT/bench.log"

@@ -249,6 +249,14 @@ def test_backend_comparison_counts_paired_outcomes(tmp_path, capsys):
         tmp_path / "a" / f"tracking_antiswing__{g}.json", tmp_path / "b" / f"tracking_antiswing_rrl__{g}.json"
     )
     assert "only by the first: 0, only by the second: 2" in line
+    pair = [
+        str(tmp_path / "a" / f"tracking_antiswing__{g}.json"),
+        str(tmp_path / "b" / f"tracking_antiswing_rrl__{g}.json"),
+    ]
+    assert compare.main([*pair, "--out", str(tmp_path / "pair.md")]) == 0  # two runs' JSONs: the line in --out
+    assert (tmp_path / "pair.md").read_text() == line + "\n"
+    assert compare.main([*pair, "--json", str(tmp_path / "pair.json")]) == 2 and not (tmp_path / "pair.json").exists()
+    assert "--json needs two sweep folders" in capsys.readouterr().err
     assert compare.main([str(tmp_path / "a"), str(tmp_path / "missing")]) == 2
     assert "holds no sweep.json" in capsys.readouterr().err
 

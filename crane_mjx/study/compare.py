@@ -255,7 +255,14 @@ def main(argv=None) -> int:
             if path is not None and not path.parent.exists():
                 raise FileNotFoundError(f"output folder does not exist: {path.parent}")
         if args.study_a.is_file() and args.study_b.is_file():
-            print(paired_runs(args.study_a, args.study_b))
+            if args.json is not None:
+                raise ValueError("--json needs two sweep folders; for two runs' JSONs use --out")
+            text = paired_runs(args.study_a, args.study_b)
+            if args.out:
+                files.write_text(args.out, text + "\n")
+                print(f"wrote {args.out}")
+            else:
+                print(text)
             return 0
         report = compare(args.study_a, args.study_b)
     except (FileNotFoundError, ValueError, KeyError) as err:

@@ -50,9 +50,9 @@ def network_factory(net):
 
 
 def swish_via_tanh(x):
-    """swish(x) = x * sigmoid(x), with sigmoid(x) written as (1 + tanh(x / 2)) / 2: the same function, computed
-    from XLA's tanh, whose CPU kernel is a rational approximation, instead of its logistic (an exponential and a
-    division), which made swish the slow part of the PPO update on a CPU (docs/performance.md)."""
+    """swish(x) = x * sigmoid(x), with sigmoid(x) written as (1 + tanh(x / 2)) / 2: the same function (to float32
+    rounding) built from XLA's tanh kernel instead of its logistic.  It asks whether the logistic is what makes
+    swish dearer than tanh in a CPU's PPO update; it is not: this costs what swish costs (docs/performance.md)."""
     import jax.numpy as jnp
 
     return x * (0.5 + 0.5 * jnp.tanh(0.5 * x))

@@ -70,9 +70,9 @@ class NetworkConfig:
         False, help="policy mean made equivariant under the left/right mirror (both sides act alike; ours)"
     )
     # The hidden layers' nonlinearity in both networks.  The paper does not name one; Brax's default is swish.
-    # Why a choice: on a CPU swish's logistic costs much of the PPO update, tanh far less
-    # (scripts/update_step_cost.py --activations; docs/performance.md).  skrl_ppo keeps skrl's own (elu).
-    # swish_tanh is swish computed through tanh (networks.swish_via_tanh): the same function, a cheaper kernel.
+    # Why a choice: on a CPU swish costs much of the PPO update, tanh far less (scripts/update_step_cost.py
+    # --activations; docs/performance.md).  skrl_ppo keeps skrl's own (elu).  swish_tanh is swish computed
+    # through tanh's kernel (networks.swish_via_tanh): the same function, and no cheaper.
     activation: Literal["swish", "swish_tanh", "relu", "tanh", "elu"] = spec(
         "swish", help="hidden-layer nonlinearity of both networks (Brax's default swish; the paper names none)"
     )

@@ -11,8 +11,8 @@
 # (jax/_src/cache_key.py): an entry written on an H200 is a miss on an H100 and the other way round, so a
 # resumed run on the other card recompiles its training epoch (~100-140 s of XLA, ~250 s before the first
 # epoch's line on 2026-12-25). The matmul precision is part of the program too (crane_mjx sets "highest" since
-# 2026-12-25; the cache of TF32 programs was dropped then). jax >= 0.11 writes programs holding a host callback (Brax's training-metrics
-# callback) too; jax 0.9-0.10 skip them (jax/_src/compiler.py, _cache_write).
+# 2026-12-25; the cache of TF32 programs was dropped then). jax >= 0.11 writes programs holding a host callback
+# (Brax's training-metrics callback) too; jax 0.9-0.10 skip them (jax/_src/compiler.py, _cache_write).
 unpack_cache() {
   if [ ! -d .jax_cache_gpu ] && ls .jax_cache_gpu_xz/jax_cache_gpu.tar.xz.part* >/dev/null 2>&1; then
     cat .jax_cache_gpu_xz/jax_cache_gpu.tar.xz.part* | tar xJf - && echo "unpacked .jax_cache_gpu: $(du -sh .jax_cache_gpu | cut -f1)"

@@ -45,6 +45,15 @@ def _sizes(text: str) -> tuple[int, ...]:
     return sizes
 
 
+def _activations() -> tuple[str, ...]:
+    """The names ``NetworkConfig.activation`` admits (its Literal), as ``crane_mjx.train --activation`` takes them."""
+    import typing
+
+    from crane_mjx.learn.ppo_config import NetworkConfig
+
+    return typing.get_args(typing.get_type_hints(NetworkConfig)["activation"])
+
+
 def build_step(cfg, value_hidden: tuple[int, ...], activation: str = "swish"):
     """(jitted step(params, opt_state, key) -> (params, opt_state), params, opt_state) for one value size and
     one activation of both networks."""
@@ -140,9 +149,7 @@ def main(argv=None) -> int:
     p.add_argument("--preset", default="paper")
     p.add_argument("--variant", default="tracking_antiswing_rrl")
     p.add_argument("--value-hidden", type=_sizes, nargs="+", default=[(256, 256, 128), (128, 64, 32)])
-    p.add_argument(
-        "--activations", nargs="+", default=["swish"], choices=("swish", "swish_tanh", "relu", "tanh", "elu")
-    )
+    p.add_argument("--activations", nargs="+", default=["swish"], choices=_activations())
     p.add_argument("--steps", type=int, default=20, help="minibatch steps per timed turn")
     p.add_argument("--repeats", type=int, default=6, help="turns per variant")
     p.add_argument("--json", type=pathlib.Path, default=None)

@@ -245,14 +245,12 @@ def test_backend_comparison_counts_paired_outcomes(tmp_path, capsys):
     assert transfer["a"]["gain"] == pytest.approx(0.25) and transfer["b"]["gain"] == pytest.approx(0.5)
     assert (transfer["b"]["only_rrl"], transfer["b"]["only_nominal"]) == (2, 0)
     assert "| tracking_antiswing_rrl | scale_0.5_1.5 |" in compare.markdown(report)
-    line = compare.paired_runs(
-        tmp_path / "a" / f"tracking_antiswing__{g}.json", tmp_path / "b" / f"tracking_antiswing_rrl__{g}.json"
-    )
-    assert "only by the first: 0, only by the second: 2" in line
     pair = [
         str(tmp_path / "a" / f"tracking_antiswing__{g}.json"),
         str(tmp_path / "b" / f"tracking_antiswing_rrl__{g}.json"),
     ]
+    line = compare.paired_runs(*map(pathlib.Path, pair))
+    assert "only by the first: 0, only by the second: 2" in line
     assert compare.main([*pair, "--out", str(tmp_path / "pair.md")]) == 0  # two runs' JSONs: the line in --out
     assert (tmp_path / "pair.md").read_text() == line + "\n"
     assert compare.main([*pair, "--json", str(tmp_path / "pair.json")]) == 2 and not (tmp_path / "pair.json").exists()

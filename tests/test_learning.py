@@ -204,7 +204,6 @@ def test_policy_io_describes_every_observation_element_in_the_envs_order():
         ("e2_paper_warmup2m", "ppo.critic_warmup_steps = 2048000"),
         ("e6_paper_gate_valnorm", "ppo.network.normalize_values = true"),
         ("e10_paper_privileged_clip5_hold20", "ppo.network.noise_hold_steps = 20"),
-        ("e11_paper_privileged_clip5_params", "ppo.network.critic_episode_params = true"),
     ],
 )
 def test_a_run_trained_with_a_retired_option_is_refused_naming_it_and_reported_with_it(run, option):
@@ -218,6 +217,19 @@ def test_a_run_trained_with_a_retired_option_is_refused_naming_it_and_reported_w
         checkpoint.read_config(logdir)
     key, value = option.split(" = ")
     assert f"{key.split('.')[-1]}={json.loads(value)}" in diagnose.setting(logdir)
+
+
+def test_the_run_trained_with_the_episodes_parameters_in_its_critic_loads_again():
+    """critic_episode_params was retired after da44537 and is an option again, with the same 23 values in the
+    same place of the critic's input: e11's checkpoint restores into the networks its config builds."""
+    from crane_mjx.learn import policy
+
+    loaded = policy.load(ROOT / "experiments" / "learning" / "e11_paper_privileged_clip5_params", "latest")
+    net = loaded.train_config.ppo.network
+    assert net.critic_episode_params and net.privileged_critic and not net.critic_without_previous_action
+    value_kernels = [leaf.shape for leaf in jax.tree.leaves(loaded.params[2]) if np.ndim(leaf) == 2]
+    assert value_kernels[0] == (78 + 10 + 23, 256)
+    assert loaded.fn(jnp.zeros((2, 78))).shape == (2, 7)
 
 
 def test_a_config_with_the_retired_options_off_reads_as_todays(tmp_path):

@@ -16,32 +16,41 @@ from crane_mjx.learn.wrappers import ResamplingAutoReset
 
 @pytest.mark.slow(seconds=20)
 def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
-    """One training wrapper (privileged critic and gated policy: dict observation; residual.hold_steps = 2;
-    5-step episodes) checked for three things, so that one compiled program serves them all:
+    """One training wrapper (privileged critic with the episode's parameters and gated policy: dict observation;
+    residual.hold_steps = 2; 5-step episodes) checked for these things, so that one compiled program serves them
+    all:
 
     * Brax/Playground auto-reset would restore a cached first state; ours draws a new episode: consecutive
       episodes of one env differ in container pose and mass;
     * the env holds an action between decisions, and one wrapper step is two control steps with the sums of
       their rewards and metrics;
-    * an episode ending inside a wrapper step (control step 5) stops there."""
+    * an episode ending inside a wrapper step (control step 5) stops there;
+    * the critic reads the container state and the episode's randomised parameters, the new episode's after a
+      reset."""
     from crane_mjx.fields import replace
-    from crane_mjx.sim.env import PRIVILEGED_FEATURES, CraneLiftEnv
+    from crane_mjx.sim.env import EPISODE_PARAM_FEATURES, PRIVILEGED_FEATURES, CraneLiftEnv
 
     # the native engine: the wrapper's bookkeeping is the point, not MJX (which compiles for minutes)
     cfg = replace(smoke().env, backend="native", **{"termination.episode_steps": 5, "residual.hold_steps": 2})
     env = CraneLiftEnv(cfg)
-    network = NetworkConfig(privileged_critic=True, gate_policy=True)
+    network = NetworkConfig(privileged_critic=True, critic_episode_params=True, gate_policy=True)
     wrapped = ResamplingAutoReset(env, network=network)
     assert wrapped.action_repeat == 2
     state = jax.jit(wrapped.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
     step = jax.jit(wrapped.step)
-    # the policy's part is the paper's 78 values; the critic's adds the container state
+    # the policy's part is the paper's 78 values; the critic's adds the container state and the parameters
     obs, priv = np.asarray(state.obs["state"]), np.asarray(state.obs["privileged_state"])
-    assert obs.shape == (2, 78) and priv.shape == (2, 78 + len(PRIVILEGED_FEATURES))
+    n_priv = len(PRIVILEGED_FEATURES)
+    assert obs.shape == (2, 78) and priv.shape == (2, 78 + n_priv + len(EPISODE_PARAM_FEATURES)) == (2, 111)
     assert priv.shape[1:] == wrapped.observation_size["privileged_state"]
     np.testing.assert_array_equal(priv[:, :78], obs)
     np.testing.assert_array_equal(np.asarray(state.obs["residual_active"]), 0.0)  # segment A: no residual
-    feat = dict(zip(PRIVILEGED_FEATURES, priv[:, 78:].T))
+    feat = dict(zip(PRIVILEGED_FEATURES + EPISODE_PARAM_FEATURES, priv[:, 78:].T, strict=True))
+    params = state.task.params
+    np.testing.assert_array_equal(feat["container_mass"], params.container_mass)
+    np.testing.assert_array_equal(feat["kp_scale_6"], params.kp_scale[:, 6])
+    np.testing.assert_array_equal(feat["passive_friction_scale_1"], params.passive_friction_scale[:, 1])
+    np.testing.assert_array_equal(feat["gain_scale"], params.gain_scale)
     np.testing.assert_allclose(feat["container_height"], 0.0, atol=0.02)  # standing on the ground
     np.testing.assert_array_equal(feat["segment_a"], 1.0)
     np.testing.assert_array_equal(feat["progress"], 0.0)
@@ -81,6 +90,8 @@ def test_training_wrapper_restarts_with_new_draws_and_holds_actions():
             assert np.all(np.asarray(state.task.step) == 0)
             firsts.append(np.asarray(state.data.qpos[:, 11:14]))
             masses.append(np.asarray(state.task.params.container_mass))
+            critic_mass = np.asarray(state.obs["privileged_state"])[:, 78 + n_priv]
+            np.testing.assert_array_equal(critic_mass, masses[-1])  # the new episode's, not the old one's
             # the first new episode is the env's pooled start as it was; later ones find their pool entry
             # spent, so the pool is redrawn first
             assert np.array_equal(pooled, firsts[-1]) == (t == 2)
@@ -154,9 +165,17 @@ def test_privileged_critic_networks_and_policy_without_its_inputs():
     act = inference_fn(nets, params, cfg.ppo.network)
     assert act(jnp.ones((3, 78))).shape == (3, 7)
     # without the previous action (7 fewer inputs), with and without the container state
-    for privileged, without_action, inputs in ((False, True, 71), (True, True, 71 + 10)):
+    for privileged, params, without_action, inputs in (
+        (False, False, True, 71),
+        (True, False, True, 71 + 10),
+        (True, True, True, 71 + 10 + 23),
+        (False, True, False, 78 + 23),
+    ):
         net = dataclasses.replace(
-            cfg.ppo.network, privileged_critic=privileged, critic_without_previous_action=without_action
+            cfg.ppo.network,
+            privileged_critic=privileged,
+            critic_episode_params=params,
+            critic_without_previous_action=without_action,
         )
         cfg_params = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, network=net))
         nets = build_networks(cfg_params)

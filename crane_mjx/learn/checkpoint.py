@@ -88,7 +88,6 @@ def write_config(logdir: pathlib.Path, cfg) -> None:
 # on only at that commit (docs/research_log.md names the runs that used each).
 RETIRED_OPTIONS = {
     "ppo.critic_warmup_steps": 0,
-    "ppo.network.critic_episode_params": False,
     "ppo.network.mean_clip_scale": None,
     "ppo.network.noise_hold_steps": 1,
     "ppo.network.normalize_values": False,

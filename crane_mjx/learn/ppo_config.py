@@ -45,6 +45,14 @@ class NetworkConfig:
     privileged_critic: bool = spec(
         False, help="value network also sees the container state (asymmetric actor-critic; ours)"
     )
+    # The value network also sees the episode's randomised parameters (env.EPISODE_PARAM_FEATURES: container mass
+    # and COM, the actuator and cardan-joint scales, the nominal gains' scale).  They decide how far the TCP sags
+    # and how soon the hooks meet the rings, which the policy's observation shows only through their effects; over
+    # a wide randomisation range (a soft crane beside a stiff one) a critic without them averages returns that
+    # differ by the crane.  The policy keeps the paper's 78 observations.
+    critic_episode_params: bool = spec(
+        False, help="value network also sees the episode's randomised parameters (23 values; ours)"
+    )
     # The critic without the observation's previous-action slot (observations.LAYOUT['prev_action'], the
     # sampled residual of the step before): through it the value of a state holds the exploration noise of the
     # action that led there, so the bootstrap in the advantage can read the noise instead of its effect.
@@ -85,7 +93,7 @@ class NetworkConfig:
     @property
     def critic_input(self) -> bool:
         """Whether the value network reads its own observation ('privileged_state') beside the policy's."""
-        return self.privileged_critic or self.critic_without_previous_action
+        return self.privileged_critic or self.critic_episode_params or self.critic_without_previous_action
 
 
 @dataclasses.dataclass(frozen=True)

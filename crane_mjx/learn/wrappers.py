@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 
 from crane_mjx.learn.ppo_config import NetworkConfig
-from crane_mjx.sim.env import METRIC_KEYS, PRIVILEGED_FEATURES, CraneLiftEnv, State
+from crane_mjx.sim.env import EPISODE_PARAM_FEATURES, METRIC_KEYS, PRIVILEGED_FEATURES, CraneLiftEnv, State
 from crane_mjx.sim.observations import LAYOUT, OBS_SIZE
 from crane_mjx.sim.terminations import FAILURES
 
@@ -209,18 +209,22 @@ class FixedEpisodes:
 
 def critic_observation(env: CraneLiftEnv, net: NetworkConfig, state: State) -> jax.Array:
     """The value network's own input (batched states): the policy's 78 values (without the previous action,
-    71, with ``critic_without_previous_action``), then env.PRIVILEGED_FEATURES (``privileged_critic``)."""
+    71, with ``critic_without_previous_action``), then env.PRIVILEGED_FEATURES (``privileged_critic``), then
+    env.EPISODE_PARAM_FEATURES (``critic_episode_params``)."""
     start, end = LAYOUT["prev_action"]
     assert end == OBS_SIZE  # the slot is the observation's last: dropping it keeps the rest in place
     parts = [state.obs[..., :start] if net.critic_without_previous_action else state.obs]
     if net.privileged_critic:
         parts.append(jax.vmap(env.privileged_observation)(state.data, state.task))
+    if net.critic_episode_params:
+        parts.append(jax.vmap(env.episode_param_observation)(state.task))
     return jnp.concatenate(parts, axis=-1)
 
 
 def observation_size(network: NetworkConfig | None = None):
     """What Brax's networks are built for: 78, or a dict {'state': (78,), 'privileged_state': (78 - 7
-    (without the previous action) + 10 (privileged critic),), 'residual_active': (1,) (gated policy)}."""
+    (without the previous action) + 10 (privileged critic) + 23 (episode parameters),), 'residual_active': (1,)
+    (gated policy)}."""
     net = network or NetworkConfig()
     if not net.dict_observation:
         return OBS_SIZE
@@ -228,6 +232,7 @@ def observation_size(network: NetworkConfig | None = None):
     if net.critic_input:
         start, end = LAYOUT["prev_action"]
         extra = len(PRIVILEGED_FEATURES) * net.privileged_critic
+        extra += len(EPISODE_PARAM_FEATURES) * net.critic_episode_params
         extra -= (end - start) * net.critic_without_previous_action
         size["privileged_state"] = (OBS_SIZE + extra,)
     if net.gate_policy:

@@ -96,6 +96,17 @@ PRIVILEGED_FEATURES = (
     "segment_c",
     "progress",
 )
+# the episode's randomised parameters (randomize.EpisodeParams) in the order a critic reads them
+# (``ppo.network.critic_episode_params``; ``episode_param_observation``)
+EPISODE_PARAM_FEATURES = (
+    ("container_mass",)
+    + tuple(f"container_com_{a}" for a in "xyz")
+    + tuple(f"kp_scale_{j}" for j in range(7))
+    + tuple(f"kd_scale_{j}" for j in range(7))
+    + tuple(f"passive_damping_scale_{j}" for j in range(2))
+    + tuple(f"passive_friction_scale_{j}" for j in range(2))
+    + ("gain_scale",)
+)
 METRIC_KEYS = (
     [f"reward/{k}" for k in rewards.TERMS]
     + [f"termination/{k}" for k in terminations.TERMS]
@@ -501,6 +512,23 @@ class CraneLiftEnv:
         segment = jax.nn.one_hot(task.segment_ids[active], 3)
         progress = task.reached.astype(jnp.float32) / self.num_points
         return jnp.concatenate([jnp.stack([height, tilt]), rel, vz[None], segment, progress[None]])
+
+    def episode_param_observation(self, task) -> jax.Array:
+        """The episode's randomised parameters in the order of EPISODE_PARAM_FEATURES, for a critic
+        (``ppo.network.critic_episode_params``).  They decide how far the TCP sags under the load and how
+        hard the container is to lift, which the policy's observation shows only through their effects."""
+        p = task.params
+        return jnp.concatenate(
+            [
+                jnp.atleast_1d(p.container_mass),
+                p.container_com,
+                p.kp_scale,
+                p.kd_scale,
+                p.passive_damping_scale,
+                p.passive_friction_scale,
+                jnp.atleast_1d(p.gain_scale),
+            ]
+        ).astype(jnp.float32)
 
     def _kinematics(self, data) -> Kinematics:
         theta, theta_dot, swing, tcp, tcp_vel, hook = swing_state(self.model, data.qpos, data.qvel)

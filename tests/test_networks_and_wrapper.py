@@ -164,8 +164,8 @@ def test_privileged_critic_networks_and_policy_without_its_inputs():
     # a trained policy runs on the paper's observation alone
     act = inference_fn(nets, params, cfg.ppo.network)
     assert act(jnp.ones((3, 78))).shape == (3, 7)
-    # without the previous action (7 fewer inputs), with and without the container state
-    for privileged, params, without_action, inputs in (
+    # with and without the previous action (7 inputs), the container state (10) and the episode's parameters (23)
+    for privileged, episode_params, without_action, inputs in (
         (False, False, True, 71),
         (True, False, True, 71 + 10),
         (True, True, True, 71 + 10 + 23),
@@ -174,7 +174,7 @@ def test_privileged_critic_networks_and_policy_without_its_inputs():
         net = dataclasses.replace(
             cfg.ppo.network,
             privileged_critic=privileged,
-            critic_episode_params=params,
+            critic_episode_params=episode_params,
             critic_without_previous_action=without_action,
         )
         cfg_params = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, network=net))
